@@ -1,0 +1,3 @@
+from t2mlab.cli import main
+
+raise SystemExit(main())

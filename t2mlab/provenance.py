@@ -1,0 +1,61 @@
+"""Provenance recorded beside every result: code revision, data fingerprint, machine.
+
+A number without the code, data and configuration that produced it cannot be questioned,
+so every run folder and result file carries these.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import subprocess
+from pathlib import Path
+
+import t2mlab
+
+_PACKAGE_ROOT = Path(t2mlab.__file__).resolve().parents[1]
+
+
+def code_revision() -> str:
+    """The git commit of the t2mlab checkout (``+dirty`` when it has uncommitted changes), or the version."""
+    try:
+        rev = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=_PACKAGE_ROOT, capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", "t2mlab"],
+            cwd=_PACKAGE_ROOT, capture_output=True, text=True, timeout=10, check=True,
+        ).stdout.strip()
+        return rev + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return f"t2mlab-{t2mlab.__version__}"
+
+
+def data_fingerprint(folder: str | os.PathLike, *, patterns=("*.txt", "*.npy", "*/*.npy", "*/*.txt")) -> str:
+    """SHA-256 over the relative names and bytes of a dataset folder's files (order-independent)."""
+    folder = Path(folder)
+    digest = hashlib.sha256()
+    files = sorted({p for pattern in patterns for p in folder.glob(pattern) if p.is_file()})
+    for path in files:
+        digest.update(str(path.relative_to(folder)).encode())
+        digest.update(b"\0")
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return digest.hexdigest()
+
+
+def machine_info() -> dict:
+    """Cores, threads and library builds of this machine, for benchmark and result records."""
+    import numpy
+    import torch
+
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+        "cuda": torch.cuda.is_available(),
+        "numpy": numpy.__version__,
+        "python": platform.python_version(),
+    }

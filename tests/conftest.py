@@ -1,0 +1,37 @@
+"""Shared test fixtures.
+
+The real HumanML3D fixture lives beside the checkout in ``../shared/fixtures/``; tests that
+need it skip, with a reason, when it is absent. It is never copied into the project.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED_FIXTURES = ROOT.parent / "shared" / "fixtures"
+
+
+def _fixture_folder(name: str) -> Path:
+    folder = SHARED_FIXTURES / name
+    if not folder.is_dir():
+        pytest.skip(f"real-data fixture {folder} is absent (it sits beside the checkout in ../shared)")
+    return folder
+
+
+@pytest.fixture(scope="session")
+def hml3d_fixture() -> Path:
+    """Folder with one real HumanML3D clip (012314), Mean/Std and the target offsets."""
+    return _fixture_folder("humanml3d")
+
+
+@pytest.fixture(scope="session")
+def official_vocab_fixture() -> Path:
+    """Folder with the official ``our_vab_words.pkl`` / ``our_vab_idx.pkl`` (no vectors)."""
+    return _fixture_folder("official_vocab")
+
+
+@pytest.fixture()
+def rng() -> np.random.Generator:
+    return np.random.default_rng(0)
