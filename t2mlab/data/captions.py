@@ -44,6 +44,12 @@ class Caption:
     start: float = 0.0
     end: float = 0.0
 
+    def __post_init__(self):
+        # accept lists and ints from callers; store the canonical tuple/float form
+        object.__setattr__(self, "tokens", tuple(self.tokens))
+        object.__setattr__(self, "start", float(self.start))
+        object.__setattr__(self, "end", float(self.end))
+
     @property
     def is_whole(self) -> bool:
         """True for ``0#0`` captions, which describe the whole motion (official rule)."""

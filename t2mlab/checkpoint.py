@@ -1,0 +1,121 @@
+"""Safe checkpoints: tensors and plain containers only, written atomically, config beside.
+
+``save_checkpoint`` refuses anything that ``torch.load(weights_only=True)`` could not read
+back (arbitrary pickled objects are how a checkpoint file can run code), writes to a temp
+file in the same folder and renames it into place with ``os.replace`` (so an interrupted
+save never leaves a half-written checkpoint), and writes the run's ``config.json`` beside it.
+``load_checkpoint`` always uses ``weights_only=True`` and ``map_location="cpu"``.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from t2mlab.config import RunConfig, from_json, to_json
+from t2mlab.errors import T2MLabError
+
+_PLAIN = (int, float, str, bool, type(None))
+
+
+def _check_state(obj: Any, where: str) -> None:
+    """Raise if ``obj`` holds anything but tensors, numbers, strings and plain containers."""
+    if isinstance(obj, torch.Tensor) or isinstance(obj, _PLAIN):
+        return
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if not isinstance(k, _PLAIN):
+                raise T2MLabError(f"checkpoint key {k!r} at {where} is not a plain str/int; "
+                                  "use string keys.")
+            _check_state(v, f"{where}.{k}")
+        return
+    if isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            _check_state(v, f"{where}[{i}]")
+        return
+    raise T2MLabError(f"checkpoint entry {where} is a {type(obj).__name__}, which weights-only "
+                      "loading cannot read; store tensors, numbers, strings, lists or dicts.")
+
+
+def _atomic_write_bytes(path: Path, write) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def save_config(folder: str | os.PathLike, cfg: RunConfig) -> Path:
+    """Write ``folder/config.json`` atomically and return its path."""
+    path = Path(folder) / "config.json"
+    text = to_json(cfg).encode()
+    _atomic_write_bytes(path, lambda fh: fh.write(text))
+    return path
+
+
+def load_config(folder: str | os.PathLike) -> RunConfig:
+    """Read ``folder/config.json`` (or a path to the JSON file itself)."""
+    path = Path(folder)
+    if path.is_dir():
+        path = path / "config.json"
+    if not path.is_file():
+        raise T2MLabError(f"no config.json at {path}; point at a run folder written by t2mlab.")
+    return from_json(path.read_text())
+
+
+def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], cfg: RunConfig | None) -> Path:
+    """Save ``state`` (tensors, state dicts, plain values) to ``path`` atomically.
+
+    ``cfg`` (if given) is written as ``config.json`` in the same folder, so the run can be
+    rebuilt from the folder alone.
+    """
+    path = Path(path)
+    if not isinstance(state, dict):
+        raise T2MLabError("a checkpoint state must be a dict of named entries.")
+    _check_state(state, "state")
+    _atomic_write_bytes(path, lambda fh: torch.save(state, fh))
+    if cfg is not None:
+        save_config(path.parent, cfg)
+    return path
+
+
+def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
+    """Load a checkpoint with ``weights_only=True`` onto the CPU.
+
+    A missing file, a corrupt or truncated file, or a pickle that holds arbitrary objects
+    raises ``T2MLabError``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise T2MLabError(f"checkpoint {path} does not exist; check the run folder or train first.")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        if "allowed global" in str(exc) or "Unsupported global" in str(exc):
+            raise T2MLabError(f"checkpoint {path} holds objects other than tensors and plain "
+                              "containers, so it is not loaded (weights_only=True); re-save its "
+                              "state dicts only.") from None
+        raise T2MLabError(f"checkpoint {path} is corrupt or not a torch file ({exc}); "
+                          "re-save or re-download it.") from None
+    except (RuntimeError, EOFError, OSError, ValueError, AttributeError, KeyError) as exc:
+        raise T2MLabError(f"checkpoint {path} is corrupt or not a torch file "
+                          f"({type(exc).__name__}); re-save or re-download it.") from None
+    if not isinstance(state, dict):
+        raise T2MLabError(f"checkpoint {path} does not hold a dict of named entries; "
+                          "it was not written by t2mlab or the official T2M code.")
+    return state
+
+
+__all__ = ["save_checkpoint", "load_checkpoint", "save_config", "load_config"]

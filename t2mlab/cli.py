@@ -1,0 +1,102 @@
+"""``python -m t2mlab <command>``: the command line (the stable contract of architecture.md).
+
+Each sub-command is a thin wrapper: it parses arguments, calls one library function and
+prints a short report. Library imports happen inside the handlers so ``--help`` is instant.
+A user's mistake (``T2MLabError``) prints one line and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from t2mlab.errors import T2MLabError
+
+
+# --------------------------------------------------------------------------- data
+def _cmd_data_synth(args) -> int:
+    from t2mlab.data.synthetic import cli_data_synth
+
+    return cli_data_synth(args.out, motions=args.motions, seed=args.seed)
+
+
+def _cmd_data_check(args) -> int:
+    from t2mlab.data.check import cli_data_check
+
+    return cli_data_check(args.dir)
+
+
+# --------------------------------------------------------------------------- representation
+def _cmd_features(args) -> int:
+    from t2mlab.io import load_npy, save_npy
+    from t2mlab.representation import joints_to_features
+
+    joints = load_npy(args.joints, "joints")
+    feats = joints_to_features(joints, skeleton=args.skeleton)
+    save_npy(args.out, feats)
+    print(f"wrote {args.out}: features {tuple(feats.shape)} {feats.dtype} from joints {tuple(joints.shape)}")
+    return 0
+
+
+def _cmd_joints(args) -> int:
+    from t2mlab.io import load_npy, save_npy
+    from t2mlab.representation import features_to_joints
+
+    feats = load_npy(args.features, "features")
+    joints = features_to_joints(feats, skeleton=args.skeleton)
+    save_npy(args.out, joints)
+    print(f"wrote {args.out}: joints {tuple(joints.shape)} {joints.dtype} from features {tuple(feats.shape)}")
+    return 0
+
+
+# --------------------------------------------------------------------------- the parser
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m t2mlab",
+        description="t2mlab: a teaching and ablation workbench for T2M (Guo et al., CVPR 2022).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    data = sub.add_parser("data", help="create or validate a dataset folder in the HumanML3D layout")
+    data_sub = data.add_subparsers(dest="data_command", metavar="DATA_COMMAND")
+    data_sub.required = True
+    synth = data_sub.add_parser("synth", help="generate the embedded procedural corpus")
+    synth.add_argument("--out", required=True, type=Path, help="output folder (HumanML3D layout)")
+    synth.add_argument("--motions", type=int, default=None, help="number of base motions (mirrors are added)")
+    synth.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives byte-identical files")
+    synth.set_defaults(handler=_cmd_data_synth)
+    check = data_sub.add_parser("check", help="validate a dataset folder and print its statistics")
+    check.add_argument("dir", type=Path, help="dataset folder (new_joint_vecs/, texts/, Mean.npy, Std.npy, split files)")
+    check.set_defaults(handler=_cmd_data_check)
+
+    feats = sub.add_parser("features", help="joint positions (T, J, 3) -> HumanML3D features (T-1, D)")
+    feats.add_argument("joints", type=Path, help=".npy file of joint positions (T, J, 3), metres, Y up")
+    feats.add_argument("--out", required=True, type=Path, help="output .npy of features")
+    feats.add_argument("--skeleton", default="t2m", choices=["t2m", "kit"])
+    feats.set_defaults(handler=_cmd_features)
+
+    joints = sub.add_parser("joints", help="HumanML3D features (T, D) -> joint positions (T, J, 3)")
+    joints.add_argument("features", type=Path, help=".npy file of features (T, 263) or (T, 251)")
+    joints.add_argument("--out", required=True, type=Path, help="output .npy of joint positions")
+    joints.add_argument("--skeleton", default="t2m", choices=["t2m", "kit"])
+    joints.set_defaults(handler=_cmd_joints)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except T2MLabError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted; finished work is kept and a rerun resumes it", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

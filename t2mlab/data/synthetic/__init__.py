@@ -1,0 +1,1 @@
+"""The embedded procedural motion-language corpus (t2mlab's default data)."""

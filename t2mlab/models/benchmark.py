@@ -1,0 +1,92 @@
+"""Timing of one temporal-VAE training step and one generated batch (issue: speed section).
+
+The reference figures are the official per-step implementation on the project's 2-core CPU:
+4.2 s per training step at paper size (batch 32, 49 snippets) and 0.97 s per generated batch
+of 32. A training step here is exactly what the trainer does per batch: frozen movement
+encoder, text encoder + VAE loop (autoregressive, the 60% case of scheduled sampling), movement
+decoder, Eq. 6 losses, backward, per-network gradient clipping and the Adam steps.
+Inputs are random (timing does not depend on values); the best of ``repeats`` is reported,
+because a shared machine only ever adds time.
+"""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+from t2mlab.models import (build_movement_autoencoder, build_temporal_vae, drop_contacts,
+                           start_code, vae_losses)
+
+OFFICIAL_SECONDS = {"train_step": 4.2, "generate_batch": 0.97}
+
+
+def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_len: int = 22,
+                           repeats: int = 3, teacher_force: bool = False, seed: int = 0) -> dict:
+    """Seconds per training step and per generated batch at ``cfg`` sizes (best of repeats)."""
+    torch.manual_seed(seed)
+    g = torch.Generator().manual_seed(seed)
+    B, S, L = batch_size, steps, caption_len
+    D, E, P = cfg.data.dim_pose, cfg.text.word_dim, cfg.text.pos_dim
+    vae = build_temporal_vae(cfg)
+    unit = vae.unit
+    motion = torch.randn(B, unit * S, D, generator=g)
+    word_emb = torch.randn(B, L, E, generator=g)
+    pos = torch.zeros(B, L, P)
+    pos[..., 0] = 1
+    cap_len = torch.randint(L // 2, L + 1, (B,), generator=g)
+    cap_len[0] = L
+    m_lens = torch.full((B,), unit * S)
+    if cfg.vae.snippets:
+        enc, dec = build_movement_autoencoder(cfg)
+        enc.eval()
+        vae.set_start_code(start_code(enc))
+        nets = [vae.text_encoder, vae.attention, vae.sent_to_att, vae.prior, vae.posterior,
+                vae.generator, dec]
+    else:
+        enc = dec = None
+        nets = [vae.text_encoder, vae.attention, vae.sent_to_att, vae.prior, vae.posterior,
+                vae.generator]
+    nets = [n for n in nets if n is not None]
+    opts = [torch.optim.Adam(n.parameters(), lr=cfg.vae.lr) for n in nets]
+
+    def train_step():
+        if enc is not None:
+            with torch.no_grad():
+                codes = enc(drop_contacts(motion))  # (B, S, C)
+        else:
+            codes = motion
+        out = vae(word_emb, pos, cap_len, codes, m_lens, teacher_force, generator=g)
+        fake = dec(out.codes) if dec is not None else None
+        losses = vae_losses(out, codes, fake, motion if dec is not None else None, cfg.vae.lambda_kld)
+        for o in opts:
+            o.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        for n in nets:
+            torch.nn.utils.clip_grad_norm_(n.parameters(), cfg.vae.clip)
+        for o in opts:
+            o.step()
+
+    def generate():
+        with torch.inference_mode():
+            out = vae.generate(word_emb, pos, cap_len, m_lens, generator=g)
+            if dec is not None:
+                dec(out.codes)
+
+    def best(fn):
+        fn()  # warm-up (allocator, MKL)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        return min(times)
+
+    vae.train()
+    train_s = best(train_step)
+    vae.eval()
+    gen_s = best(generate)
+    return {"train_step_s": train_s, "generate_batch_s": gen_s, "batch_size": B, "steps": S,
+            "threads": torch.get_num_threads(), "teacher_force": teacher_force,
+            "speedup_train_vs_official": OFFICIAL_SECONDS["train_step"] / train_s,
+            "speedup_generate_vs_official": OFFICIAL_SECONDS["generate_batch"] / gen_s}

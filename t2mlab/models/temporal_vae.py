@@ -1,0 +1,451 @@
+"""Temporal VAE: prior, posterior and generator GRUs that write snippet codes (§3.3, Eq. 3-6).
+
+Official classes ``TextDecoder`` (used as prior and posterior), ``TextVAEDecoder`` (the
+generator), ``PositionalEncoding`` and the per-step loop of ``CompTrainerV6.forward`` /
+``.generate`` (fact sheet §4). At step i (i = 0 .. S-1):
+
+    att_i, w_i  = attention(query = generator hidden BEFORE this step, words)      Eq. 4
+    tta_i       = m_len // unit - i   (remaining steps, current one included)      Eq. 5
+    posterior   : emb(cat[prev, code_i, att_i]) + PE[tta_i] -> GRU -> mu_q, logvar_q
+    prior       : emb(cat[prev, att_i])         + PE[tta_i] -> GRU -> mu_p, logvar_p
+    z_i         = mu + eps * exp(logvar / 2)   (posterior in training, prior when generating)
+    generator   : emb(cat[prev, att_i, z_i])    + PE[tta_i] -> GRU -> output MLP -> code_hat_i
+    prev        = code_i (teacher forcing) or code_hat_i, detached
+
+``prev`` starts as the movement encoder's code for 4 zero (= mean-pose) frames
+(``start_code`` buffer; set it with ``set_start_code``). Initial hidden states are separate
+linear maps (``z2init``) of the sentence feature. KL (Eq. 3) is between the two diagonal
+Gaussians, summed over Z and averaged over S * B as in the official code.
+
+Speed (same mathematics as the official per-step code, fewer FLOPs): every input layer is a
+Linear of a concatenation, so it is split into per-block weight slices; the blocks that do not
+depend on the recurrence (the posterior's target code, the previous code under teacher
+forcing, the attention-free sentence projection, the biases) are projected for all steps in
+one batched matmul, and attention values are pushed through the three input layers once per
+sequence (softmax weights are linear in V, so ``W_emb @ (w V) = w (V W_emb^T)``). The prior's
+mu/logvar and (under teacher forcing) the generator's output MLP are applied to all steps at
+once after the loop.
+
+Ablation switches (config fields): ``vae.attention=False`` replaces the attentive vector by
+a learned projection ``sent_to_att`` of the sentence feature, the same at every step;
+``vae.tta_encoding=False`` drops PE[tta] in all three networks; ``text.pos_tags=False``
+gives the text encoder no POS input; ``vae.snippets=False`` makes every step one pose frame:
+the "code" is the D-dim normalised frame (C = D, all inputs and the generator output widen
+to D, no autoencoder), tta counts frames (unit 1) and the start input is the zero (mean) frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from t2mlab.errors import T2MLabError
+from t2mlab.models.attention import AttLayer, padding_mask
+from t2mlab.models.common import as_lengths, init_weight, linear_ln_lrelu
+from t2mlab.models.text_encoder import TextEncoderBiGRU
+
+
+class PositionalEncoding(nn.Module):
+    """Sinusoid table PE[p, 2i] = sin(p / 10000^(2i/d)), PE[p, 2i+1] = cos(...) (Eq. 5).
+
+    Shapes: tta (...) int64 -> (..., d). The table is a (persistent) buffer, as official.
+    """
+
+    def __init__(self, d_model: int, max_len: int = 300):
+        super().__init__()
+        pe = torch.zeros(max_len, d_model)
+        position = torch.arange(max_len, dtype=torch.float32).unsqueeze(1)  # (max_len, 1)
+        div = torch.exp(torch.arange(0, d_model, 2, dtype=torch.float32) * (-math.log(10000.0) / d_model))
+        pe[:, 0::2] = torch.sin(position * div)
+        pe[:, 1::2] = torch.cos(position * div)[:, : d_model // 2]
+        self.register_buffer("pe", pe)
+
+    def forward(self, tta: torch.Tensor) -> torch.Tensor:
+        return self.pe[tta]
+
+
+class _RecurrentCell(nn.Module):
+    """Shared part of prior/posterior/generator: emb MLP (+ PE) -> stacked GRUCells, z2init."""
+
+    def __init__(self, text_size: int, input_size: int, hidden_size: int, n_layers: int,
+                 tta_encoding: bool, pe_max_len: int):
+        super().__init__()
+        self.input_size, self.hidden_size, self.n_layers = input_size, hidden_size, n_layers
+        self.emb = nn.Sequential(*linear_ln_lrelu(input_size, hidden_size))
+        self.z2init = nn.Linear(text_size, hidden_size * n_layers)
+        self.gru = nn.ModuleList([nn.GRUCell(hidden_size, hidden_size) for _ in range(n_layers)])
+        self.positional_encoder = PositionalEncoding(hidden_size, pe_max_len) if tta_encoding else None
+        self.emb.apply(init_weight)
+        self.z2init.apply(init_weight)
+
+    def get_init_hidden(self, sentence: torch.Tensor) -> list[torch.Tensor]:
+        """Sentence feature (B, 2H_text) -> n_layers hidden states (B, H), no nonlinearity."""
+        return list(self.z2init(sentence).split(self.hidden_size, dim=-1))
+
+    def pe(self, tta: torch.Tensor) -> torch.Tensor | None:
+        return None if self.positional_encoder is None else self.positional_encoder(tta)
+
+    def cell(self, pre: torch.Tensor, hidden: list[torch.Tensor], pe: torch.Tensor | None
+             ) -> list[torch.Tensor]:
+        """One step from the input Linear's output ``pre`` (B, H): LN, LReLU, + PE, GRU stack.
+
+        Layers are properly stacked (layer k's output is layer k+1's input). The official
+        ``TextDecoder`` feeds every layer the same input (a bug that only shows with
+        n_layers > 1; the released models have 1 layer).
+        """
+        h = self.emb[2](self.emb[1](pre))  # (B, H)
+        if pe is not None:
+            h = h + pe  # time-to-arrival encoding added after the input MLP (§4.4)
+        new = []
+        for layer, h_prev in zip(self.gru, hidden):
+            h = layer(h, h_prev)  # (B, H)
+            new.append(h)
+        return new
+
+    def step(self, inputs: torch.Tensor, hidden: list[torch.Tensor], tta: torch.Tensor
+             ) -> list[torch.Tensor]:
+        """The plain (official-style) step: inputs (B, input_size) -> new hidden list."""
+        return self.cell(self.emb[0](inputs), hidden, self.pe(tta))
+
+
+class TextDecoder(_RecurrentCell):
+    """Prior / posterior network (official ``TextDecoder``): a GRU that outputs N(mu, sigma).
+
+    Shapes:
+        inputs (B, input_size), hidden n_layers x (B, H), tta (B,) ->
+        mu (B, Z), logvar (B, Z), new hidden.
+    """
+
+    def __init__(self, text_size: int, input_size: int, output_size: int, hidden_size: int,
+                 n_layers: int = 1, tta_encoding: bool = True, pe_max_len: int = 300):
+        super().__init__(text_size, input_size, hidden_size, n_layers, tta_encoding, pe_max_len)
+        self.mu_net = nn.Linear(hidden_size, output_size)
+        self.logvar_net = nn.Linear(hidden_size, output_size)
+        self.mu_net.apply(init_weight)
+        self.logvar_net.apply(init_weight)
+
+    def gaussian(self, top: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Top hidden (..., H) -> mu, logvar (..., Z) with one matmul for both heads."""
+        w = torch.cat([self.mu_net.weight, self.logvar_net.weight], 0)
+        b = torch.cat([self.mu_net.bias, self.logvar_net.bias], 0)
+        return F.linear(top, w, b).chunk(2, dim=-1)
+
+    def forward(self, inputs, hidden, tta):
+        hidden = self.step(inputs, hidden, tta)
+        mu, logvar = self.gaussian(hidden[-1])
+        return mu, logvar, hidden
+
+
+class TextVAEDecoder(_RecurrentCell):
+    """Generator network (official ``TextVAEDecoder``): a GRU that outputs the next code.
+
+    The official ``forward`` also takes ``last_pred`` and ignores it (its residual is commented
+    out), so the output is an absolute code; here the argument is simply absent.
+
+    Shapes:
+        inputs (B, input_size), hidden n_layers x (B, H), tta (B,) -> code (B, C), new hidden.
+    """
+
+    def __init__(self, text_size: int, input_size: int, output_size: int, hidden_size: int,
+                 n_layers: int = 1, tta_encoding: bool = True, pe_max_len: int = 300):
+        super().__init__(text_size, input_size, hidden_size, n_layers, tta_encoding, pe_max_len)
+        self.output = nn.Sequential(*linear_ln_lrelu(hidden_size, hidden_size),
+                                    nn.Linear(hidden_size, output_size))
+        self.output.apply(init_weight)
+
+    def forward(self, inputs, hidden, tta):
+        hidden = self.step(inputs, hidden, tta)
+        return self.output(hidden[-1]), hidden
+
+
+def kl_divergence(mu_q: torch.Tensor, logvar_q: torch.Tensor, mu_p: torch.Tensor,
+                  logvar_p: torch.Tensor) -> torch.Tensor:
+    """KL(N(mu_q, var_q) || N(mu_p, var_p)) summed over Z, averaged over all other positions.
+
+    Eq. 3's KL term as the official ``kl_criterion``: gradients reach both distributions.
+
+    Shapes: all (..., Z) -> scalar.
+    """
+    kld = (0.5 * (logvar_p - logvar_q)
+           + (logvar_q.exp() + (mu_q - mu_p) ** 2) / (2 * logvar_p.exp()) - 0.5)
+    return kld.sum() / (mu_q.numel() // mu_q.shape[-1])
+
+
+@dataclass
+class VAEOutput:
+    """What one pass of the temporal VAE returns.
+
+    Shapes: codes (B, S, C); mu/logvar (B, S, Z) (posterior ones None when generating);
+    att_weights (B, L, S) or None when ``vae.attention`` is off; lengths (B,) steps.
+    """
+
+    codes: torch.Tensor
+    mu_pri: torch.Tensor
+    logvar_pri: torch.Tensor
+    mu_post: torch.Tensor | None
+    logvar_post: torch.Tensor | None
+    att_weights: torch.Tensor | None
+    lengths: torch.Tensor
+
+
+class TemporalVAE(nn.Module):
+    """Text encoder + attention + prior + posterior + generator; runs the §4.2 loop.
+
+    Built from a ``RunConfig`` (sizes and switches). ``code_dim`` is C (``autoencoder.latent``)
+    with snippets and D (pose features) without; ``unit`` is 4 frames per step or 1.
+    """
+
+    def __init__(self, cfg):
+        super().__init__()
+        v, t = cfg.vae, cfg.text
+        self.snippets = v.snippets
+        self.use_attention = v.attention
+        self.attention_mask = v.attention_mask
+        self.unit = cfg.data.unit_length if v.snippets else 1
+        self.code_dim = cfg.autoencoder.latent if v.snippets else cfg.data.dim_pose  # C
+        self.max_len_steps = cfg.data.max_motion_length // self.unit
+        self.pe_max_len = v.pe_max_len
+        self.z_dim = v.z_dim
+        C, A, Z, text_size = self.code_dim, v.att_dim, v.z_dim, 2 * v.text_hidden
+        self.att_dim = A
+
+        self.text_encoder = TextEncoderBiGRU(t.word_dim, t.pos_dim, v.text_hidden,
+                                             use_pos=t.pos_tags, official_flip=t.official_flip)
+        if v.attention:
+            # official builds it with query_dim = dim_pos_hidden but queries it with the
+            # generator hidden; dec_hidden is the honest size (equal at paper size)
+            self.attention = AttLayer(v.dec_hidden, text_size, A)
+            self.sent_to_att = None
+        else:
+            self.attention = None
+            self.sent_to_att = nn.Linear(text_size, A)  # "w/o Att": fixed per sequence
+            self.sent_to_att.apply(init_weight)
+        common = dict(tta_encoding=v.tta_encoding, pe_max_len=v.pe_max_len)
+        self.prior = TextDecoder(text_size, C + A, Z, v.pri_hidden, v.n_layers_pri, **common)
+        self.posterior = TextDecoder(text_size, C + C + A, Z, v.pos_hidden, v.n_layers_pos, **common)
+        self.generator = TextVAEDecoder(text_size, C + A + Z, C, v.dec_hidden, v.n_layers_dec, **common)
+        self.register_buffer("start_code", torch.zeros(C))
+
+    # ----------------------------------------------------------------------- helpers
+    def set_start_code(self, code: torch.Tensor) -> None:
+        """Store the first 'previous code' (C,): ``snippet_autoencoder.start_code(encoder)``."""
+        if code.shape != (self.code_dim,):
+            raise T2MLabError(f"start code must have shape ({self.code_dim},), got {tuple(code.shape)}.")
+        with torch.no_grad():
+            self.start_code.copy_(code.detach())
+
+    def encode_text(self, word_emb, pos_onehot, cap_len):
+        """Word features trimmed to the longest caption (as official), sentence, mask, lengths."""
+        words, sentence = self.text_encoder(word_emb, pos_onehot, cap_len)  # (B, L, 2H), (B, 2H)
+        lengths = torch.as_tensor(cap_len).detach().cpu().long().reshape(-1)
+        Lmax = int(lengths.max())
+        words = words[:, :Lmax]  # (B, L', 2H): the official encoder pads to the batch maximum
+        mask = padding_mask(lengths.to(words.device), Lmax) if self.attention_mask else None
+        return words, sentence, mask, Lmax
+
+    def _steps(self, m_lens, B: int, device) -> torch.Tensor:
+        """m_lens (B,) frames -> tta0 = m_lens // unit (B,), validated."""
+        m = torch.as_tensor(m_lens).detach().cpu().reshape(-1)
+        if m.numel() != B:
+            raise T2MLabError(f"m_lens has {m.numel()} entries for a batch of {B}; give one per item.")
+        steps = m.long() // self.unit
+        if int(steps.min()) < 1 or int(steps.max()) >= self.pe_max_len:
+            raise T2MLabError(f"motion lengths must give 1..{self.pe_max_len - 1} steps of "
+                              f"{self.unit} frames, got {m.tolist()}; fix m_lens.")
+        return steps.to(device)
+
+    def _input_weights(self, nets):
+        """Split each net's input Linear into per-block weights, stacked over ``nets``.
+
+        Returns W_prev (Hsum, C), W_att (Hsum, A), bias (Hsum,), sizes [H_k]. Block order in
+        each concatenated input: prior [prev, att], posterior [prev, code, att],
+        generator [prev, att, z] (the official orders).
+        """
+        C, A = self.code_dim, self.att_dim
+        att_cols = {"prior": slice(C, C + A), "posterior": slice(2 * C, 2 * C + A),
+                    "generator": slice(C, C + A)}
+        W_prev, W_att, bias, sizes = [], [], [], []
+        for name in nets:
+            lin = getattr(self, name).emb[0]
+            W_prev.append(lin.weight[:, :C])
+            W_att.append(lin.weight[:, att_cols[name]])
+            bias.append(lin.bias)
+            sizes.append(lin.out_features)
+        return torch.cat(W_prev), torch.cat(W_att), torch.cat(bias), sizes
+
+    # --------------------------------------------------------------------------- loop
+    def _loop(self, words, sentence, mask, tta0, codes, S: int, teacher_force: bool,
+              train: bool, generator: torch.Generator | None):
+        B = sentence.shape[0]
+        C, A = self.code_dim, self.att_dim
+        dev, dt = sentence.device, sentence.dtype
+        nets = ("prior", "posterior", "generator") if train else ("prior", "generator")
+        W_prev, W_att, bias, sizes = self._input_weights(nets)
+
+        # time-to-arrival per step; finished items of a mixed-length generation batch are
+        # clamped to 0 (their outputs are cropped away; the recurrence is causal)
+        steps = torch.arange(S, device=dev)
+        tta = (tta0.unsqueeze(0) - steps.unsqueeze(1)).clamp(min=0)  # (S, B)
+        pes = {n: getattr(self, n).pe(tta) for n in nets}  # (S, B, H_n) or None
+
+        hidden = {n: getattr(self, n).get_init_hidden(sentence) for n in nets}
+
+        # parts of the input layers that do not depend on the recurrence, for all steps at once
+        base = bias.expand(B, -1)  # (B, Hsum)
+        if self.attention is not None:
+            keys, values = self.attention.precompute(words)  # (B, L', A) x2
+            att_proj = torch.matmul(values, W_att.t())  # (B, L', Hsum): W_emb pushed through V
+        else:
+            att_vec = self.sent_to_att(sentence)  # (B, A), the same at every step
+            base = base + att_vec @ W_att.t()  # (B, Hsum)
+        pre_all = base.unsqueeze(1).expand(B, S, -1)  # (B, S, Hsum)
+        start = self.start_code.to(dt).expand(B, C)  # (B, C)
+        if teacher_force:
+            prev_seq = torch.cat([start.unsqueeze(1), codes[:, :-1].detach()], dim=1)  # (B, S, C)
+            pre_all = pre_all + torch.matmul(prev_seq, W_prev.t())  # (B, S, Hsum)
+        if train:
+            post_lin = self.posterior.emb[0]
+            code_part = torch.matmul(codes, post_lin.weight[:, C:2 * C].t())  # (B, S, H_pos)
+            zeros_p = code_part.new_zeros(B, S, sizes[0])
+            zeros_g = code_part.new_zeros(B, S, sizes[2])
+            pre_all = pre_all + torch.cat([zeros_p, code_part, zeros_g], dim=-1)
+        gen_lin = self.generator.emb[0]
+        W_z = gen_lin.weight[:, C + A:]  # (H_dec, Z)
+
+        # all noise drawn up front on the CPU generator, so a seed gives the same z on any device
+        eps = torch.randn(S, B, self.z_dim, generator=generator).to(dev, dt)  # (S, B, Z)
+
+        prev = start
+        tops = {n: [] for n in nets}
+        mu_q_all, logvar_q_all, mu_p_all, logvar_p_all, fake_all, w_all = [], [], [], [], [], []
+        # unbind once: indexing pre_all[:, i] inside the loop would make autograd zero-fill a
+        # full (B, S, Hsum) gradient at every step
+        pre_steps = pre_all.unbind(1)  # S x (B, Hsum)
+        for i in range(S):
+            pre = pre_steps[i]  # (B, Hsum)
+            if not teacher_force:
+                pre = pre + prev @ W_prev.t()
+            if self.attention is not None:
+                # query: the generator's top hidden state from BEFORE this step's update
+                w = self.attention.weights(hidden["generator"][-1], keys, mask)  # (B, L')
+                pre = pre + torch.bmm(w.unsqueeze(1), att_proj).squeeze(1)  # (B, Hsum)
+                w_all.append(w)
+            parts = dict(zip(nets, pre.split(sizes, dim=-1)))
+            pe_i = {n: (None if pes[n] is None else pes[n][i]) for n in nets}
+
+            hidden["prior"] = self.prior.cell(parts["prior"], hidden["prior"], pe_i["prior"])
+            tops["prior"].append(hidden["prior"][-1])
+            if train:
+                hidden["posterior"] = self.posterior.cell(parts["posterior"], hidden["posterior"],
+                                                          pe_i["posterior"])
+                mu, logvar = self.posterior.gaussian(hidden["posterior"][-1])  # (B, Z) x2
+                mu_q_all.append(mu)
+                logvar_q_all.append(logvar)
+            else:
+                mu, logvar = self.prior.gaussian(hidden["prior"][-1])
+                mu_p_all.append(mu)
+                logvar_p_all.append(logvar)
+            z = mu + eps[i] * torch.exp(0.5 * logvar)  # reparameterisation  # (B, Z)
+            g_pre = parts["generator"] + z @ W_z.t()  # (B, H_dec)
+            hidden["generator"] = self.generator.cell(g_pre, hidden["generator"], pe_i["generator"])
+            tops["generator"].append(hidden["generator"][-1])
+            if not teacher_force:
+                fake = self.generator.output(hidden["generator"][-1])  # (B, C)
+                fake_all.append(fake)
+                prev = fake.detach()  # autoregressive input is detached (BPTT via hidden only)
+
+        if teacher_force:
+            codes_out = self.generator.output(torch.stack(tops["generator"], 1))  # (B, S, C)
+        else:
+            codes_out = torch.stack(fake_all, 1)  # (B, S, C)
+        if train:
+            mu_p, logvar_p = self.prior.gaussian(torch.stack(tops["prior"], 1))  # (B, S, Z)
+            mu_q, logvar_q = torch.stack(mu_q_all, 1), torch.stack(logvar_q_all, 1)
+        else:
+            mu_p, logvar_p = torch.stack(mu_p_all, 1), torch.stack(logvar_p_all, 1)
+            mu_q = logvar_q = None
+        att = torch.stack(w_all, -1) if w_all else None  # (B, L', S)
+        return codes_out, mu_p, logvar_p, mu_q, logvar_q, att
+
+    @staticmethod
+    def _pad_words(att: torch.Tensor | None, L: int) -> torch.Tensor | None:
+        if att is None or att.shape[1] == L:
+            return att
+        return F.pad(att, (0, 0, 0, L - att.shape[1]))  # (B, L, S): zero weight on padding
+
+    # ------------------------------------------------------------------------ public
+    def forward(self, word_emb: torch.Tensor, pos_onehot: torch.Tensor | None, cap_len,
+                codes: torch.Tensor, m_lens, teacher_force: bool,
+                generator: torch.Generator | None = None) -> VAEOutput:
+        """Training / validation pass: the posterior z drives the generator.
+
+        ``codes`` are the target snippet codes of the curriculum window (frames when
+        ``vae.snippets`` is off); ``m_lens`` are the full cropped lengths in frames, which
+        set time-to-arrival, so ``m_lens // unit >= S`` is required. ``generator`` seeds the
+        posterior samples.
+
+        Shapes:
+            word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,), codes (B, S, C),
+            m_lens (B,) -> VAEOutput with codes (B, S, C), mu/logvar (B, S, Z),
+            att_weights (B, L, S).
+        """
+        if codes.dim() != 3 or codes.shape[-1] != self.code_dim or codes.shape[0] != word_emb.shape[0]:
+            raise T2MLabError(f"codes must be (B, S, {self.code_dim}) for a batch of "
+                              f"{word_emb.shape[0]}, got {tuple(codes.shape)}.")
+        B, S, _ = codes.shape
+        tta0 = self._steps(m_lens, B, codes.device)
+        if int(tta0.min()) < S:
+            raise T2MLabError(f"every m_lens // {self.unit} must be at least the {S} target steps, "
+                              f"got {(tta0 * self.unit).tolist()}; pass the full cropped lengths.")
+        words, sentence, mask, _ = self.encode_text(word_emb, pos_onehot, cap_len)
+        out = self._loop(words, sentence, mask, tta0, codes, S, bool(teacher_force), True, generator)
+        codes_out, mu_p, logvar_p, mu_q, logvar_q, att = out
+        return VAEOutput(codes_out, mu_p, logvar_p, mu_q, logvar_q,
+                         self._pad_words(att, word_emb.shape[1]), tta0.new_full((B,), S))
+
+    @torch.inference_mode()
+    def generate(self, word_emb: torch.Tensor, pos_onehot: torch.Tensor | None, cap_len,
+                 m_lens, generator: torch.Generator | None = None) -> VAEOutput:
+        """Sample codes from the learned prior for lengths ``m_lens`` (frames).
+
+        Runs ``max(m_lens // unit)`` steps; item b is valid for its first ``lengths[b]``
+        steps (zero them or crop them). z is drawn from the prior at every step.
+
+        Shapes:
+            word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,), m_lens (B,) ->
+            VAEOutput with codes (B, S, C), mu_pri/logvar_pri (B, S, Z), att_weights (B, L, S).
+        """
+        B = word_emb.shape[0]
+        tta0 = self._steps(m_lens, B, word_emb.device)
+        S = int(tta0.max())
+        words, sentence, mask, _ = self.encode_text(word_emb, pos_onehot, cap_len)
+        codes_out, mu_p, logvar_p, _, _, att = self._loop(words, sentence, mask, tta0, None, S,
+                                                          False, False, generator)
+        return VAEOutput(codes_out, mu_p, logvar_p, None, None,
+                         self._pad_words(att, word_emb.shape[1]), tta0)
+
+
+def vae_losses(out: VAEOutput, codes: torch.Tensor, fake_motion: torch.Tensor | None,
+               motion: torch.Tensor | None, lambda_kld: float = 0.01, lambda_rec_mot: float = 1.0,
+               lambda_rec_code: float = 1.0) -> dict[str, torch.Tensor]:
+    """Eq. 6 as the official trainer computes it: SmoothL1 means (not L1 sums) and the KL.
+
+    ``fake_motion``/``motion`` are the decoded frames (B, 4S, D) and their target; pass None
+    for both in the w/o SnC variant, where the codes ARE the frames and one reconstruction
+    term (weighted by ``lambda_rec_mot``) replaces the two.
+
+    Shapes: codes (B, S, C) -> dict of scalars 'loss', 'rec_mot', 'rec_code', 'kl'.
+    """
+    rec_code = F.smooth_l1_loss(out.codes, codes)
+    kl = kl_divergence(out.mu_post, out.logvar_post, out.mu_pri, out.logvar_pri)
+    if fake_motion is None:
+        rec_mot = rec_code
+        loss = lambda_rec_mot * rec_mot + lambda_kld * kl
+    else:
+        rec_mot = F.smooth_l1_loss(fake_motion, motion)
+        loss = lambda_rec_mot * rec_mot + lambda_rec_code * rec_code + lambda_kld * kl
+    return {"loss": loss, "rec_mot": rec_mot, "rec_code": rec_code, "kl": kl}

@@ -1,0 +1,439 @@
+"""BVH export of a motion on the HumanML3D skeleton, and a small BVH reader with its own FK.
+
+BVH (Biovision Hierarchy) is the motion format animation tools (Blender, MotionBuilder,
+Maya) open: a joint tree with fixed OFFSETs, then per frame the root position and one
+Euler rotation per joint, each rotating the joint's CHILD offsets. HumanML3D instead stores
+per bone ``parent -> j`` a rotation at the child index, and in the official code every
+kinematic chain restarts from the root heading (the arm chains start at spine3 but ignore
+the spine; humanml3d-representation.md Sec. 3.2 step 6 and Sec. 4). So the export:
+
+1. gets one GLOBAL rotation ``G[j]`` per bone ``parent(j) -> j`` and the joint positions:
+   * ``source="rot6d"`` (features): ``G`` by the official per-chain composition of the
+     integrated heading and the 6D locals (cols 67:193), positions by the same FK with the
+     target offsets (= the official ``recover_from_rot``);
+   * ``source="ik"`` (joints): ``G[j]`` = shortest arc from the raw bone direction to the
+     observed one (no twist, like the official IK);
+2. turns them into a proper tree: a joint with ONE child gets that child bone's ``G``; a
+   leaf keeps its own bone's ``G`` (its End Site continues the bone); the two joints with
+   several children (pelvis: hips + spine1; spine3: neck + collars) get the rotation that
+   best maps their child offsets onto the observed child bones (Kabsch), with those child
+   OFFSETs fitted once per clip (their lengths are the target's, their directions the
+   clip's mean pelvis / chest shape, starting from frame 0);
+3. writes local rotations ``inv(R_parent) R_joint`` as ZXY Euler angles in degrees.
+
+Limits (documented, not hidden): bone lengths are fixed (target skeleton, or a clip's mean
+lengths with ``offsets="mean"``), so joints whose input bone lengths vary (``ric``-decoded
+generated motions) are placed at the fixed length; positions carry no twist, so the IK
+path's rotations are twist-free (a forearm's roll is lost); a multi-child joint is rigid,
+so a non-rigid pelvis / chest (possible in generated motions) leaves a small residual that
+shifts the hips / neck / collars and their subtrees (``write_bvh`` returns it). For real
+HumanML3D clips (rigid by construction) the round trip is exact to float precision.
+Units are metres times ``scale`` (``scale=100`` gives the centimetres some tools expect).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from t2mlab.errors import T2MLabError
+from t2mlab.io import atomic_path
+
+EULER_ORDER = "ZXY"  # channel order Zrotation Xrotation Yrotation (the common CMU layout)
+
+
+def _children(parents) -> list[list[int]]:
+    kids: list[list[int]] = [[] for _ in parents]
+    for j, p in enumerate(parents):
+        if p >= 0:
+            kids[p].append(j)
+    return kids
+
+
+def _normalize(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.maximum(n, 1e-12)
+
+
+def _shortest_arc(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation matrices taking unit vector(s) ``a`` to unit vectors ``b`` by the shortest arc.
+
+    Rodrigues form; for opposite vectors it turns by pi about an axis perpendicular to ``a``.
+
+    Shapes: a (3,) or (..., 3), b (..., 3) -> (..., 3, 3)
+    """
+    a, b = np.broadcast_arrays(_normalize(np.asarray(a, float)), _normalize(np.asarray(b, float)))
+    v = np.cross(a, b)  # (..., 3)
+    c = (a * b).sum(-1)  # (..., )
+    K = np.zeros(v.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 0] = -v[..., 2], v[..., 1], v[..., 2]
+    K[..., 1, 2], K[..., 2, 0], K[..., 2, 1] = -v[..., 0], -v[..., 1], v[..., 0]
+    factor = 1.0 / np.maximum(1.0 + c, 1e-12)
+    R = np.eye(3) + K + (K @ K) * factor[..., None, None]
+    opposite = c < -1.0 + 1e-9
+    if opposite.any():
+        helper = np.where(np.abs(a[opposite][:, :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+        axis = _normalize(np.cross(a[opposite], helper))
+        R[opposite] = 2.0 * axis[:, :, None] * axis[:, None, :] - np.eye(3)  # rotation by pi
+    return R
+
+
+def _kabsch(rest: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    """Rotations R minimising sum_k |R rest_k - obs_k|^2 (per frame).
+
+    Shapes: rest (K, 3), obs (T, K, 3) -> (T, 3, 3)
+    """
+    H = np.einsum("ki,tkj->tij", rest, obs)  # (T, 3, 3) cross-covariance
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(np.einsum("tij,tjk->tik", U, Vt).transpose(0, 2, 1)))
+    D = np.zeros_like(H)
+    D[:, 0, 0], D[:, 1, 1], D[:, 2, 2] = 1.0, 1.0, d
+    return np.einsum("tji,tjk,tkl->til", Vt, D, U.transpose(0, 2, 1))  # V D U^T
+
+
+def _global_rotations_from_features(features: np.ndarray, skel, offsets: np.ndarray):
+    """Per-bone global rotations and positions from 263-d features (official recover_from_rot).
+
+    Shapes: features (T, D) -> G (T, J, 3, 3), positions (T, J, 3)
+    """
+    from t2mlab import quaternion as Q
+    from t2mlab.representation import feature_layout, features_to_joints
+
+    lay = feature_layout(skel)
+    T, J = features.shape[0], skel.num_joints
+    # Heading as in features_to_joints: theta[t] = sum_{s<t} f[s, 0] (half angles), a turn
+    # by 2 theta about +Y.
+    theta = np.concatenate([[0.0], np.cumsum(features[:-1, 0])])  # (T,)
+    heading = Q.quat_to_matrix(np.stack([np.cos(theta), 0 * theta, np.sin(theta), 0 * theta], -1))  # (T, 3, 3)
+    local = Q.cont6d_to_matrix(features[:, lay.rot6d].reshape(T, J - 1, 6))  # (T, J-1, 3, 3) bones 1..J-1
+    root = np.asarray(features_to_joints(features, skel), dtype=np.float64)[:, 0]  # (T, 3)
+    G = np.zeros((T, J, 3, 3))
+    G[:, 0] = heading
+    pos = np.zeros((T, J, 3))
+    pos[:, 0] = root
+    for chain in skel.kinematic_chain:
+        R = heading  # official quirk: every chain, the arms included, restarts from the root
+        for a, b in zip(chain[:-1], chain[1:]):
+            R = R @ local[:, b - 1]
+            G[:, b] = R
+            pos[:, b] = pos[:, a] + np.einsum("tij,j->ti", R, offsets[b])
+    return G, pos
+
+
+def _global_rotations_from_joints(joints: np.ndarray, skel) -> np.ndarray:
+    """Per-bone shortest-arc global rotations from positions (official IK, no twist).
+
+    Shapes: joints (T, J, 3) -> G (T, J, 3, 3) (G[:, 0] = identity)
+    """
+    T, J = joints.shape[:2]
+    G = np.tile(np.eye(3), (T, J, 1, 1))
+    for j, p in enumerate(skel.parents):
+        if p >= 0:
+            G[:, j] = _shortest_arc(np.asarray(skel.raw_offsets[j], float), joints[:, j] - joints[:, p])
+    return G
+
+
+@dataclass
+class BvhData:
+    """A parsed BVH file. ``channels[j]`` lists joint j's channel names in file order."""
+
+    names: list[str]
+    parents: list[int]
+    offsets: np.ndarray  # (J, 3)
+    channels: list[list[str]]
+    end_sites: dict[int, np.ndarray]
+    frames: np.ndarray  # (T, C) channel values in file order
+    frame_time: float
+
+    @property
+    def fps(self) -> float:
+        return 1.0 / self.frame_time
+
+
+def write_bvh(
+    motion: Any,
+    path: str | os.PathLike,
+    *,
+    skeleton: Any = "t2m",
+    source: str = "auto",
+    fps: float | None = None,
+    scale: float = 1.0,
+    offsets: Any = "target",
+    multi_child: str = "rigid",
+    kabsch_iterations: int = 3,
+) -> dict:
+    """Write a motion as a BVH file on the HumanML3D skeleton (see the module docstring).
+
+    ``motion`` is features (T, 263) (``source="rot6d"``, the default for features) or joints
+    (T, 22, 3) (``source="ik"``). ``offsets`` is ``"target"`` (the skeleton's target
+    offsets), ``"mean"`` (the clip's mean bone lengths; IK only) or a (J, 3) array.
+    Returns ``{"path", "frames", "source", "residual_m"}`` where ``residual_m`` is the
+    largest distance between a multi-child joint's fitted and observed child positions.
+
+    Shapes: motion (T, D) | (T, J, 3)
+    """
+    from t2mlab.skeleton import bone_lengths, get_skeleton
+
+    skel = get_skeleton(skeleton)
+    path = Path(path)
+    if path.suffix.lower() != ".bvh":
+        raise T2MLabError(f"BVH output {path} must end in .bvh; rename it.")
+    if hasattr(motion, "detach"):
+        motion = motion.detach().cpu().numpy()
+    arr = np.asarray(motion, dtype=np.float64)
+    if not np.isfinite(arr).all():
+        raise T2MLabError("motion contains NaN or inf; pass finite features or joints.")
+    is_features = arr.ndim == 2 and arr.shape[1] == skel.feature_dim
+    is_joints = arr.ndim == 3 and arr.shape[1:] == (skel.num_joints, 3)
+    if not (is_features or is_joints):
+        raise T2MLabError(
+            f"motion must be features (T, {skel.feature_dim}) or joints (T, {skel.num_joints}, 3) for skeleton {skel.name!r}; got {arr.shape}."
+        )
+    if source == "auto":
+        source = "rot6d" if is_features else "ik"
+    if source not in ("rot6d", "ik"):
+        raise T2MLabError(f"unknown source {source!r}; use 'rot6d' (features), 'ik' (joints or features) or 'auto'.")
+    if source == "rot6d" and not is_features:
+        raise T2MLabError("source='rot6d' needs features (T, 263); for joints use source='ik'.")
+    if arr.shape[0] < 1:
+        raise T2MLabError("motion has no frames; pass at least one frame.")
+
+    if multi_child not in ("rigid", "exact"):
+        raise T2MLabError(f"unknown multi_child {multi_child!r}; use 'rigid' (22 joints) or 'exact' (adds 6 zero-length helper joints).")
+    if source == "ik" and is_features:
+        from t2mlab.representation import features_to_joints
+
+        arr = np.asarray(features_to_joints(arr, skel), dtype=np.float64)  # (T, J, 3)
+        is_features, is_joints = False, True
+    if isinstance(offsets, str):
+        if offsets == "target":
+            if skel.tgt_offsets is None:
+                raise T2MLabError(f"skeleton {skel.name!r} has no target offsets; pass offsets='mean' or a ({skel.num_joints}, 3) array.")
+            off = np.asarray(skel.tgt_offsets, dtype=np.float64)
+        elif offsets == "mean":
+            if not is_joints:
+                raise T2MLabError("offsets='mean' needs source='ik' (joints); with source='rot6d' use offsets='target' or an array.")
+            off = np.asarray(skel.raw_offsets, float) * np.asarray(bone_lengths(arr, skel)).mean(0)[:, None]
+        else:
+            raise T2MLabError(f"unknown offsets {offsets!r}; use 'target', 'mean' or a (J, 3) array.")
+    else:
+        off = np.asarray(offsets, dtype=np.float64)
+        if off.shape != (skel.num_joints, 3):
+            raise T2MLabError(f"offsets must have shape ({skel.num_joints}, 3); got {off.shape}.")
+
+    if source == "rot6d":
+        G, pos = _global_rotations_from_features(arr, skel, off)  # (T, J, 3, 3), (T, J, 3)
+    else:
+        pos = arr
+        G = _global_rotations_from_joints(pos, skel)
+    T, J = pos.shape[:2]
+    parents = list(skel.parents)
+    kids = _children(parents)
+    lengths = np.linalg.norm(off, axis=-1)  # (J,)
+
+    # BVH nodes: (name, parent node, offset, global rotation (T, 3, 3)); a child's offset is
+    # the target's unless its parent has several children and the mode is "rigid".
+    Rb = np.zeros((T, J, 3, 3))  # BVH global rotation of each skeleton joint
+    bvh_off = off.copy()
+    residual = 0.0
+    for j in range(J):
+        if len(kids[j]) == 1:
+            Rb[:, j] = G[:, kids[j][0]]
+        elif not kids[j]:
+            Rb[:, j] = G[:, j]  # a leaf: its End Site continues its own bone
+        else:
+            ks = kids[j]
+            obs = pos[:, ks] - pos[:, j : j + 1]  # (T, K, 3) observed child bones
+            rest = _normalize(obs[0]) * lengths[ks, None]  # (K, 3) start from frame 0's shape
+            for _ in range(max(1, kabsch_iterations)):
+                Rj = _kabsch(rest, obs)  # (T, 3, 3)
+                back = np.einsum("tji,tkj->tki", Rj, obs)  # (T, K, 3) observed bones in the joint frame
+                rest = _normalize(back.mean(0)) * lengths[ks, None]
+            Rj = _kabsch(rest, obs)
+            Rb[:, j] = Rj
+            if multi_child == "rigid":
+                fit = np.einsum("tij,kj->tki", Rj, rest)  # (T, K, 3)
+                residual = max(residual, float(np.linalg.norm(fit - obs, axis=-1).max()))
+                bvh_off[ks] = rest
+    names = list(skel.joint_names)
+    node_name, node_parent, node_off, node_rot, node_joint = [], [], [], [], []
+    index_of = {}
+
+    def add_node(name, parent, offset, rot, joint):
+        node_name.append(name), node_parent.append(parent), node_off.append(offset), node_rot.append(rot), node_joint.append(joint)
+        return len(node_name) - 1
+
+    def build(j, parent_node):
+        p = parents[j]
+        if p >= 0 and multi_child == "exact" and len(kids[p]) > 1:
+            # A zero-length helper at the parent carries this bone's own rotation G[j], so the
+            # child lands exactly where the source puts it, however the pelvis / chest deform.
+            parent_node = add_node(f"{names[j]}_base", parent_node, np.zeros(3), G[:, j], None)
+        index_of[j] = add_node(names[j], parent_node, np.zeros(3) if p < 0 else bvh_off[j], Rb[:, j], j)
+        for c in kids[j]:
+            build(c, index_of[j])
+
+    build(0, -1)
+    N = len(node_name)
+    euler = np.zeros((T, N, 3))
+    from scipy.spatial.transform import Rotation
+
+    for n in range(N):
+        R = node_rot[n] if node_parent[n] < 0 else np.swapaxes(node_rot[node_parent[n]], -1, -2) @ node_rot[n]  # inv(R_parent) R
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # gimbal lock: angles stay valid, just not unique
+            euler[:, n] = Rotation.from_matrix(R).as_euler(EULER_ORDER, degrees=True)
+
+    node_kids = _children(node_parent)
+    axes = " ".join(f"{a}rotation" for a in EULER_ORDER)
+    lines = ["HIERARCHY"]
+
+    def emit(n, depth):
+        ind = "  " * depth
+        o = node_off[n] * scale
+        lines.append(f"{ind}{'ROOT' if node_parent[n] < 0 else 'JOINT'} {node_name[n]}")
+        lines.append(f"{ind}{{")
+        lines.append(f"{ind}  OFFSET {o[0]:.6f} {o[1]:.6f} {o[2]:.6f}")
+        lines.append(f"{ind}  CHANNELS 6 Xposition Yposition Zposition {axes}" if node_parent[n] < 0 else f"{ind}  CHANNELS 3 {axes}")
+        for c in node_kids[n]:
+            emit(c, depth + 1)
+        if not node_kids[n]:
+            j = node_joint[n]
+            e = np.asarray(skel.raw_offsets[j], float) * max(0.25 * lengths[j], 0.02) * scale
+            lines.extend([f"{ind}  End Site", f"{ind}  {{", f"{ind}    OFFSET {e[0]:.6f} {e[1]:.6f} {e[2]:.6f}", f"{ind}  }}"])
+        lines.append(f"{ind}}}")
+
+    emit(0, 0)
+    fps = float(fps if fps is not None else skel.fps)
+    lines += ["MOTION", f"Frames: {T}", f"Frame Time: {1.0 / fps:.8f}"]
+    root_xyz = pos[:, 0] * scale  # (T, 3)
+    # Nodes were numbered depth-first, which is the order of the channels in the file.
+    for t in range(T):
+        vals = [*root_xyz[t], *euler[t].ravel()]
+        lines.append(" ".join(f"{v:.6f}" for v in vals))
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
+    return {"path": str(path), "frames": T, "source": source, "residual_m": residual}
+
+
+def read_bvh(path: str | os.PathLike) -> BvhData:
+    """Parse a BVH file (any channel order; position channels on any joint)."""
+    path = Path(path)
+    if not path.is_file():
+        raise T2MLabError(f"BVH file {path} does not exist; check the path.")
+    tokens = path.read_text().split()
+    names: list[str] = []
+    parents: list[int] = []
+    offsets: list[np.ndarray] = []
+    channels: list[list[str]] = []
+    end_sites: dict[int, np.ndarray] = {}
+    stack: list[int] = []
+    i = 0
+    pending_end = False
+    try:
+        if tokens[0] != "HIERARCHY":
+            raise ValueError("missing HIERARCHY")
+        i = 1
+        while tokens[i] != "MOTION":
+            tok = tokens[i]
+            if tok in ("ROOT", "JOINT"):
+                names.append(tokens[i + 1])
+                parents.append(stack[-1] if stack else -1)
+                offsets.append(np.zeros(3))
+                channels.append([])
+                i += 2
+            elif tok == "End":
+                pending_end = True
+                i += 2  # "End Site"
+            elif tok == "{":
+                stack.append(-2 if pending_end else len(names) - 1)
+                i += 1
+            elif tok == "}":
+                stack.pop()
+                pending_end = False
+                i += 1
+            elif tok == "OFFSET":
+                vec = np.array([float(x) for x in tokens[i + 1 : i + 4]])
+                if stack[-1] == -2:
+                    end_sites[stack[-2]] = vec
+                else:
+                    offsets[stack[-1]] = vec
+                i += 4
+            elif tok == "CHANNELS":
+                n = int(tokens[i + 1])
+                channels[stack[-1]] = tokens[i + 2 : i + 2 + n]
+                i += 2 + n
+            else:
+                raise ValueError(f"unexpected token {tok!r}")
+        n_frames = int(tokens[i + 2])  # MOTION Frames: N Frame Time: dt
+        frame_time = float(tokens[i + 5])
+        n_ch = sum(len(c) for c in channels)
+        values = np.array([float(x) for x in tokens[i + 6 : i + 6 + n_frames * n_ch]])
+        frames = values.reshape(n_frames, n_ch)
+    except (IndexError, ValueError) as err:
+        raise T2MLabError(f"{path} is not a readable BVH file ({err}); re-export it.") from None
+    return BvhData(names, parents, np.array(offsets), channels, end_sites, frames, frame_time)
+
+
+def _axis_rotation(axis: str, degrees: np.ndarray) -> np.ndarray:
+    """Elementary rotations about X, Y or Z (right-handed). Shapes: degrees (T,) -> (T, 3, 3)"""
+    a = np.radians(degrees)
+    c, s = np.cos(a), np.sin(a)
+    R = np.zeros(a.shape + (3, 3))
+    i, j, k = {"X": (0, 1, 2), "Y": (1, 2, 0), "Z": (2, 0, 1)}[axis]
+    R[..., i, i] = 1.0
+    R[..., j, j], R[..., j, k], R[..., k, j], R[..., k, k] = c, -s, s, c
+    return R
+
+
+def bvh_forward_kinematics(bvh: BvhData) -> np.ndarray:
+    """World positions of every joint (End Sites excluded), in file units.
+
+    Written independently of the writer (explicit elementary rotations, composed in channel
+    order: ``R = R_first @ R_second @ R_third``), so a round trip tests both.
+
+    Shapes: -> (T, J, 3)
+    """
+    T, J = bvh.frames.shape[0], len(bvh.names)
+    pos = np.zeros((T, J, 3))
+    rot = np.zeros((T, J, 3, 3))
+    col = 0
+    for j in range(J):
+        R = np.tile(np.eye(3), (T, 1, 1))
+        trans = np.tile(bvh.offsets[j], (T, 1))
+        for name in bvh.channels[j]:
+            v = bvh.frames[:, col]
+            col += 1
+            if name.endswith("position"):
+                trans[:, "XYZ".index(name[0])] += v
+            else:
+                R = R @ _axis_rotation(name[0].upper(), v)
+        p = bvh.parents[j]
+        if p < 0:
+            pos[:, j], rot[:, j] = trans, R
+        else:
+            pos[:, j] = pos[:, p] + np.einsum("tij,tj->ti", rot[:, p], trans)
+            rot[:, j] = rot[:, p] @ R
+    return pos
+
+
+def bvh_to_joints(path: str | os.PathLike, *, scale: float = 1.0, skeleton: Any = "t2m") -> np.ndarray:
+    """Joint positions (T, J, 3) of a BVH file written by ``write_bvh``, in skeleton order.
+
+    ``scale`` is the one the file was written with (positions are divided by it).
+    """
+    from t2mlab.skeleton import get_skeleton
+
+    skel = get_skeleton(skeleton)
+    bvh = read_bvh(path)
+    pos = bvh_forward_kinematics(bvh) / scale  # (T, J_file, 3)
+    try:
+        idx = [bvh.names.index(n) for n in skel.joint_names]
+    except ValueError:
+        raise T2MLabError(f"{path} does not hold the {skel.name!r} joints ({', '.join(skel.joint_names[:3])}, ...); read it with read_bvh.") from None
+    return pos[:, idx]  # (T, J, 3)

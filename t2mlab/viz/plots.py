@@ -1,0 +1,302 @@
+"""The matplotlib figures the notebooks and the ablation report need.
+
+Every function returns a ``matplotlib.figure.Figure`` built without ``pyplot`` (no global
+state, works under the Agg backend, shows inline in Jupyter, saves with ``fig.savefig``):
+
+* ``plot_length_distribution``: text2length's predicted distribution for a caption (Sec. 3.2
+  of the paper; the official estimator has 50 classes, class k = k snippets = 4k frames)
+  against the empirical lengths of clips with that caption / of the dataset;
+* ``plot_length_histogram``: the dataset's motion-length histogram (frames and seconds);
+* ``plot_word_attention``: the generator's word attention (Sec. 3.3; official shape
+  (B, L_text, T)) as a words x time heatmap;
+* ``plot_loss_curves``: training losses from a run's CSV (any numeric columns; one panel
+  per ``stage`` when there is such a column);
+* ``plot_metric_bars``: a metric table (``t2mlab.eval.stats.summarize`` rows: variant,
+  metric, mean, ci95) as bars with 95% intervals, one panel per metric (Table 4);
+* ``plot_posterior_differences``: emcee posterior densities of ablation differences
+  (variant minus reference), with their 95% credible intervals and zero marked.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from t2mlab.errors import T2MLabError
+
+UNIT_LENGTH = 4  # frames per snippet code = per text2length class (official unit_length)
+NUM_LENGTH_CLASSES = 50  # official 200 // unit_length
+
+
+def _array(x: Any, name: str, ndim: int | None = None) -> np.ndarray:
+    if hasattr(x, "detach"):
+        x = x.detach().cpu().numpy()
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise T2MLabError(f"{name} must be numeric; got {type(x).__name__}.") from None
+    if ndim is not None and a.ndim != ndim:
+        raise T2MLabError(f"{name} must be a {ndim}-d array; got shape {a.shape}.")
+    if a.size == 0:
+        raise T2MLabError(f"{name} is empty; pass at least one value.")
+    if not np.isfinite(a).all():
+        raise T2MLabError(f"{name} contains NaN or inf; pass finite values.")
+    return a
+
+
+def _panels(n: int, max_cols: int = 3, size: tuple[float, float] = (4.2, 3.2)) -> tuple[Figure, list]:
+    cols = min(n, max_cols)
+    rows = math.ceil(n / cols)
+    fig = Figure(figsize=(size[0] * cols, size[1] * rows), layout="constrained")
+    axes = [fig.add_subplot(rows, cols, i + 1) for i in range(n)]
+    return fig, axes
+
+
+def plot_length_distribution(
+    probs: Any,
+    empirical_lengths: Any = None,
+    *,
+    caption: str | None = None,
+    unit_length: int = UNIT_LENGTH,
+    fps: float = 20.0,
+) -> Figure:
+    """text2length's p(length | caption) as bars, the empirical lengths as a step histogram.
+
+    ``probs`` is the softmax over the classes (class k = k * unit_length frames; logits are
+    softmaxed here if they do not sum to 1); ``empirical_lengths`` are frame counts, binned
+    into the same classes (``length // unit_length``) and shown as a probability per class.
+
+    Shapes: probs (K,) with K = 50 officially; empirical_lengths (N,)
+    """
+    p = _array(probs, "probs", ndim=1)
+    if p.min() < 0 or abs(p.sum() - 1.0) > 1e-3:
+        p = np.exp(p - p.max())
+        p /= p.sum()  # logits -> probabilities
+    K = len(p)
+    frames = np.arange(K) * unit_length  # (K,) class k = k snippets
+    fig = Figure(figsize=(7.0, 3.4), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    ax.bar(frames, p, width=unit_length * 0.9, align="edge", color="#4c72b0", alpha=0.8, label="text2length p(length | text)")
+    if empirical_lengths is not None:
+        lengths = _array(empirical_lengths, "empirical_lengths", ndim=1)
+        cls = np.clip(lengths // unit_length, 0, K - 1).astype(int)
+        emp = np.bincount(cls, minlength=K) / len(cls)  # (K,) probability per class
+        ax.step(np.append(frames, K * unit_length), np.append(emp, emp[-1]), where="post", color="#dd8452", lw=2, label=f"empirical (n={len(lengths)})")
+    mean = float((p * (frames + unit_length / 2)).sum())
+    ax.axvline(mean, color="#4c72b0", ls="--", lw=1, label=f"predicted mean {mean:.0f} frames ({mean / fps:.1f} s)")
+    ax.set_xlabel(f"motion length (frames; class = {unit_length} frames)")
+    ax.set_ylabel("probability")
+    ax.set_xlim(0, K * unit_length)
+    ax.set_title(f"length distribution: {caption!r}" if caption else "length distribution")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_length_histogram(lengths: Any, *, unit_length: int = UNIT_LENGTH, max_length: int = 200, fps: float = 20.0, title: str | None = None) -> Figure:
+    """Histogram of motion lengths (frames) in bins of ``unit_length``, with a seconds axis.
+
+    Shapes: lengths (N,)
+    """
+    lengths = _array(lengths, "lengths", ndim=1)
+    top = max(max_length, int(lengths.max()) + unit_length)
+    bins = np.arange(0, top + unit_length, unit_length)
+    fig = Figure(figsize=(7.0, 3.2), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    ax.hist(lengths, bins=bins, color="#55a868", edgecolor="white", linewidth=0.3)
+    ax.set_xlabel("motion length (frames)")
+    ax.set_ylabel("clips")
+    sec = ax.secondary_xaxis("top", functions=(lambda f: f / fps, lambda s: s * fps))
+    sec.set_xlabel("seconds")
+    ax.set_title(title or f"{len(lengths)} motions, median {np.median(lengths):.0f} frames")
+    return fig
+
+
+def plot_word_attention(weights: Any, words: Sequence[str], *, caption: str | None = None, time_unit: str = "snippet", unit_length: int = UNIT_LENGTH) -> Figure:
+    """Words x time heatmap of the generator's attention weights (each column sums to ~1).
+
+    ``weights`` is (L, T) (one caption of the official (B, L, T)); pass ``weights.T`` if you
+    have (T, L). ``time_unit="snippet"`` labels the x axis in snippets (4 frames each).
+
+    Shapes: weights (L, T), words (L,)
+    """
+    w = _array(weights, "weights", ndim=2)
+    words = [str(x) for x in words]
+    if w.shape[0] != len(words):
+        hint = " (it looks transposed: pass weights.T)" if w.shape[1] == len(words) else ""
+        raise T2MLabError(f"weights has {w.shape[0]} rows but there are {len(words)} words{hint}; pass (L, T) weights for L words.")
+    L, T = w.shape
+    fig = Figure(figsize=(max(5.0, min(14.0, 0.18 * T + 2.5)), max(2.5, 0.32 * L + 1.2)), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    im = ax.imshow(w, aspect="auto", cmap="viridis", interpolation="nearest", vmin=0.0)
+    ax.set_yticks(range(L), words)
+    ax.set_xlabel(f"time ({time_unit}s" + (f", {unit_length} frames each)" if time_unit == "snippet" else ")"))
+    ax.set_ylabel("word")
+    fig.colorbar(im, ax=ax, label="attention weight")
+    if caption:
+        ax.set_title(caption)
+    return fig
+
+
+def _read_csv(source: Any) -> tuple[list[str], list[dict]]:
+    if isinstance(source, (str, os.PathLike)):
+        path = Path(source)
+        if not path.is_file():
+            raise T2MLabError(f"loss CSV {path} does not exist; check the run folder.")
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            return list(reader.fieldnames or []), rows
+    if isinstance(source, Mapping):  # columns: name -> values
+        names = list(source)
+        n = len(next(iter(source.values()))) if names else 0
+        return names, [{k: source[k][i] for k in names} for i in range(n)]
+    rows = [dict(r) for r in source]
+    return (list(rows[0]) if rows else []), rows
+
+
+def _to_float(v: Any) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def plot_loss_curves(source: Any, *, x: str | None = None, columns: Sequence[str] | None = None, group: str = "stage", logy: bool = False) -> Figure:
+    """Training curves from a run's CSV: every numeric column against the step column.
+
+    ``source`` is a CSV path, a list of row dicts, or a dict of columns. ``x`` defaults to
+    the first of step / iteration / iter / epoch present (else the row number); every other
+    column that holds numbers is a curve (or only ``columns``). With a ``group`` column
+    (default "stage"), each group gets its own panel. Blank cells are skipped.
+    """
+    names, rows = _read_csv(source)
+    if not rows:
+        raise T2MLabError("the loss table has no rows; train for at least one logging step first.")
+    if x is None:
+        x = next((c for c in ("step", "iteration", "iter", "epoch", "global_step") if c in names), None)
+    elif x not in names:
+        raise T2MLabError(f"column {x!r} is not in the loss table; use one of {', '.join(names)}.")
+    groups = [None]
+    if group in names:
+        groups = list(dict.fromkeys(str(r[group]) for r in rows))
+    candidates = [c for c in names if c not in (x, group)] if columns is None else list(columns)
+    for c in candidates:
+        if c not in names:
+            raise T2MLabError(f"column {c!r} is not in the loss table; use one of {', '.join(names)}.")
+    numeric = [c for c in candidates if any(math.isfinite(_to_float(r.get(c))) for r in rows)]
+    if not numeric:
+        raise T2MLabError(f"no numeric columns to plot among {', '.join(candidates)}; check the CSV.")
+    fig, axes = _panels(len(groups))
+    for ax, g in zip(axes, groups):
+        sub = rows if g is None else [r for r in rows if str(r[group]) == g]
+        xs_all = np.array([_to_float(r[x]) for r in sub]) if x else np.arange(len(sub), dtype=float)
+        for c in numeric:
+            ys = np.array([_to_float(r.get(c)) for r in sub])
+            keep = np.isfinite(ys) & np.isfinite(xs_all)
+            if logy:
+                keep &= ys > 0
+            if keep.any():
+                ax.plot(xs_all[keep], ys[keep], label=c, lw=1.2)
+        if logy:
+            ax.set_yscale("log")
+        ax.set_xlabel(x or "row")
+        ax.set_ylabel("value")
+        ax.set_title(f"{group} {g}" if g is not None else "training curves")
+        if ax.lines:
+            ax.legend(fontsize=7)
+    return fig
+
+
+def plot_metric_bars(table: Any, *, metrics: Sequence[str] | None = None, variants: Sequence[str] | None = None, reference: str | None = "full") -> Figure:
+    """Bars of each variant's mean with its 95% interval, one panel per metric (Table 4).
+
+    ``table`` is rows with keys variant, metric, mean and ci95 (or ci: the half-width; None
+    means no interval), as ``t2mlab.eval.stats.summarize`` returns, or a CSV path of them.
+    The ``reference`` variant's mean is drawn as a dashed line across its panel.
+    """
+    if isinstance(table, (str, os.PathLike)):
+        _, table = _read_csv(table)
+    rows = [dict(r) for r in table]
+    if not rows:
+        raise T2MLabError("the metric table is empty; run the evaluation or pass summarize(records).")
+    for key in ("variant", "metric", "mean"):
+        if key not in rows[0]:
+            raise T2MLabError(f"metric rows need the key {key!r} (variant, metric, mean, ci95); got {', '.join(rows[0])}.")
+    metrics = list(dict.fromkeys(r["metric"] for r in rows)) if metrics is None else list(metrics)
+    variants = list(dict.fromkeys(r["variant"] for r in rows)) if variants is None else list(variants)
+    fig, axes = _panels(len(metrics), max_cols=3, size=(max(3.2, 0.55 * len(variants) + 1.6), 3.2))
+    colours = [f"C{i % 10}" for i in range(len(variants))]
+    for ax, metric in zip(axes, metrics):
+        cells = {r["variant"]: r for r in rows if r["metric"] == metric}
+        means = np.array([_to_float(cells[v]["mean"]) if v in cells else math.nan for v in variants])
+        cis = np.array([_to_float(cells[v].get("ci95", cells[v].get("ci"))) if v in cells else math.nan for v in variants])
+        pos = np.arange(len(variants))
+        ax.bar(pos, np.nan_to_num(means), color=colours, yerr=np.where(np.isfinite(cis), cis, 0.0), capsize=3, error_kw={"lw": 1})
+        if reference in cells:
+            ax.axhline(_to_float(cells[reference]["mean"]), color="k", ls="--", lw=0.8)
+        ax.set_xticks(pos, variants, rotation=30, ha="right", fontsize=8)
+        ax.set_title(metric)
+        finite = means[np.isfinite(means)]
+        if finite.size and finite.min() > 0:  # zoom on the differences, as the paper's table reads
+            lo = float(np.nanmin(means - np.nan_to_num(cis)))
+            hi = float(np.nanmax(means + np.nan_to_num(cis)))
+            pad = 0.15 * (hi - lo) if hi > lo else 0.1 * abs(hi) + 1e-9
+            ax.set_ylim(max(0.0, lo - pad), hi + pad)
+    fig.suptitle("mean and 95% interval per variant")
+    return fig
+
+
+def _hdi_free_interval(samples: np.ndarray, mass: float) -> tuple[float, float]:
+    lo = (1.0 - mass) / 2.0
+    return float(np.quantile(samples, lo)), float(np.quantile(samples, 1.0 - lo))
+
+
+def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, reference: str = "full", mass: float = 0.95) -> Figure:
+    """Posterior densities of (variant - reference) for each ablation variant.
+
+    ``posteriors`` is ``{variant: samples}`` (1-d arrays of posterior draws of the
+    difference) or a list of ``t2mlab.eval.stats.Comparison`` objects / their ``to_dict()``
+    (using ``delta_samples``; one panel per metric). Each curve is a Gaussian KDE with its
+    central ``mass`` credible interval shaded; zero (no difference) is a vertical line.
+    """
+    from scipy.stats import gaussian_kde
+
+    panels: dict[str, dict[str, np.ndarray]] = {}
+    if isinstance(posteriors, Mapping):
+        panels[metric or "difference"] = {str(k): _array(v, f"posteriors[{k!r}]", ndim=1) for k, v in posteriors.items()}
+    else:
+        for item in posteriors:
+            d = item.to_dict() if hasattr(item, "to_dict") else dict(item)
+            if "delta_samples" not in d or not len(d["delta_samples"]):
+                raise T2MLabError("a comparison has no delta_samples; rerun it with max_saved_samples > 0.")
+            reference = d.get("reference", reference)
+            panels.setdefault(str(d.get("metric", metric or "difference")), {})[str(d["variant"])] = _array(d["delta_samples"], "delta_samples", ndim=1)
+    if not panels or not any(panels.values()):
+        raise T2MLabError("no posterior samples given; pass {variant: samples} or a list of comparisons.")
+    fig, axes = _panels(len(panels), max_cols=2, size=(5.2, 3.4))
+    for ax, (name, by_variant) in zip(axes, panels.items()):
+        for i, (variant, s) in enumerate(by_variant.items()):
+            colour = f"C{i % 10}"
+            lo, hi = _hdi_free_interval(s, mass)
+            span = max(float(s.max() - s.min()), 1e-12)
+            grid = np.linspace(s.min() - 0.1 * span, s.max() + 0.1 * span, 256)
+            if np.std(s) > 0 and len(s) > 1:
+                dens = gaussian_kde(s)(grid)
+            else:
+                dens = np.where(np.abs(grid - s.mean()) <= span / 256, 1.0, 0.0)
+            ax.plot(grid, dens, color=colour, label=f"{variant}: {100 * mass:.0f}% [{lo:.3g}, {hi:.3g}]")
+            inside = (grid >= lo) & (grid <= hi)
+            ax.fill_between(grid[inside], dens[inside], color=colour, alpha=0.2)
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_xlabel(f"{name}: variant - {reference}")
+        ax.set_ylabel("posterior density")
+        ax.set_title(name)
+        ax.legend(fontsize=7)
+    return fig

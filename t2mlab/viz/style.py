@@ -1,0 +1,108 @@
+"""Shared look of every skeleton picture: which joints are bones, and their colours.
+
+Both renderers (``raster`` and ``render3d``) colour a bone by the body part of its child
+joint (``Skeleton.body_part``: spine, left/right leg, left/right arm), so the left side is
+always blue and the right side red, legs a shade darker than arms, as in most motion
+papers' stick figures. Nothing here is from the paper; it is presentation only.
+
+It also holds the boundary checks for a motion handed to a picture function: an array of
+joints (T, J, 3) or (J, 3), or HumanML3D features (T, D), which are decoded to joints
+with ``t2mlab.representation.features_to_joints``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from t2mlab.errors import T2MLabError
+
+# RGB, 0..255. Left = blues, right = reds/oranges, spine = dark grey.
+PART_COLOURS: dict[str, tuple[int, int, int]] = {
+    "spine": (70, 70, 70),
+    "left_leg": (31, 100, 180),
+    "left_arm": (60, 160, 220),
+    "right_leg": (200, 40, 40),
+    "right_arm": (240, 130, 30),
+}
+GROUND_COLOUR = (200, 200, 200)
+TRAJECTORY_COLOUR = (120, 120, 120)
+
+
+def resolve_skeleton(skeleton: Any = None, num_joints: int | None = None):
+    """A ``Skeleton`` from a name, a Skeleton, or ``None`` (guessed from the joint count)."""
+    from t2mlab.skeleton import get_skeleton
+
+    if skeleton is None:
+        if num_joints == 21:
+            return get_skeleton("kit")
+        return get_skeleton("t2m")
+    if isinstance(skeleton, str):
+        return get_skeleton(skeleton)
+    return skeleton  # a Skeleton, or any object with parents / bones / body_part (tests)
+
+
+def skeleton_bones(skel) -> list[tuple[int, int]]:
+    """``(parent, child)`` pairs, from ``skel.bones`` or else from ``skel.parents``."""
+    bones = getattr(skel, "bones", None)
+    if bones is not None:
+        return [tuple(b) for b in bones]
+    return [(int(p), j) for j, p in enumerate(skel.parents) if p >= 0]
+
+
+def joint_colours(skel) -> np.ndarray:
+    """One RGB colour per joint, by body part. Shapes: -> (J, 3) uint8"""
+    n = len(skel.parents)
+    parts = [skel.body_part(j) if hasattr(skel, "body_part") else "spine" for j in range(n)]
+    return np.array([PART_COLOURS.get(p, PART_COLOURS["spine"]) for p in parts], dtype=np.uint8)  # (J, 3)
+
+
+def bone_colours(skel) -> np.ndarray:
+    """One RGB colour per bone of ``skeleton_bones`` (the child joint's part). Shapes: -> (n_bones, 3)"""
+    jc = joint_colours(skel)
+    return np.array([jc[c] for _, c in skeleton_bones(skel)], dtype=np.uint8)
+
+
+def as_joints(motion: Any, skeleton: Any = None, *, what: str = "motion", allow_frame: bool = False) -> np.ndarray:
+    """Joint positions (T, J, 3) float64 from joints or HumanML3D features, checked.
+
+    Accepts (T, J, 3) joints, (J, 3) one frame when ``allow_frame`` (returned as (1, J, 3)),
+    or (T, D) features with D = 263 (t2m) or 251 (kit), decoded by
+    ``t2mlab.representation.features_to_joints``.
+
+    Shapes: motion (T, J, 3) | (T, D) | (J, 3) -> (T, J, 3)
+    """
+    if hasattr(motion, "detach"):  # a torch tensor
+        motion = motion.detach().cpu().numpy()
+    try:
+        arr = np.asarray(motion, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise T2MLabError(f"{what} must be a numeric array of joints (T, J, 3) or features (T, 263); got {type(motion).__name__}.") from None
+    if arr.ndim == 2 and arr.shape[1] in (263, 251):
+        name = "t2m" if arr.shape[1] == 263 else "kit"
+        if skeleton is None:
+            skeleton = name
+        if arr.shape[0] < 2:
+            raise T2MLabError(f"{what} has {arr.shape[0]} feature frame(s); pass at least 2 frames of features (T, {arr.shape[1]}).")
+        if not np.isfinite(arr).all():
+            raise T2MLabError(f"{what} contains NaN or inf; pass finite features.")
+        from t2mlab.representation import features_to_joints
+
+        arr = np.asarray(features_to_joints(arr.astype(np.float32), skeleton=skeleton), dtype=np.float64)  # (T, J, 3)
+    elif arr.ndim == 2 and arr.shape[1] == 3 and allow_frame:
+        arr = arr[None]  # (1, J, 3)
+    if arr.ndim != 3 or arr.shape[-1] != 3 or (arr.shape[1] not in (21, 22) and skeleton is None):
+        raise T2MLabError(
+            f"{what} must be joints (T, 22, 3) / (T, 21, 3) or features (T, 263) / (T, 251); got shape {arr.shape}."
+        )
+    if arr.shape[0] == 0:
+        raise T2MLabError(f"{what} has no frames; pass at least one frame.")
+    if not np.isfinite(arr).all():
+        raise T2MLabError(f"{what} contains NaN or inf; pass finite joint positions.")
+    skel = resolve_skeleton(skeleton, arr.shape[1])
+    if arr.shape[1] != len(skel.parents):
+        raise T2MLabError(
+            f"{what} has {arr.shape[1]} joints but skeleton {getattr(skel, 'name', '?')!r} has {len(skel.parents)}; pass the matching skeleton."
+        )
+    return arr

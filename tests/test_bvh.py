@@ -1,0 +1,120 @@
+"""BVH export: write, read back with the independent reader, run its FK, compare positions."""
+
+import numpy as np
+import pytest
+
+from t2mlab.errors import T2MLabError
+from t2mlab.representation import features_to_joints_from_rotations
+from t2mlab.skeleton import forward_kinematics, get_skeleton
+from t2mlab.viz.bvh import _global_rotations_from_features, bvh_forward_kinematics, bvh_to_joints, read_bvh, write_bvh
+
+SKEL = get_skeleton("t2m")
+
+
+def _random_motion(rng, T=30, rigid=True) -> np.ndarray:
+    """Joints from FK (anatomical tree) of smooth random local rotations on the target skeleton.
+
+    ``rigid`` keeps the pelvis and chest rigid (identity locals for the children of the two
+    multi-child joints), as in real SMPL-derived data. Shapes: -> (T, 22, 3)
+    """
+    axis = rng.normal(size=(22, 3))
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = 0.6 * np.sin(np.linspace(0, 2 * np.pi, T)[:, None] + rng.uniform(0, 6, size=22))  # (T, 22)
+    quat = np.concatenate([np.cos(angle / 2)[..., None], np.sin(angle / 2)[..., None] * axis], -1)  # (T, 22, 4)
+    if rigid:
+        quat[:, [1, 2, 3, 12, 13, 14]] = [1.0, 0.0, 0.0, 0.0]
+    root = np.stack([np.linspace(0, 2, T), 0.95 + 0.05 * np.sin(np.linspace(0, 6, T)), np.zeros(T)], -1)
+    return forward_kinematics(quat, root, None, SKEL, official_chains=False)
+
+
+def test_rot6d_positions_are_the_official_recover_from_rot(hml3d_fixture):
+    feats = np.load(hml3d_fixture / "new_joint_vecs_012314.npy").astype(np.float64)
+    _, pos = _global_rotations_from_features(feats, SKEL, np.asarray(SKEL.tgt_offsets, float))
+    np.testing.assert_allclose(pos, features_to_joints_from_rotations(feats), atol=1e-9)
+
+
+def test_round_trip_from_rotation_features_is_under_a_hundredth_of_a_millimetre(hml3d_fixture, tmp_path):
+    feats = np.load(hml3d_fixture / "new_joint_vecs_012314.npy")
+    joints = np.load(hml3d_fixture / "new_joints_012314.npy")
+    info = write_bvh(feats, tmp_path / "clip.bvh")
+    assert info["source"] == "rot6d" and info["frames"] == 170
+    back = bvh_to_joints(tmp_path / "clip.bvh")
+    err = np.linalg.norm(back - joints, axis=-1).max()
+    assert err < 1e-5, f"round trip error {err} m"  # measured 2.3e-6 m (6-decimal file + float32 data)
+
+
+def test_round_trip_from_joints_by_ik_in_centimetres(hml3d_fixture, tmp_path):
+    joints = np.load(hml3d_fixture / "new_joints_012314.npy")
+    info = write_bvh(joints, tmp_path / "clip.bvh", scale=100.0)
+    assert info["source"] == "ik" and info["residual_m"] < 1e-5  # real clips have a rigid pelvis/chest
+    back = bvh_to_joints(tmp_path / "clip.bvh", scale=100.0)
+    assert np.linalg.norm(back - joints, axis=-1).max() < 1e-5
+
+
+def test_round_trip_of_a_synthetic_rigid_motion_is_exact(rng, tmp_path):
+    joints = _random_motion(rng, rigid=True)
+    write_bvh(joints, tmp_path / "m.bvh")
+    assert np.abs(bvh_to_joints(tmp_path / "m.bvh") - joints).max() < 5e-6
+
+
+def test_non_rigid_pelvis_error_is_bounded_by_the_reported_residual(rng, tmp_path):
+    joints = _random_motion(rng, rigid=False)
+    info = write_bvh(joints, tmp_path / "m.bvh")
+    err = np.linalg.norm(bvh_to_joints(tmp_path / "m.bvh") - joints, axis=-1).max()
+    assert info["residual_m"] > 1e-3  # the limit is real and reported ...
+    assert err <= 2 * info["residual_m"] + 1e-5  # ... and bounds the error (two rigid fits on an arm's path)
+
+
+def test_file_has_the_skeleton_tree_and_frame_time(hml3d_fixture, tmp_path):
+    write_bvh(np.load(hml3d_fixture / "new_joints_012314.npy"), tmp_path / "c.bvh")
+    bvh = read_bvh(tmp_path / "c.bvh")
+    assert bvh.names[0] == "pelvis" and sorted(bvh.names) == sorted(SKEL.joint_names)
+    for j, name in enumerate(bvh.names):
+        p = bvh.parents[j]
+        assert (SKEL.parents[SKEL.joint_index(name)] == -1) if p < 0 else (SKEL.joint_index(bvh.names[p]) == SKEL.parents[SKEL.joint_index(name)])
+    assert bvh.fps == pytest.approx(20.0)
+    assert len(bvh.end_sites) == 5  # feet, head, wrists
+    # Single-child joints keep the target offsets exactly (6-decimal file).
+    knee = bvh.names.index("left_knee")
+    np.testing.assert_allclose(bvh.offsets[knee], SKEL.tgt_offsets[4], atol=1e-6)
+
+
+def test_reader_fk_on_a_hand_written_file(tmp_path):
+    text = """HIERARCHY
+ROOT a
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT b
+  {
+    OFFSET 0 1 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 1 0
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.05
+0 0 0 90 0 0 0 0 0
+1 2 3 0 90 0 0 0 0
+"""
+    (tmp_path / "t.bvh").write_text(text)
+    pos = bvh_forward_kinematics(read_bvh(tmp_path / "t.bvh"))
+    # +90 deg about Z turns +Y to -X; +90 deg about X turns +Y to +Z.
+    np.testing.assert_allclose(pos[0], [[0, 0, 0], [-1, 0, 0]], atol=1e-12)
+    np.testing.assert_allclose(pos[1], [[1, 2, 3], [1, 2, 4]], atol=1e-12)
+
+
+def test_bad_inputs_raise_one_clear_error(tmp_path):
+    with pytest.raises(T2MLabError, match=r"\(T, 263\) or joints"):
+        write_bvh(np.zeros((10, 5)), tmp_path / "x.bvh")
+    with pytest.raises(T2MLabError, match=r"\.bvh"):
+        write_bvh(np.zeros((3, 22, 3)) + np.arange(22)[:, None], tmp_path / "x.txt")
+    with pytest.raises(T2MLabError, match="rot6d"):
+        write_bvh(np.zeros((3, 22, 3)), tmp_path / "x.bvh", source="rot6d")
+    (tmp_path / "bad.bvh").write_text("HIERARCHY\nROOT a\n{\nOFFSET 0 0\n")
+    with pytest.raises(T2MLabError, match="not a readable BVH"):
+        read_bvh(tmp_path / "bad.bvh")

@@ -1,0 +1,119 @@
+"""Run configuration: presets, dotted overrides with type checks, JSON round trip, hash."""
+
+import json
+
+import pytest
+
+from t2mlab.config import (PRESETS, RunConfig, apply_overrides, config_hash, from_json, preset,
+                           resolve_device, to_json, valid_keys)
+from t2mlab.errors import T2MLabError
+
+
+def test_paper_preset_carries_the_official_defaults():
+    cfg = preset("paper")
+    assert cfg == RunConfig(preset="paper")
+    assert (cfg.vae.text_hidden, cfg.vae.att_dim, cfg.vae.z_dim, cfg.vae.dec_hidden) == (512, 512, 128, 1024)
+    assert (cfg.vae.lambda_kld, cfg.vae.lr, cfg.vae.dec_lr_scale, cfg.vae.tf_ratio) == (0.01, 2e-4, 0.1, 0.4)
+    assert (cfg.vae.curriculum_start, cfg.vae.curriculum_end, cfg.vae.patience) == (10, 49, 3)
+    assert (cfg.autoencoder.window, cfg.autoencoder.lambda_sparsity, cfg.autoencoder.latent) == (24, 0.001, 512)
+    assert cfg.data.dim_pose == 263 and cfg.data.effective_feat_bias == 25.0
+    assert cfg.evaluator.margin == 10.0 and cfg.generate.min_mov_length == 10
+    assert all([cfg.vae.snippets, cfg.vae.attention, cfg.vae.tta_encoding, cfg.text.pos_tags,
+                cfg.generate.length_estimator, cfg.vae.attention_mask, cfg.text.official_flip])
+
+
+def test_presets_only_change_sizes_and_budgets_not_switches():
+    smoke, lab, paper = (preset(p) for p in PRESETS)
+    assert smoke.vae.dec_hidden < lab.vae.dec_hidden < paper.vae.dec_hidden
+    for cfg in (smoke, lab):
+        assert cfg.vae.snippets == cfg.vae.attention == cfg.vae.tta_encoding == cfg.text.pos_tags is True
+        assert cfg.train.vae_max_steps > 0  # bounded time
+    with pytest.raises(T2MLabError, match="unknown preset"):
+        preset("huge")
+
+
+def test_dotted_overrides_parse_by_field_type():
+    cfg = apply_overrides(preset("smoke"), ["vae.z_dim=64", "vae.attention=false",
+                                            "vae.lambda_kld=5e-3", "text.vectors=glove:/tmp/g.txt",
+                                            "text.pos_tags=0", "train.device=cpu"])
+    assert cfg.vae.z_dim == 64 and cfg.vae.attention is False and cfg.vae.lambda_kld == 0.005
+    assert cfg.text.vectors == "glove:/tmp/g.txt" and cfg.text.pos_tags is False
+    assert preset("smoke").vae.z_dim == 4  # frozen: the original is unchanged
+
+
+def test_unknown_key_error_names_the_key_and_lists_valid_ones():
+    with pytest.raises(T2MLabError) as err:
+        apply_overrides(preset("smoke"), ["vae.zdim=3"])
+    msg = str(err.value)
+    assert "'vae.zdim'" in msg and "vae.z_dim" in msg and "vae.attention" in msg
+    with pytest.raises(T2MLabError, match="valid sections"):
+        apply_overrides(preset("smoke"), ["model.z_dim=3"])
+    with pytest.raises(T2MLabError, match="section.key=value"):
+        apply_overrides(preset("smoke"), ["vae.z_dim"])
+
+
+@pytest.mark.parametrize("item", ["vae.z_dim=3.5", "vae.z_dim=abc", "vae.attention=maybe",
+                                  "vae.lambda_kld=big", "vae.z_dim=true"])
+def test_wrong_type_error_names_the_key(item):
+    with pytest.raises(T2MLabError, match=item.split("=")[0].replace(".", r"\.")):
+        apply_overrides(preset("smoke"), [item])
+
+
+@pytest.mark.parametrize("item", ["vae.tf_ratio=1.5", "vae.z_dim=0", "data.dataset=amass",
+                                  "text.vectors=word2vec", "train.device=tpu",
+                                  "vae.curriculum_start=60", "data.unit_length=2"])
+def test_invalid_values_are_rejected(item):
+    with pytest.raises(T2MLabError):
+        apply_overrides(preset("smoke"), [item])
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_json_round_trip_is_exact_and_hash_stable(name):
+    cfg = preset(name, ["vae.attention=false"])
+    again = from_json(to_json(cfg))
+    assert again == cfg
+    assert config_hash(again) == config_hash(cfg)
+    assert config_hash(cfg) != config_hash(preset(name))
+    assert len(config_hash(cfg)) == 12
+
+
+def test_hash_is_a_fixed_function_of_the_values():
+    # the hash must not depend on the process (no id(), no set ordering)
+    assert config_hash(preset("paper")) == config_hash(RunConfig())
+
+
+def test_json_with_unknown_or_mistyped_key_is_a_clear_error():
+    raw = json.loads(to_json(preset("smoke")))
+    raw["vae"]["zz"] = 1
+    with pytest.raises(T2MLabError, match="vae.zz"):
+        from_json(json.dumps(raw))
+    raw = json.loads(to_json(preset("smoke")))
+    raw["vae"]["z_dim"] = "sixty"
+    with pytest.raises(T2MLabError, match="vae.z_dim"):
+        from_json(json.dumps(raw))
+    raw = json.loads(to_json(preset("smoke")))
+    raw["extra"] = {}
+    with pytest.raises(T2MLabError, match="extra"):
+        from_json(json.dumps(raw))
+    with pytest.raises(T2MLabError, match="not valid JSON"):
+        from_json("{nope")
+
+
+def test_partial_json_fills_defaults():
+    cfg = from_json('{"preset": "paper", "vae": {"z_dim": 64}}')
+    assert cfg.vae.z_dim == 64 and cfg.vae.dec_hidden == 1024
+
+
+def test_valid_keys_cover_the_four_ablation_switches():
+    keys = set(valid_keys())
+    assert {"vae.snippets", "vae.attention", "text.pos_tags", "vae.tta_encoding",
+            "generate.length_estimator"} <= keys
+
+
+def test_device_auto_resolves_to_an_available_device():
+    import torch
+
+    assert resolve_device(preset("smoke")) == ("cuda" if torch.cuda.is_available() else "cpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(T2MLabError, match="CUDA"):
+            resolve_device(preset("smoke", ["train.device=cuda"]))

@@ -1,0 +1,216 @@
+"""`t2mlab data check`: every injected problem is reported with its file; a clean folder passes."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from t2mlab.data import Caption, check_dataset, cli_data_check, format_report, make_splits, write_dataset
+
+WALK = Caption("a man walks forward.", ("a/DET", "man/NOUN", "walk/VERB", "forward/ADV"))
+WAVE = Caption("he waves.", ("he/PRON", "wave/VERB"), 0.5, 2.5)
+BASE = ["000000", "000001", "000002", "000003"]
+LENGTHS = {"000000": 40, "000001": 60, "000002": 80, "000003": 250}
+
+
+def write_clean(root: Path) -> Path:
+    rng = np.random.default_rng(0)
+    ids = BASE + [f"M{i}" for i in BASE]
+    lengths = {i: LENGTHS[i.lstrip("M")] for i in ids}
+    features = {i: rng.normal(size=(t, 263)).astype(np.float32) for i, t in lengths.items()}
+    joints = {i: rng.normal(size=(t, 22, 3)).astype(np.float32) for i, t in lengths.items()}
+    texts = {i: [WALK, WAVE] for i in ids}
+    write_dataset(root, features=features, joints=joints, texts=texts, splits=make_splits(BASE, 0, (0.5, 0.25, 0.25)))
+    return root
+
+
+@pytest.fixture()
+def clean(tmp_path) -> Path:
+    return write_clean(tmp_path / "ds")
+
+
+def test_a_clean_folder_passes_with_a_correct_summary(clean):
+    report = check_dataset(clean)
+    assert report.ok and report.problems == [] and report.warnings == []
+    s = report.summary
+    assert s["split_counts"] == {"train": 4, "val": 2, "test": 2, "train_val": 6, "all": 8}
+    assert (s["motions"], s["mirrored_motions"], s["captions"], s["subclip_captions"]) == (8, 4, 16, 8)
+    assert (s["frames_min"], s["frames_median"], s["frames_max"]) == (40, 70.0, 250)
+    assert s["total_minutes"] == pytest.approx(2 * (40 + 60 + 80 + 250) / 20 / 60)
+    assert s["motions_outside_40_to_199_frames"] == 2
+    assert s["vocabulary_size"] == 6  # a man walk forward he wave
+    assert s["pos_counts"] == {"VERB": 16, "ADV": 8, "DET": 8, "NOUN": 8, "PRON": 8}
+    out = io.StringIO()
+    assert cli_data_check(clean, stream=out) == 0
+    assert "OK: no problems found" in out.getvalue()
+
+
+def _replace_line(path: Path, old: str, new: str) -> None:
+    path.write_text(path.read_text().replace(old, new, 1))
+
+
+def _save(path: Path, array) -> None:
+    np.save(path, np.asarray(array))
+
+
+def _nan(root):
+    x = np.load(root / "new_joint_vecs/000001.npy")
+    x[3, 7] = np.nan
+    _save(root / "new_joint_vecs/000001.npy", x)
+
+
+def _inf(root):
+    x = np.load(root / "new_joint_vecs/000001.npy")
+    x[0, 0] = np.inf
+    _save(root / "new_joint_vecs/000001.npy", x)
+
+
+def _truncate(root):
+    path = root / "new_joint_vecs/000002.npy"
+    path.write_bytes(path.read_bytes()[:500])
+
+
+def _bad_joints(root):
+    _save(root / "new_joints/000001.npy", np.zeros((60, 21, 3), np.float32))
+
+
+# (injection, expected file, fragment of the message)
+INJECTIONS = {
+    "missing features file": (lambda r: (r / "new_joint_vecs/000001.npy").unlink(), "", "has no new_joint_vecs/000001.npy"),
+    "truncated npy": (_truncate, "new_joint_vecs/000002.npy", "corrupt"),
+    "garbage npy": (lambda r: (r / "new_joint_vecs/M000002.npy").write_bytes(b"\x00garbage" * 40),
+                    "new_joint_vecs/M000002.npy", "no NUMPY header"),
+    "nan": (_nan, "new_joint_vecs/000001.npy", "1 NaN"),
+    "inf": (_inf, "new_joint_vecs/000001.npy", "1 inf"),
+    "wrong feature size": (lambda r: _save(r / "new_joint_vecs/000001.npy", np.zeros((60, 262), np.float32)),
+                           "new_joint_vecs/000001.npy", "not (T, 263)"),
+    "empty motion": (lambda r: _save(r / "new_joint_vecs/000001.npy", np.zeros((0, 263), np.float32)),
+                     "new_joint_vecs/000001.npy", "empty motion"),
+    "integer features": (lambda r: _save(r / "new_joint_vecs/000001.npy", np.zeros((60, 263), np.int64)),
+                         "new_joint_vecs/000001.npy", "not floating point"),
+    "wrong joints shape": (_bad_joints, "new_joints/000001.npy", "not (T, 22, 3)"),
+    "joints frame count": (lambda r: _save(r / "new_joints/000001.npy", np.zeros((59, 22, 3), np.float32)),
+                           "new_joints/000001.npy", "59 frames but its features have 60"),
+    "empty caption": (lambda r: _replace_line(r / "texts/000001.txt", "a man walks forward.#", "#"),
+                      "texts/000001.txt:1", "empty caption text"),
+    "empty tokens": (lambda r: _replace_line(r / "texts/000001.txt", "#a/DET man/NOUN walk/VERB forward/ADV#", "##"),
+                     "texts/000001.txt:1", "empty token list"),
+    "token without tag": (lambda r: _replace_line(r / "texts/000001.txt", "man/NOUN", "man"),
+                          "texts/000001.txt:1", "word/POS"),
+    "unknown tag": (lambda r: _replace_line(r / "texts/000001.txt", "man/NOUN", "man/NOUNISH"),
+                    "texts/000001.txt:1", "unknown POS tag 'NOUNISH'"),
+    "end before start": (lambda r: _replace_line(r / "texts/000001.txt", "#0.5#2.5", "#2.5#0.5"),
+                         "texts/000001.txt:2", "not after its start"),
+    "start past the motion": (lambda r: _replace_line(r / "texts/000001.txt", "#0.5#2.5", "#9.0#12.0"),
+                              "texts/000001.txt:2", "past the motion's 60 frames"),
+    "negative start": (lambda r: _replace_line(r / "texts/000001.txt", "#0.5#2.5", "#-0.5#2.5"),
+                       "texts/000001.txt:2", ">= 0"),
+    "bad field count": (lambda r: _replace_line(r / "texts/000001.txt", "#0.5#2.5", "#0.5"),
+                        "texts/000001.txt:2", "fields"),
+    "blank line": (lambda r: _replace_line(r / "texts/000001.txt", "\n", "\n\n"), "texts/000001.txt:2", "blank line"),
+    "no captions": (lambda r: (r / "texts/000001.txt").write_text(""), "texts/000001.txt", "no captions"),
+    "missing texts": (lambda r: (r / "texts/000001.txt").unlink(), "texts/000001.txt", "missing caption file"),
+    "not utf8": (lambda r: (r / "texts/000001.txt").write_bytes(b"\xff\xfe caption"), "texts/000001.txt", "UTF-8"),
+    "file in no split": (lambda r: _save(r / "new_joint_vecs/000009.npy", np.zeros((50, 263), np.float32)),
+                         "new_joint_vecs/000009.npy", "in no split"),
+    "missing split file": (lambda r: (r / "val.txt").unlink(), "val.txt", "missing"),
+    "split leakage": (lambda r: (r / "test.txt").write_text((r / "test.txt").read_text() + "000000\n"),
+                      "test.txt", "is also in"),
+    "mean missing": (lambda r: (r / "Mean.npy").unlink(), "Mean.npy", "missing"),
+    "std wrong shape": (lambda r: _save(r / "Std.npy", np.ones(251, np.float32)), "Std.npy", "is not (263,)"),
+    "std zero": (lambda r: _save(r / "Std.npy", np.zeros(263, np.float32)), "Std.npy", "zero or negative std"),
+    "std corrupt": (lambda r: (r / "Std.npy").write_bytes(b"not an npy"), "Std.npy", "no NUMPY header"),
+    "std truncated": (lambda r: (r / "Std.npy").write_bytes((r / "Std.npy").read_bytes()[:200]), "Std.npy", "corrupt"),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(INJECTIONS))
+def test_each_injected_problem_is_reported_with_its_file(kind, clean):
+    inject, file, fragment = INJECTIONS[kind]
+    inject(clean)
+    report = check_dataset(clean)
+    assert not report.ok
+    hits = [p for p in report.problems if fragment in p.message and (not file or p.file == file)]
+    assert hits, f"{kind}: expected a problem on {file!r} mentioning {fragment!r}, got {report.problems}"
+    assert cli_data_check(clean, stream=io.StringIO()) == 1
+
+
+def test_every_problem_is_reported_not_only_the_first(clean, tmp_path):
+    chosen = ["truncated npy", "nan", "wrong joints shape", "unknown tag", "end before start", "file in no split",
+              "std zero", "garbage npy"]
+    for kind in chosen:
+        INJECTIONS[kind][0](clean)
+    report = check_dataset(clean)
+    for kind in chosen:
+        _, file, fragment = INJECTIONS[kind]
+        assert any(p.file == file and fragment in p.message for p in report.problems), kind
+    # plus one consequence of the "file in no split" injection: that new motion has no captions
+    assert ("texts/000009.txt", "missing caption file for an existing motion") in report.problems
+    assert len(report.problems) == len(chosen) + 1
+    text = format_report(report)
+    assert f"FAILED: {len(chosen) + 1} problems found" in text
+    for kind in chosen:
+        assert INJECTIONS[kind][1] in text
+    out = tmp_path / "report.json"
+    assert cli_data_check(clean, json_out=out, stream=io.StringIO()) == 1
+    saved = json.loads(out.read_text())
+    assert saved["ok"] is False and len(saved["problems"]) == len(chosen) + 1
+
+
+def test_a_split_listing_a_missing_motion_names_the_split_file_and_the_id(clean):
+    (clean / "train.txt").write_text((clean / "train.txt").read_text() + "123456\n")
+    report = check_dataset(clean)
+    assert ("train.txt", "id 123456 has no new_joint_vecs/123456.npy") in report.problems
+    assert any(p.file == "train_val.txt" and "union" in p.message for p in report.problems)
+
+
+def test_suspicious_but_legal_content_only_warns(clean):
+    _replace_line(clean / "texts/000001.txt", "#0.5#2.5", "#nan#nan")
+    x = np.load(clean / "new_joint_vecs/000001.npy").astype(np.float64)
+    np.save(clean / "new_joint_vecs/000001.npy", x)
+    report = check_dataset(clean)
+    assert report.ok
+    assert ("texts/000001.txt:2", "NaN start/end; the official code reads it as 0") in report.warnings
+    assert any(w.file == "new_joint_vecs/000001.npy" and "float64" in w.message for w in report.warnings)
+
+
+def test_a_missing_folder_is_one_problem_and_exit_code_1(tmp_path):
+    report = check_dataset(tmp_path / "nowhere")
+    assert len(report.problems) == 1 and "data synth --out DIR" in report.problems[0].message
+    assert cli_data_check(tmp_path / "nowhere", stream=io.StringIO()) == 1
+
+
+def test_the_real_fixture_clip_checks_clean(tmp_path, hml3d_fixture):
+    write_dataset(
+        tmp_path,
+        features={"012314": np.load(hml3d_fixture / "new_joint_vecs_012314.npy")},
+        joints={"012314": np.load(hml3d_fixture / "new_joints_012314.npy")},
+        texts={"012314": [WALK]},
+        splits={"train": ["012314"], "val": [], "test": [], "train_val": ["012314"], "all": ["012314"]},
+        mean=np.load(hml3d_fixture / "Mean.npy"),
+        std=np.load(hml3d_fixture / "Std.npy"),
+    )
+    report = check_dataset(tmp_path)
+    assert report.ok and report.warnings == []
+    assert report.summary["total_minutes"] == pytest.approx(170 / 20 / 60)
+
+
+def test_a_kit_folder_is_checked_against_251_dims_and_21_joints(tmp_path):
+    rng = np.random.default_rng(1)
+    ids = ["00001", "00002", "00003"]
+    write_dataset(
+        tmp_path / "KIT-ML",
+        features={i: rng.normal(size=(30, 251)).astype(np.float32) for i in ids},
+        joints={i: rng.normal(size=(30, 21, 3)).astype(np.float32) for i in ids},
+        texts={i: [WALK] for i in ids},
+        splits=make_splits(ids, 0, mirrors=False),
+    )
+    report = check_dataset(tmp_path / "KIT-ML")
+    assert report.ok and report.summary["dim"] == 251 and report.summary["fps"] == 12.5
+    assert report.summary["motions_outside_24_to_199_frames"] == 0
+    report = check_dataset(tmp_path / "KIT-ML", dataset="t2m")
+    assert sum("is not (T, 263)" in p.message for p in report.problems) == 3
