@@ -33,7 +33,8 @@ def _cmd_features(args) -> int:
     from t2mlab.representation import joints_to_features
 
     joints = load_npy(args.joints, "joints")
-    feats = joints_to_features(joints, skeleton=args.skeleton)
+    tgt = load_npy(args.tgt_offsets, "target offsets") if args.tgt_offsets else None
+    feats = joints_to_features(joints, skeleton=args.skeleton, tgt_offsets=tgt, dtype=args.dtype)
     save_npy(args.out, feats)
     print(f"wrote {args.out}: features {tuple(feats.shape)} {feats.dtype} from joints {tuple(joints.shape)}")
     return 0
@@ -75,6 +76,10 @@ def build_parser() -> argparse.ArgumentParser:
     feats.add_argument("joints", type=Path, help=".npy file of joint positions (T, J, 3), metres, Y up")
     feats.add_argument("--out", required=True, type=Path, help="output .npy of features")
     feats.add_argument("--skeleton", default="t2m", choices=["t2m", "kit"])
+    feats.add_argument("--dtype", default="float32", choices=["float32", "float64"],
+                       help="computation and output precision (the shipped HumanML3D files are float32)")
+    feats.add_argument("--tgt-offsets", type=Path, default=None,
+                       help="(J, 3) target-skeleton offsets .npy; required for kit (see README)")
     feats.set_defaults(handler=_cmd_features)
 
     joints = sub.add_parser("joints", help="HumanML3D features (T, D) -> joint positions (T, J, 3)")

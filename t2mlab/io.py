@@ -47,6 +47,10 @@ def load_npy(path: str | os.PathLike, what: str = "array") -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise T2MLabError(f"{what} file {path} does not exist; check the path.")
+    with open(path, "rb") as f:
+        magic = f.read(6)
+    if magic != b"\x93NUMPY":
+        raise T2MLabError(f"{path} is not a readable .npy file (no NumPy header); regenerate it with numpy.save.")
     try:
         return np.load(path, allow_pickle=False)
     except ValueError as err:

@@ -118,3 +118,12 @@ def test_bad_inputs_raise_one_clear_error(tmp_path):
     (tmp_path / "bad.bvh").write_text("HIERARCHY\nROOT a\n{\nOFFSET 0 0\n")
     with pytest.raises(T2MLabError, match="not a readable BVH"):
         read_bvh(tmp_path / "bad.bvh")
+
+
+def test_exact_mode_reproduces_a_deforming_pelvis_with_helper_joints(rng, tmp_path):
+    joints = _random_motion(rng, rigid=False)
+    info = write_bvh(joints, tmp_path / "m.bvh", multi_child="exact")
+    assert info["residual_m"] == 0.0
+    bvh = read_bvh(tmp_path / "m.bvh")
+    assert len(bvh.names) == 22 + 6 and "left_hip_base" in bvh.names and "neck_base" in bvh.names
+    assert np.abs(bvh_to_joints(tmp_path / "m.bvh") - joints).max() < 5e-6

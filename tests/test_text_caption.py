@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from t2mlab.errors import T2MLabError
-from t2mlab.text import Tagger, WordVectors, collate_captions, encode_caption, encode_text, frame_tokens
+from t2mlab.text import Tagger, WordVectors, collate_captions, describe_tokens, encode_caption, encode_text, frame_tokens
 
 WORDS = ["sos", "eos", "unk", "a", "man", "walk", "forward", "left", "leg", "kick", "the", "and", "slowly"]
 
@@ -131,3 +131,10 @@ def test_collate_refuses_empty_or_mixed_batches(vectors):
     b = (np.zeros((22, 7), np.float32), a[1], 3)
     with pytest.raises(T2MLabError, match="share the word-vector size"):
         collate_captions([a, b])
+
+
+def test_describe_tokens_names_each_row_the_encoder_sees(vectors):
+    rows = describe_tokens(["a/DET", "left/ADJ", "zebra/NOUN"], vectors)
+    assert [r["pos_slot"] for r in rows[:5]] == ["OTHER", "DET", "Loc_VIP", "OTHER", "OTHER"]
+    assert [r["used"] for r in rows].count(True) == 5 and len(rows) == 22
+    assert rows[3]["in_vocab"] is False and rows[3]["row"] == 2

@@ -8,7 +8,15 @@
 - ``caption``: caption -> (word_emb (L, E), pos_onehot (L, P), cap_len), official framing.
 """
 
-from t2mlab.text.caption import MAX_TEXT_LEN, EncodedText, collate_captions, encode_caption, encode_text, frame_tokens
+from t2mlab.text.caption import (
+    MAX_TEXT_LEN,
+    EncodedText,
+    collate_captions,
+    describe_tokens,
+    encode_caption,
+    encode_text,
+    frame_tokens,
+)
 from t2mlab.text.pos import CATEGORY_NAMES, POS_DIM, POS_ENUMERATOR, VIP_LISTS, motion_category, pos_index, pos_onehot
 from t2mlab.text.tagger import Tagger
 from t2mlab.text.tokenize import SpacyTagger, alpha_tokens, get_tagger, surface_tokens
@@ -25,7 +33,7 @@ from t2mlab.text.vectors import (
 
 __all__ = [
     "CATEGORY_NAMES", "EncodedText", "MAX_TEXT_LEN", "POS_DIM", "POS_ENUMERATOR", "SPECIALS", "SpacyTagger",
-    "Tagger", "VIP_LISTS", "WordVectors", "alpha_tokens", "collate_captions", "default_cache_dir",
+    "Tagger", "VIP_LISTS", "WordVectors", "alpha_tokens", "collate_captions", "default_cache_dir", "describe_tokens",
     "encode_caption", "encode_text", "frame_tokens", "get_tagger", "load_glove_text", "load_our_vab",
     "load_vectors",
     "motion_category", "pos_index", "pos_onehot", "ppmi_svd_vectors", "read_data_pickle", "surface_tokens",

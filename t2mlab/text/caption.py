@@ -178,3 +178,29 @@ def collate_captions(items: Sequence, *, to_torch: bool = False):
         return (torch.from_numpy(word_emb), torch.from_numpy(pos_onehot), torch.from_numpy(cap_len),
                 torch.from_numpy(order.astype(np.int64)))
     return word_emb, pos_onehot, cap_len, order
+
+
+def describe_tokens(tokens: Sequence[str], vectors: WordVectors, *, max_text_len: int = MAX_TEXT_LEN) -> list[dict]:
+    """One row per framed token (sos ... eos, padding) saying what the text encoder receives.
+
+    For notebooks: ``{"position", "token", "word", "in_vocab", "row", "pos_slot", "used"}``,
+    where ``pos_slot`` is the POS one-hot's name (e.g. ``Loc_VIP``) and ``used`` is False for
+    padding rows beyond ``cap_len``.
+    """
+    from t2mlab.text.pos import pos_category
+
+    framed, cap_len = frame_tokens([f"{w}/{t}" for w, t in (_split_token(x) for x in tokens)], max_text_len)
+    out = []
+    for i, tok in enumerate(framed):
+        word, tag = tok.split("/")
+        in_vocab = word in vectors
+        out.append({
+            "position": i,
+            "token": tok,
+            "word": word,
+            "in_vocab": in_vocab,
+            "row": vectors.index.get(word, vectors.index.get("unk")),
+            "pos_slot": pos_category(word, tag, in_vocab=in_vocab),
+            "used": i < cap_len,
+        })
+    return out

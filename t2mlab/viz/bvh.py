@@ -18,7 +18,8 @@ the spine; humanml3d-representation.md Sec. 3.2 step 6 and Sec. 4). So the expor
    several children (pelvis: hips + spine1; spine3: neck + collars) get the rotation that
    best maps their child offsets onto the observed child bones (Kabsch), with those child
    OFFSETs fitted once per clip (their lengths are the target's, their directions the
-   clip's mean pelvis / chest shape, starting from frame 0);
+   clip's mean pelvis / chest shape, starting from frame 0); ``multi_child="exact"``
+   instead adds a zero-length helper joint per such child bone that carries its own ``G``;
 3. writes local rotations ``inv(R_parent) R_joint`` as ZXY Euler angles in degrees.
 
 Limits (documented, not hidden): bone lengths are fixed (target skeleton, or a clip's mean
@@ -172,8 +173,13 @@ def write_bvh(
     ``motion`` is features (T, 263) (``source="rot6d"``, the default for features) or joints
     (T, 22, 3) (``source="ik"``). ``offsets`` is ``"target"`` (the skeleton's target
     offsets), ``"mean"`` (the clip's mean bone lengths; IK only) or a (J, 3) array.
+    ``multi_child="rigid"`` (default) keeps the 22 joints and fits the pelvis and spine3 as
+    rigid bodies; ``"exact"`` adds a zero-length helper joint ``<child>_base`` under each of
+    their 6 child bones, so positions are reproduced exactly even when the source pelvis or
+    chest deforms (generated motions), at the price of 6 extra joints in the file.
     Returns ``{"path", "frames", "source", "residual_m"}`` where ``residual_m`` is the
-    largest distance between a multi-child joint's fitted and observed child positions.
+    largest distance between a rigidly fitted and an observed child of a multi-child joint
+    (0 in "exact" mode).
 
     Shapes: motion (T, D) | (T, J, 3)
     """

@@ -1,0 +1,42 @@
+"""The command line keeps its contract: files in, files out, one-line errors with exit status 2."""
+
+import numpy as np
+import pytest
+
+from t2mlab.cli import main
+from t2mlab.representation import features_to_joints, joints_to_features
+
+
+def test_features_then_joints_round_trip_through_the_cli(tmp_path, hml3d_fixture, capsys):
+    joints = np.load(hml3d_fixture / "process_input_012314.npy")
+    np.save(tmp_path / "joints.npy", joints)
+    assert main(["features", str(tmp_path / "joints.npy"), "--out", str(tmp_path / "feats.npy")]) == 0
+    feats = np.load(tmp_path / "feats.npy")
+    assert feats.shape == (170, 263) and feats.dtype == np.float32
+    np.testing.assert_array_equal(feats, joints_to_features(joints, dtype="float32"))
+    assert main(["joints", str(tmp_path / "feats.npy"), "--out", str(tmp_path / "back.npy")]) == 0
+    np.testing.assert_array_equal(np.load(tmp_path / "back.npy"), features_to_joints(feats))
+    assert "wrote" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["features", "MISSING.npy", "--out", "x.npy"], "does not exist"),
+        (["joints", "BAD.npy", "--out", "x.npy"], "not a readable .npy"),
+        (["features", "FEATS.npy", "--out", "x.npy"], "shape (T, 22, 3)"),
+    ],
+)
+def test_user_mistakes_print_one_line_and_exit_2(tmp_path, monkeypatch, capsys, argv, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "BAD.npy").write_bytes(b"not numpy at all")
+    np.save(tmp_path / "FEATS.npy", np.zeros((10, 263), np.float32))
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and message in err and "\n" not in err
+
+
+def test_a_pickled_npy_is_refused_not_unpickled(tmp_path, capsys):
+    np.save(tmp_path / "obj.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    assert main(["joints", str(tmp_path / "obj.npy"), "--out", str(tmp_path / "x.npy")]) == 2
+    assert "pickled" in capsys.readouterr().err
