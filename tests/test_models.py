@@ -73,49 +73,6 @@ def caption_batch(B=3, L=7, E=300, P=15, seed=0, lengths=(7, 4, 5)):
     return word_emb, pos, cap_len
 
 
-def reference_loop(vae: TemporalVAE, word_emb, pos, cap_len, codes, m_lens, teacher_force,
-                   eps, train=True, S=None):
-    """The official §4.2 loop written plainly: module forwards on concatenated inputs."""
-    words, sent = vae.text_encoder(word_emb, pos, cap_len)
-    Lmax = int(cap_len.max())
-    words = words[:, :Lmax]
-    mask = padding_mask(cap_len, Lmax) if vae.attention_mask else None
-    B = word_emb.shape[0]
-    S = codes.shape[1] if S is None else S
-    hp = vae.prior.get_init_hidden(sent)
-    hq = vae.posterior.get_init_hidden(sent)
-    hd = vae.generator.get_init_hidden(sent)
-    prev = vae.start_code.expand(B, -1)
-    tta0 = torch.as_tensor(m_lens) // vae.unit
-    fakes, mqs, lqs, mps, lps, ws = [], [], [], [], [], []
-    for i in range(S):
-        if vae.attention is not None:
-            att, w = vae.attention(hd[-1], words, mask)
-            ws.append(w)
-        else:
-            att = vae.sent_to_att(sent)
-        tta = tta0 - i
-        mu_p, lv_p, hp = vae.prior(torch.cat([prev, att], -1), hp, tta)
-        if train:
-            mu_q, lv_q, hq = vae.posterior(torch.cat([prev, codes[:, i], att], -1), hq, tta)
-            mu, lv = mu_q, lv_q
-            mqs.append(mu_q)
-            lqs.append(lv_q)
-        else:
-            mu, lv = mu_p, lv_p
-        mps.append(mu_p)
-        lps.append(lv_p)
-        z = mu + eps[i] * torch.exp(0.5 * lv)
-        fake, hd = vae.generator(torch.cat([prev, att, z], -1), hd, tta)
-        fakes.append(fake)
-        prev = codes[:, i].detach() if teacher_force else fake.detach()
-    out = {"codes": torch.stack(fakes, 1), "mu_pri": torch.stack(mps, 1), "logvar_pri": torch.stack(lps, 1)}
-    if train:
-        out["mu_post"], out["logvar_post"] = torch.stack(mqs, 1), torch.stack(lqs, 1)
-    out["att"] = torch.stack(ws, -1) if ws else None
-    return out
-
-
 def make_vae(*over, seed=0, dtype=torch.float64):
     torch.manual_seed(seed)
     cfg = smoke_cfg(*over)
@@ -127,46 +84,44 @@ def make_vae(*over, seed=0, dtype=torch.float64):
 
 @pytest.mark.parametrize("teacher_force", [False, True])
 @pytest.mark.parametrize("mask", [True, False])
-def test_fast_vae_loop_matches_plain_official_loop_values_and_gradients(teacher_force, mask):
-    cfg, vae = make_vae(f"vae.attention_mask={mask}")
+@pytest.mark.parametrize("attention", [True, False])
+def test_fast_vae_loop_matches_plain_official_loop_values_and_gradients(teacher_force, mask, attention):
+    cfg, vae = make_vae(f"vae.attention_mask={mask}", f"vae.attention={attention}")
     word_emb, pos, cap_len = (t.double() if t.is_floating_point() else t for t in caption_batch())
     B, S, C = 3, 5, vae.code_dim
     codes = torch.randn(B, S, C, dtype=torch.float64, generator=torch.Generator().manual_seed(1))
     m_lens = torch.tensor([20, 24, 36])
-    out = vae(word_emb, pos, cap_len, codes, m_lens, teacher_force, generator=torch.Generator().manual_seed(7))
-    eps = torch.randn(S, B, cfg.vae.z_dim, generator=torch.Generator().manual_seed(7)).double()
-    ref = reference_loop(vae, word_emb, pos, cap_len, codes, m_lens, teacher_force, eps)
-    for key in ("codes", "mu_pri", "logvar_pri", "mu_post", "logvar_post"):
-        torch.testing.assert_close(getattr(out, key), ref[key], rtol=1e-9, atol=1e-10)
-    torch.testing.assert_close(out.att_weights, ref["att"])
 
-    def grads(o):
+    def run(fn):
         vae.zero_grad()
-        (o["codes"].square().sum() + kl_divergence(o["mu_post"], o["logvar_post"], o["mu_pri"], o["logvar_pri"])).backward()
-        return {n: p.grad.clone() for n, p in vae.named_parameters() if p.grad is not None}
+        o = fn(generator=torch.Generator().manual_seed(7))
+        loss = o.codes.square().sum() + kl_divergence(o.mu_post, o.logvar_post, o.mu_pri, o.logvar_pri)
+        loss.backward()
+        return o, {n: p.grad.clone() for n, p in vae.named_parameters() if p.grad is not None}
 
-    g_fast = grads({"codes": out.codes, "mu_post": out.mu_post, "logvar_post": out.logvar_post,
-                    "mu_pri": out.mu_pri, "logvar_pri": out.logvar_pri})
-    ref = reference_loop(vae, word_emb, pos, cap_len, codes, m_lens, teacher_force, eps)
-    g_ref = grads(ref)
+    fast, g_fast = run(lambda generator: vae(word_emb, pos, cap_len, codes, m_lens, teacher_force, generator))
+    ref, g_ref = run(lambda generator: vae.plain_loop(word_emb, pos, cap_len, m_lens, codes, teacher_force, generator))
+    for key in ("codes", "mu_pri", "logvar_pri", "mu_post", "logvar_post"):
+        torch.testing.assert_close(getattr(fast, key), getattr(ref, key), rtol=1e-9, atol=1e-10)
+    if attention:
+        torch.testing.assert_close(fast.att_weights, ref.att_weights)
     assert g_fast.keys() == g_ref.keys()
     for n in g_ref:
         torch.testing.assert_close(g_fast[n], g_ref[n], rtol=1e-8, atol=1e-10, msg=n)
 
 
-def test_generate_matches_plain_loop_with_prior_samples():
+def test_generate_matches_plain_loop_with_prior_samples_for_mixed_lengths():
     cfg, vae = make_vae()
     word_emb, pos, cap_len = (t.double() if t.is_floating_point() else t for t in caption_batch())
-    m_lens = torch.tensor([24, 24, 24])
+    m_lens = torch.tensor([24, 12, 20])
     out = vae.generate(word_emb, pos, cap_len, m_lens, generator=torch.Generator().manual_seed(3))
-    eps = torch.randn(6, 3, cfg.vae.z_dim, generator=torch.Generator().manual_seed(3)).double()
-    dummy = torch.zeros(3, 6, vae.code_dim, dtype=torch.float64)
     with torch.no_grad():
-        ref = reference_loop(vae, word_emb, pos, cap_len, dummy, m_lens, False, eps, train=False)
-    torch.testing.assert_close(out.codes, ref["codes"])
-    torch.testing.assert_close(out.mu_pri, ref["mu_pri"])
-    assert out.mu_post is None
+        ref = vae.plain_loop(word_emb, pos, cap_len, m_lens, generator=torch.Generator().manual_seed(3))
+    torch.testing.assert_close(out.codes, ref.codes)
+    torch.testing.assert_close(out.mu_pri, ref.mu_pri)
+    assert out.mu_post is None and out.lengths.tolist() == [6, 3, 5]
     assert out.att_weights.shape == (3, 7, 6)
+    torch.testing.assert_close(out.att_weights, ref.att_weights)
 
 
 def test_generate_is_reproducible_per_seed_and_diverse_across_seeds():

@@ -152,3 +152,10 @@ def test_checkpoint_with_arbitrary_objects_is_not_unpickled(tmp_path):
     torch.save({"estimator": torch.nn.Linear(1, 1)}, tmp_path / "evil.tar")
     with pytest.raises(T2MLabError, match="weights_only"):
         load_official_length_estimator(tmp_path / "evil.tar")
+
+
+def test_official_config_for_kit_uses_its_pose_size_and_curriculum():
+    cfg = official_config("kit")
+    assert cfg.data.dim_pose == 251 and cfg.vae.curriculum_start == 6
+    assert cfg.generate.min_mov_length == 6 and cfg.vae.lambda_kld == 0.005
+    assert generator_file("kit").startswith("Comp_v6_KLD005/")

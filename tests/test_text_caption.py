@@ -7,7 +7,15 @@ import pytest
 import torch
 
 from t2mlab.errors import T2MLabError
-from t2mlab.text import Tagger, WordVectors, collate_captions, describe_tokens, encode_caption, encode_text, frame_tokens
+from t2mlab.text import (
+    Tagger,
+    WordVectors,
+    collate_captions,
+    describe_tokens,
+    encode_caption,
+    encode_text,
+    frame_tokens,
+)
 
 WORDS = ["sos", "eos", "unk", "a", "man", "walk", "forward", "left", "leg", "kick", "the", "and", "slowly"]
 

@@ -101,9 +101,16 @@ def test_metric_bars_one_panel_per_metric_with_intervals():
     assert len(fig.axes) == 3
     for ax in fig.axes:
         assert len(_bars(ax)) == len(variants)
-        assert len(ax.lines) == 1  # the reference's dashed line
+        assert len([line for line in ax.lines if line.get_linestyle() == "--"]) == 1  # the reference's line
         assert [t.get_text() for t in ax.get_xticklabels()] == variants
-    assert len(fig.axes[0].containers[0].errorbar.lines[2][0].get_segments()) == len(variants)
+    from matplotlib.container import BarContainer, ErrorbarContainer
+
+    bar = next(c for c in fig.axes[1].containers if isinstance(c, BarContainer))
+    err = next(c for c in fig.axes[1].containers if isinstance(c, ErrorbarContainer))
+    seg = err.lines[2][0].get_segments()  # one vertical interval per variant
+    assert len(seg) == len(variants)
+    assert seg[2][1][1] - seg[2][0][1] == pytest.approx(2 * 0.05)  # FID of w/o Att: mean +- ci95
+    assert bar.patches[2].get_height() == pytest.approx(2.0)
     _renders(fig)
 
 

@@ -22,8 +22,13 @@ OFFICIAL_SECONDS = {"train_step": 4.2, "generate_batch": 0.97}
 
 
 def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_len: int = 22,
-                           repeats: int = 3, teacher_force: bool = False, seed: int = 0) -> dict:
-    """Seconds per training step and per generated batch at ``cfg`` sizes (best of repeats)."""
+                           repeats: int = 3, teacher_force: bool = False, seed: int = 0,
+                           plain: bool = False) -> dict:
+    """Seconds per training step and per generated batch at ``cfg`` sizes (best of repeats).
+
+    ``plain=True`` times ``TemporalVAE.plain_loop`` instead: the official per-step
+    formulation (keys/values projected every step), a same-machine baseline.
+    """
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
     B, S, L = batch_size, steps, caption_len
@@ -56,7 +61,10 @@ def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_l
                 codes = enc(drop_contacts(motion))  # (B, S, C)
         else:
             codes = motion
-        out = vae(word_emb, pos, cap_len, codes, m_lens, teacher_force, generator=g)
+        if plain:
+            out = vae.plain_loop(word_emb, pos, cap_len, m_lens, codes, teacher_force, generator=g)
+        else:
+            out = vae(word_emb, pos, cap_len, codes, m_lens, teacher_force, generator=g)
         fake = dec(out.codes) if dec is not None else None
         losses = vae_losses(out, codes, fake, motion if dec is not None else None, cfg.vae.lambda_kld)
         for o in opts:
@@ -69,7 +77,10 @@ def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_l
 
     def generate():
         with torch.inference_mode():
-            out = vae.generate(word_emb, pos, cap_len, m_lens, generator=g)
+            if plain:
+                out = vae.plain_loop(word_emb, pos, cap_len, m_lens, generator=g)
+            else:
+                out = vae.generate(word_emb, pos, cap_len, m_lens, generator=g)
             if dec is not None:
                 dec(out.codes)
 
@@ -87,6 +98,6 @@ def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_l
     vae.eval()
     gen_s = best(generate)
     return {"train_step_s": train_s, "generate_batch_s": gen_s, "batch_size": B, "steps": S,
-            "threads": torch.get_num_threads(), "teacher_force": teacher_force,
+            "threads": torch.get_num_threads(), "teacher_force": teacher_force, "plain": plain,
             "speedup_train_vs_official": OFFICIAL_SECONDS["train_step"] / train_s,
             "speedup_generate_vs_official": OFFICIAL_SECONDS["generate_batch"] / gen_s}

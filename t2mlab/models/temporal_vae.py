@@ -371,6 +371,50 @@ class TemporalVAE(nn.Module):
         att = torch.stack(w_all, -1) if w_all else None  # (B, L', S)
         return codes_out, mu_p, logvar_p, mu_q, logvar_q, att
 
+    def plain_loop(self, word_emb: torch.Tensor, pos_onehot: torch.Tensor | None, cap_len, m_lens,
+                   codes: torch.Tensor | None = None, teacher_force: bool = False,
+                   generator: torch.Generator | None = None) -> VAEOutput:
+        """The §4.2 loop written the official way (module forwards on concatenated inputs,
+        keys and values projected at every step). Same numbers as ``forward`` (codes given:
+        posterior z) or ``generate`` (codes None: prior z) for the same generator seed; kept
+        for teaching, for the parity tests and as the speed baseline.
+        """
+        B = word_emb.shape[0]
+        tta0 = self._steps(m_lens, B, word_emb.device)
+        train = codes is not None
+        S = codes.shape[1] if train else int(tta0.max())
+        words, sent, mask, _ = self.encode_text(word_emb, pos_onehot, cap_len)
+        eps = torch.randn(S, B, self.z_dim, generator=generator).to(sent.device, sent.dtype)
+        hp = self.prior.get_init_hidden(sent)
+        hq = self.posterior.get_init_hidden(sent)
+        hd = self.generator.get_init_hidden(sent)
+        prev = self.start_code.to(sent.dtype).expand(B, -1)  # (B, C)
+        fakes, mqs, lqs, mps, lps, ws = [], [], [], [], [], []
+        for i in range(S):
+            if self.attention is not None:
+                att, w = self.attention(hd[-1], words, mask)  # (B, A), (B, L')
+                ws.append(w)
+            else:
+                att = self.sent_to_att(sent)
+            tta = (tta0 - i).clamp(min=0)
+            mu_p, lv_p, hp = self.prior(torch.cat([prev, att], -1), hp, tta)
+            mps.append(mu_p)
+            lps.append(lv_p)
+            mu, lv = mu_p, lv_p
+            if train:
+                mu, lv, hq = self.posterior(torch.cat([prev, codes[:, i], att], -1), hq, tta)
+                mqs.append(mu)
+                lqs.append(lv)
+            z = mu + eps[i] * torch.exp(0.5 * lv)  # (B, Z)
+            fake, hd = self.generator(torch.cat([prev, att, z], -1), hd, tta)  # (B, C)
+            fakes.append(fake)
+            prev = codes[:, i].detach() if (train and teacher_force) else fake.detach()
+        att_w = self._pad_words(torch.stack(ws, -1), word_emb.shape[1]) if ws else None
+        return VAEOutput(torch.stack(fakes, 1), torch.stack(mps, 1), torch.stack(lps, 1),
+                         torch.stack(mqs, 1) if train else None,
+                         torch.stack(lqs, 1) if train else None, att_w,
+                         tta0.new_full((B,), S) if train else tta0)
+
     @staticmethod
     def _pad_words(att: torch.Tensor | None, L: int) -> torch.Tensor | None:
         if att is None or att.shape[1] == L:

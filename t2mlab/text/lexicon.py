@@ -132,8 +132,10 @@ def _needs_e(stem: str) -> bool:
         return True  # raise, pause, please, cruise
     if last == "s" and prev in "rlnp":  # reverse, pulse, rinse, collapse
         return True
-    if last == "g" and prev in "dr":  # dodge, merge
+    if last == "g" and prev in "drl":  # dodge, merge, bulge
         return True
+    if stem.endswith(("ung", "eng")) or (stem.endswith("ang") and len(stem) >= 5):
+        return True  # lunge, challenge, change (but hang, bang, swing, prolong take none)
     if stem.endswith("at") and len(stem) >= 4 and stem[-3] not in _VOWELS:
         return True  # rotate, gyrate, imitate
     if stem.endswith(("ur", "ir")) and len(stem) >= 4 and stem[-3] not in _VOWELS:

@@ -52,7 +52,7 @@ def check_caption(caption: object) -> str:
 
 def _split_chunk(chunk: str) -> list[str]:
     """Split one whitespace-free chunk the way spaCy's English tokenizer mostly does."""
-    if chunk in _ABBREVIATIONS:
+    if chunk in _ABBREVIATIONS or chunk in _CONTRACTIONS:  # "etc.", a detached "'s"
         return [chunk]
     head: list[str] = []
     tail: list[str] = []

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from t2mlab.errors import T2MLabError
-from t2mlab.io import atomic_path
+from t2mlab.viz.style import atomic_output
 
 EULER_ORDER = "ZXY"  # channel order Zrotation Xrotation Yrotation (the common CMU layout)
 
@@ -322,7 +322,7 @@ def write_bvh(
     for t in range(T):
         vals = [*root_xyz[t], *euler[t].ravel()]
         lines.append(" ".join(f"{v:.6f}" for v in vals))
-    with atomic_path(path) as tmp:
+    with atomic_output(path) as tmp:
         tmp.write_text("\n".join(lines) + "\n")
     return {"path": str(path), "frames": T, "source": source, "residual_m": residual}
 

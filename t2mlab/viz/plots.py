@@ -35,6 +35,30 @@ UNIT_LENGTH = 4  # frames per snippet code = per text2length class (official uni
 NUM_LENGTH_CLASSES = 50  # official 200 // unit_length
 
 
+_IPYTHON_READY = False
+
+
+def _new_figure(**kwargs: Any) -> Figure:
+    """A pyplot-free Figure that also shows as a PNG when it is a notebook cell's result.
+
+    IPython only knows how to draw Figures once pyplot's inline backend is set up; without
+    pyplot a returned Figure would print as text, so its PNG formatter is registered here.
+    """
+    global _IPYTHON_READY
+    if not _IPYTHON_READY:
+        try:
+            from IPython import get_ipython
+            from IPython.core.pylabtools import select_figure_formats
+
+            shell = get_ipython()
+            if shell is not None and hasattr(shell, "display_formatter"):
+                select_figure_formats(shell, {"png"})
+        except Exception:  # not in IPython, or an IPython without pylabtools: nothing to register
+            pass
+        _IPYTHON_READY = True
+    return Figure(**kwargs)
+
+
 def _array(x: Any, name: str, ndim: int | None = None) -> np.ndarray:
     if hasattr(x, "detach"):
         x = x.detach().cpu().numpy()
@@ -54,7 +78,7 @@ def _array(x: Any, name: str, ndim: int | None = None) -> np.ndarray:
 def _panels(n: int, max_cols: int = 3, size: tuple[float, float] = (4.2, 3.2)) -> tuple[Figure, list]:
     cols = min(n, max_cols)
     rows = math.ceil(n / cols)
-    fig = Figure(figsize=(size[0] * cols, size[1] * rows), layout="constrained")
+    fig = _new_figure(figsize=(size[0] * cols, size[1] * rows), layout="constrained")
     axes = [fig.add_subplot(rows, cols, i + 1) for i in range(n)]
     return fig, axes
 
@@ -81,7 +105,7 @@ def plot_length_distribution(
         p /= p.sum()  # logits -> probabilities
     K = len(p)
     frames = np.arange(K) * unit_length  # (K,) class k = k snippets
-    fig = Figure(figsize=(7.0, 3.4), layout="constrained")
+    fig = _new_figure(figsize=(7.0, 3.4), layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
     ax.bar(frames, p, width=unit_length * 0.9, align="edge", color="#4c72b0", alpha=0.8, label="text2length p(length | text)")
     if empirical_lengths is not None:
@@ -105,9 +129,9 @@ def plot_length_histogram(lengths: Any, *, unit_length: int = UNIT_LENGTH, max_l
     Shapes: lengths (N,)
     """
     lengths = _array(lengths, "lengths", ndim=1)
-    top = max(max_length, int(lengths.max()) + unit_length)
-    bins = np.arange(0, top + unit_length, unit_length)
-    fig = Figure(figsize=(7.0, 3.2), layout="constrained")
+    top = max(max_length, int(math.ceil((lengths.max() + 1) / unit_length)) * unit_length)  # last bin holds the longest
+    bins = np.arange(0, top + 1, unit_length)  # edges 0, 4, ..., top
+    fig = _new_figure(figsize=(7.0, 3.2), layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
     ax.hist(lengths, bins=bins, color="#55a868", edgecolor="white", linewidth=0.3)
     ax.set_xlabel("motion length (frames)")
@@ -132,7 +156,7 @@ def plot_word_attention(weights: Any, words: Sequence[str], *, caption: str | No
         hint = " (it looks transposed: pass weights.T)" if w.shape[1] == len(words) else ""
         raise T2MLabError(f"weights has {w.shape[0]} rows but there are {len(words)} words{hint}; pass (L, T) weights for L words.")
     L, T = w.shape
-    fig = Figure(figsize=(max(5.0, min(14.0, 0.18 * T + 2.5)), max(2.5, 0.32 * L + 1.2)), layout="constrained")
+    fig = _new_figure(figsize=(max(5.0, min(14.0, 0.18 * T + 2.5)), max(2.5, 0.32 * L + 1.2)), layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
     im = ax.imshow(w, aspect="auto", cmap="viridis", interpolation="nearest", vmin=0.0)
     ax.set_yticks(range(L), words)

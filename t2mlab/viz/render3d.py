@@ -2,9 +2,11 @@
 
 A ``SkeletonScene`` holds ONE plotter for a whole animation (building a plotter costs far
 more than a frame): joints are spheres and bones are tubes coloured by body part and side
-(``style.PART_COLOURS``), each an actor whose transform is updated per frame, so no mesh is
-rebuilt; a ground plane with a 0.5 m grid, the root trajectory drawn on the floor, a camera
-that follows the (smoothed) root, and the caption as the title. Several motions go side by
+(``style.PART_COLOURS``), all in one mesh per skeleton whose points (and normals) are moved
+per frame with numpy, so VTK draws one actor, not J + B; a ground plane with a 0.5 m grid,
+the root trajectory drawn on the floor, a camera that follows the (smoothed) root, and the
+caption as the title. MSAA is off by default: on a software renderer (Mesa llvmpipe) it
+costs more than everything else together (~47 ms vs ~13 ms a frame at 640x480 here). Several motions go side by
 side in subplots (real beside generated, or several samples of one text, as in the paper's
 Figure 1).
 
@@ -19,20 +21,19 @@ In notebooks executed by the tests use the ``static`` Jupyter backend (it leaves
 
 from __future__ import annotations
 
+import copy
 import os
 import subprocess
 import sys
-import tempfile
 import textwrap
 import time
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 import numpy as np
 
 from t2mlab.errors import T2MLabError
-from t2mlab.viz.style import GROUND_COLOUR, TRAJECTORY_COLOUR, as_joints, bone_colours, joint_colours, resolve_skeleton, skeleton_bones
+from t2mlab.viz.style import GROUND_COLOUR, TRAJECTORY_COLOUR, as_joints, atomic_output, bone_colours, joint_colours, resolve_skeleton, skeleton_bones
 
 OUTPUT_SUFFIXES = (".png", ".gif", ".mp4")
 APT_HINT = "sudo apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri"
@@ -85,22 +86,6 @@ def require_opengl() -> None:
             f"`{APT_HINT}` (or OSMesa: `sudo apt-get install libosmesa6` and VTK_DEFAULT_OPENGL_WINDOW=vtkOSOpenGLRenderWindow), "
             "or use the OpenGL-free renderer t2mlab.viz.raster (render_frames_raster, filmstrip; renderer='raster')."
         )
-
-
-@contextmanager
-def _atomic_out(path: Path) -> Iterator[Path]:
-    # Like t2mlab.io.atomic_path, but the temporary file keeps the suffix: ffmpeg and the GIF
-    # writer choose the container from it.
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    tmp_path = Path(tmp)
-    try:
-        yield tmp_path
-        os.replace(tmp_path, path)
-    finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
 
 
 def _bone_frames(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -179,10 +164,11 @@ class SkeletonScene:
         follow: bool = True,
         azimuth: float = 35.0,
         elevation: float = 15.0,
-        distance: float = 4.6,
+        distance: float = 4.0,
         joint_radius: float = 0.035,
         bone_radius: float = 0.022,
         resolution: int = 12,
+        multi_samples: int = 0,
     ):
         if off_screen:
             require_opengl()
@@ -197,7 +183,11 @@ class SkeletonScene:
         self.follow = follow
         az, el = np.radians(azimuth), np.radians(elevation)
         self._cam_offset = distance * np.array([np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)])
-        self.plotter = pv.Plotter(off_screen=off_screen, window_size=list(window_size), shape=(1, n), border=False)
+        theme = copy.deepcopy(pv.global_theme)  # never touch the user's global theme
+        # MSAA is by far the largest cost of a software (llvmpipe) frame: 8 samples take ~40 ms
+        # of a ~47 ms frame at 640x480. The default is 0; pass multi_samples=4 for smoother edges.
+        theme.multi_samples = int(multi_samples)
+        self.plotter = pv.Plotter(off_screen=off_screen, window_size=list(window_size), shape=(1, n), border=False, theme=theme)
         jcol, bcol = (joint_colours(self.skel).astype(float) * 0.8).astype(np.uint8), bone_colours(self.skel)
         self._sticks: list[_StickMesh] = []
         self._cam_path: list[np.ndarray] = []
@@ -304,7 +294,7 @@ def _write_frames(out: Path, frames: Iterator[np.ndarray], fps: float) -> int:
     """Write a PNG (first frame only), GIF or MP4 from an iterator of RGB frames; returns the count."""
     suffix = out.suffix.lower()
     n = 0
-    with _atomic_out(out) as tmp:
+    with atomic_output(out) as tmp:
         if suffix == ".png":
             import imageio.v3 as iio
 
@@ -371,8 +361,17 @@ def render_motion(
         from t2mlab.viz.raster import render_frames_raster
 
         H, W = int(window_size[1]), int(window_size[0])
-        tiles = [render_frames_raster(m, skeleton=skeleton, size=(H, W // len(motions)), frames=[min(t, len(m) - 1) for t in indices], follow=follow) for m in motions]
-        frames = iter(np.concatenate(tiles, axis=2))  # (F, H, W', 3) side by side
+        from t2mlab.viz.raster import text_band
+
+        tiles = []
+        for m, cap in zip(motions, captions):
+            tile = render_frames_raster(m, skeleton=skeleton, size=(H, W // len(motions)), frames=[min(t, len(m) - 1) for t in indices], follow=follow,
+                                        bone_width=max(3.0, H / 96), joint_radius=max(2.5, H / 120))
+            if cap:  # the caption over the top rows (sky), so the size stays window_size
+                band = text_band(str(cap), tile.shape[2])
+                tile[:, : band.shape[0]] = band
+            tiles.append(tile)  # (F, H, W / M, 3)
+        frames = iter(np.concatenate(tiles, axis=2))  # (F, H, W, 3) side by side
         n = _write_frames(out, frames, fps)
     elif renderer == "pyvista":
         with SkeletonScene(motions, captions, skeleton=skeleton, window_size=window_size, follow=follow, **scene_kwargs) as scene:

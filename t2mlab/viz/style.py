@@ -7,12 +7,17 @@ papers' stick figures. Nothing here is from the paper; it is presentation only.
 
 It also holds the boundary checks for a motion handed to a picture function: an array of
 joints (T, J, 3) or (J, 3), or HumanML3D features (T, D), which are decoded to joints
-with ``t2mlab.representation.features_to_joints``.
+with ``t2mlab.representation.features_to_joints``; and ``atomic_output``, the temp-file-
+then-``os.replace`` writer every picture and BVH file goes through.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -27,6 +32,7 @@ PART_COLOURS: dict[str, tuple[int, int, int]] = {
     "right_arm": (240, 130, 30),
 }
 GROUND_COLOUR = (200, 200, 200)
+MM_THRESHOLD = 20.0  # a vertical extent above this many units means the joints are in millimetres
 TRAJECTORY_COLOUR = (120, 120, 120)
 
 
@@ -69,7 +75,9 @@ def as_joints(motion: Any, skeleton: Any = None, *, what: str = "motion", allow_
 
     Accepts (T, J, 3) joints, (J, 3) one frame when ``allow_frame`` (returned as (1, J, 3)),
     or (T, D) features with D = 263 (t2m) or 251 (kit), decoded by
-    ``t2mlab.representation.features_to_joints``.
+    ``t2mlab.representation.features_to_joints`` (pass DE-normalised features: multiply a
+    model's output by Std and add Mean first). Joints more than ``MM_THRESHOLD`` units tall
+    are taken to be millimetres and returned in metres.
 
     Shapes: motion (T, J, 3) | (T, D) | (J, 3) -> (T, J, 3)
     """
@@ -100,9 +108,34 @@ def as_joints(motion: Any, skeleton: Any = None, *, what: str = "motion", allow_
         raise T2MLabError(f"{what} has no frames; pass at least one frame.")
     if not np.isfinite(arr).all():
         raise T2MLabError(f"{what} contains NaN or inf; pass finite joint positions.")
+    if np.ptp(arr[..., 1]) > MM_THRESHOLD:
+        # A body more than 20 units tall is not in metres: take millimetres (as MMM / KIT-ML
+        # exports commonly are) so cameras, grids and radii made for metres still fit.
+        arr = arr / 1000.0
     skel = resolve_skeleton(skeleton, arr.shape[1])
     if arr.shape[1] != len(skel.parents):
         raise T2MLabError(
             f"{what} has {arr.shape[1]} joints but skeleton {getattr(skel, 'name', '?')!r} has {len(skel.parents)}; pass the matching skeleton."
         )
     return arr
+
+
+@contextmanager
+def atomic_output(path: Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path`` (same suffix); move it onto ``path`` on success.
+
+    Like ``t2mlab.io.atomic_path``, but the temporary file keeps the suffix (ffmpeg and the
+    GIF writer choose the container from it) and gets the usual permissions.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.chmod(tmp_path, 0o644)  # mkstemp makes 0600; pictures are meant to be shared
+        os.replace(tmp_path, path)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()

@@ -73,9 +73,9 @@ _LEFT_NEUTRAL = {
     20: _unit([0.04, -0.97, 0.20]),  # forearm: elbow a little flexed
 }
 NEUTRAL_DIRS = np.zeros((22, 3))
-NEUTRAL_DIRS[3] = _unit([0.0, 0.97, -0.24])  # pelvis -> spine1 leans back (lumbar curve)
-NEUTRAL_DIRS[6] = _unit([0.0, 0.995, 0.10])
-NEUTRAL_DIRS[9] = _unit([0.0, 0.97, 0.24])  # thoracic curve
+NEUTRAL_DIRS[3] = _unit([0.0, 0.99, -0.12])  # pelvis -> spine1 leans back a little (lumbar curve)
+NEUTRAL_DIRS[6] = _unit([0.0, 1.0, 0.04])
+NEUTRAL_DIRS[9] = _unit([0.0, 0.98, 0.18])  # thoracic curve
 NEUTRAL_DIRS[12] = _unit([0.0, 0.96, 0.28])  # neck forward of the chest
 NEUTRAL_DIRS[15] = _unit([0.0, 0.86, 0.51])  # head joint sits up and forward of the neck
 for _j, _d in _LEFT_NEUTRAL.items():

@@ -217,6 +217,9 @@ def layout(actions: list[Action], style: MotionStyle, rng: np.random.Generator, 
         t = start + n - blend
     T = int(round(t + blend + lead_out * FPS))
     T = int(np.clip(T, cfg.min_frames + 1, cfg.max_frames + 1))  # +1: the features drop one frame
+    last = plan[-1]
+    if last.action.name == "sit" and last.action.variant == "stay":  # stays seated to the end of the clip
+        plan[-1] = PlannedAction(last.action, last.start, T - last.start)
     return plan, T
 
 

@@ -77,6 +77,12 @@ def keyframes(n: int, times: list[float], values: list, ease: bool = True) -> np
     """
     t = np.arange(n, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
+    times = [float(x) for x in times]
+    for k in range(1, len(times)):  # keys too close for a short clip: keep their order, then squeeze
+        times[k] = max(times[k], times[k - 1] + 1.0)
+    if times[-1] > n - 1 and times[-1] > times[0]:
+        lo = min(times[0], max(n - 1.0, 0.0))
+        times = [lo + (x - times[0]) * (n - 1 - lo) / (times[-1] - times[0]) for x in times]
     out = np.empty((n,) + v.shape[1:])
     out[...] = v[0]
     for k in range(len(times) - 1):
@@ -119,10 +125,12 @@ def _spine(c: np.ndarray, bend=0.0, twist=0.0, lean_left=0.0, w=None) -> None:
 
 
 def _commit(tl: Timeline, start: int, c: np.ndarray, env: np.ndarray, busy: tuple[str, ...] = ()) -> None:
+    """Add joint-angle contributions; ``busy`` arms stop the locomotion arm swing (smoothly)."""
     tl.add(tl.angles, start, c * env[:, None, None])
+    gate = envelope(len(env), _f(0.35), _f(0.35))
     for side in busy:
         busy_curve = np.zeros((len(env), 2))
-        busy_curve[:, SIDE_INDEX[side]] = env
+        busy_curve[:, SIDE_INDEX[side]] = gate
         tl.add(tl.arm_busy, start, busy_curve)
 
 

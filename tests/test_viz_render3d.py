@@ -1,0 +1,131 @@
+"""PyVista rendering off-screen (skipped, with the reason, where no OpenGL context can be made),
+the command-line entry point's checks, and the clear error when OpenGL is missing."""
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from t2mlab.errors import T2MLabError
+from t2mlab.skeleton import forward_kinematics, get_skeleton
+from t2mlab.viz import render3d
+from t2mlab.viz.bvh import bvh_to_joints
+from t2mlab.viz.render3d import cli_render, opengl_status, render_motion
+
+GL_OK, GL_REASON = opengl_status()
+needs_gl = pytest.mark.skipif(not GL_OK, reason=f"no OpenGL context for off-screen VTK: {GL_REASON}")
+
+
+def walking(T=12) -> np.ndarray:
+    """The t2m rest pose moving 1 m along +Z, swinging its left arm. Shapes: -> (T, 22, 3)"""
+    quat = np.zeros((T, 22, 4))
+    quat[..., 0] = 1.0
+    swing = np.linspace(-0.8, 0.8, T)
+    quat[:, 16] = np.stack([np.cos(swing / 2), np.sin(swing / 2), 0 * swing, 0 * swing], -1)  # about +X
+    root = np.stack([np.zeros(T), np.full(T, 0.95), np.linspace(0, 1, T)], -1)
+    return forward_kinematics(quat, root, None, get_skeleton("t2m"), official_chains=False)
+
+
+def _side_pixels(img: np.ndarray, side: str) -> np.ndarray:
+    """Mask of shaded pixels of the body's left (blues) or right (reds / oranges) side."""
+    r, b = img[..., 0].astype(int), img[..., 2].astype(int)
+    return (b - r > 60) if side == "left" else (r - b > 60)
+
+
+@needs_gl
+def test_png_is_640x480_and_shows_both_sides_of_the_body(tmp_path):
+    info = render_motion(walking(), tmp_path / "m.png", caption="a person walks forward")
+    img = np.asarray(Image.open(tmp_path / "m.png").convert("RGB"))
+    assert img.shape == (480, 640, 3) and info["frames"] == 1
+    left, right = _side_pixels(img, "left"), _side_pixels(img, "right")
+    assert left.sum() > 500 and right.sum() > 500
+    # The followed skeleton stands near the image centre, and its limbs span most of its height.
+    cols = np.nonzero(left | right)[1]
+    rows = np.nonzero(left | right)[0]
+    assert 220 < cols.mean() < 420 and rows.max() - rows.min() > 150
+
+
+@needs_gl
+def test_gif_has_one_frame_per_motion_frame_at_20_fps(tmp_path):
+    info = render_motion(walking(12), tmp_path / "m.gif", window_size=(320, 240))
+    with Image.open(tmp_path / "m.gif") as gif:
+        assert gif.n_frames == 12 == info["frames"]
+        assert gif.size == (320, 240)
+        assert gif.info["duration"] == 50  # ms: 20 fps
+        gif.seek(0)
+        first = np.asarray(gif.convert("RGB")).copy()
+        gif.seek(11)
+        last = np.asarray(gif.convert("RGB"))
+    assert np.abs(first.astype(int) - last).sum() > 0  # the arm swings
+
+
+@needs_gl
+def test_mp4_frame_count(tmp_path):
+    import imageio.v3 as iio
+
+    info = render_motion(walking(10), tmp_path / "m.mp4", window_size=(320, 240))
+    frames = list(iio.imiter(tmp_path / "m.mp4", plugin="FFMPEG"))
+    assert len(frames) == 10 == info["frames"] and frames[0].shape == (240, 320, 3)
+
+
+@needs_gl
+def test_side_by_side_motions_each_get_a_panel(tmp_path):
+    still = np.repeat(walking(1), 5, axis=0)
+    render_motion([walking(5), still], tmp_path / "pair.png", caption=["real", "generated"], frame=4, window_size=(640, 480))
+    img = np.asarray(Image.open(tmp_path / "pair.png").convert("RGB"))
+    assert _side_pixels(img[:, :320], "left").sum() > 200 and _side_pixels(img[:, 320:], "left").sum() > 200
+
+
+def test_raster_renderer_writes_a_gif_without_opengl(tmp_path):
+    info = render_motion(walking(6), tmp_path / "r.gif", renderer="raster", window_size=(160, 120))
+    with Image.open(tmp_path / "r.gif") as gif:
+        assert gif.n_frames == 6 == info["frames"] and gif.size == (160, 120)
+
+
+def test_cli_render_rejects_other_shapes_suffixes_and_missing_files(tmp_path):
+    bad = tmp_path / "bad.npy"
+    np.save(bad, np.zeros((10, 7)))
+    with pytest.raises(T2MLabError, match=r"joints \(T, 22, 3\) or features \(T, 263\)"):
+        cli_render(bad, tmp_path / "x.png")
+    with pytest.raises(T2MLabError, match=r"\.png, \.gif or \.mp4"):
+        cli_render(bad, tmp_path / "x.jpg")
+    with pytest.raises(T2MLabError, match="does not exist"):
+        cli_render(tmp_path / "missing.npy", tmp_path / "x.png")
+    joints = tmp_path / "walk.npy"
+    np.save(joints, walking(5))
+    assert cli_render(joints, tmp_path / "walk.gif", renderer="raster") == 0
+    assert len(bvh_to_joints(tmp_path / "walk.bvh")) == 5 if cli_render(joints, tmp_path / "walk.bvh") == 0 else False
+
+
+def test_cli_render_accepts_features(tmp_path, hml3d_fixture):
+    feats = hml3d_fixture / "new_joint_vecs_012314.npy"
+    assert cli_render(feats, tmp_path / "clip.bvh") == 0 and (tmp_path / "clip.bvh").read_text().startswith("HIERARCHY")
+    short = tmp_path / "short.npy"
+    np.save(short, np.load(feats)[:8])
+    assert cli_render(short, tmp_path / "short.gif", renderer="raster") == 0
+
+
+def test_missing_opengl_gives_one_sentence_naming_the_package_and_the_raster_renderer(monkeypatch, tmp_path):
+    monkeypatch.setattr(render3d, "_GL_STATUS", (False, "eglInitialize failed"))
+    with pytest.raises(T2MLabError) as err:
+        render_motion(walking(3), tmp_path / "m.png")
+    msg = str(err.value)
+    assert "apt-get install libegl1" in msg and "t2mlab.viz.raster" in msg and "eglInitialize failed" in msg
+
+
+@pytest.mark.slow
+@needs_gl
+def test_executed_notebook_keeps_a_png_of_the_scene_and_of_a_figure(tmp_path):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    np.save(tmp_path / "m.npy", walking(6))
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_code_cell(
+            "import numpy as np\nfrom t2mlab.viz import show_motion, plot_length_histogram\n"
+            f"motion = np.load({str(tmp_path / 'm.npy')!r})\nshow_motion(motion, 'a person walks', jupyter_backend='static')"
+        ),
+        nbformat.v4.new_code_cell("plot_length_histogram(np.arange(40, 196))"),
+    ]
+    nbclient.NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+    for cell in nb.cells:
+        assert any("image/png" in out.get("data", {}) for out in cell.outputs), cell.source
