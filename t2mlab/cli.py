@@ -51,6 +51,13 @@ def _cmd_joints(args) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- pictures
+def _cmd_render(args) -> int:
+    from t2mlab.viz.render3d import cli_render
+
+    return cli_render(args.motion, args.out, caption=args.caption, renderer=args.renderer, fps=args.fps, frame=args.frame)
+
+
 # --------------------------------------------------------------------------- the parser
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -87,6 +94,16 @@ def build_parser() -> argparse.ArgumentParser:
     joints.add_argument("--out", required=True, type=Path, help="output .npy of joint positions")
     joints.add_argument("--skeleton", default="t2m", choices=["t2m", "kit"])
     joints.set_defaults(handler=_cmd_joints)
+
+    render = sub.add_parser("render", help="render a motion to PNG/GIF/MP4 (or export BVH)")
+    render.add_argument("motion", type=Path, help=".npy of joints (T, 22, 3) or de-normalised features (T, 263)")
+    render.add_argument("--out", required=True, type=Path, help="OUT.png, OUT.gif, OUT.mp4 or OUT.bvh")
+    render.add_argument("--caption", default=None, help="title drawn above the motion")
+    render.add_argument("--renderer", default="pyvista", choices=["pyvista", "raster"],
+                        help="pyvista (OpenGL, off-screen) or raster (scikit-image, no OpenGL)")
+    render.add_argument("--fps", type=float, default=None, help="output frame rate (default: the data's 20 fps)")
+    render.add_argument("--frame", type=int, default=None, help="for .png: which frame to draw (default: a keyframe)")
+    render.set_defaults(handler=_cmd_render)
     return parser
 
 
