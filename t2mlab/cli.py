@@ -18,7 +18,7 @@ from t2mlab.errors import T2MLabError
 def _cmd_data_synth(args) -> int:
     from t2mlab.data.synthetic import cli_data_synth
 
-    return cli_data_synth(args.out, motions=args.motions, seed=args.seed)
+    return cli_data_synth(args.out, motions=args.motions, seed=args.seed, force=args.force, workers=args.workers)
 
 
 def _cmd_data_check(args) -> int:
@@ -74,6 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--out", required=True, type=Path, help="output folder (HumanML3D layout)")
     synth.add_argument("--motions", type=int, default=None, help="number of base motions (mirrors are added)")
     synth.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives byte-identical files")
+    synth.add_argument("--force", action="store_true", help="overwrite a corpus already in --out")
+    synth.add_argument("--workers", type=int, default=1, help="worker processes (the bytes do not depend on it)")
     synth.set_defaults(handler=_cmd_data_synth)
     check = data_sub.add_parser("check", help="validate a dataset folder and print its statistics")
     check.add_argument("dir", type=Path, help="dataset folder (new_joint_vecs/, texts/, Mean.npy, Std.npy, split files)")

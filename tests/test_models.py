@@ -13,7 +13,7 @@ import torch
 from t2mlab.config import preset
 from t2mlab.errors import T2MLabError
 from t2mlab.models import (
-    AttLayer, PositionalEncoding, TemporalVAE, autoencoder_loss, build_evaluator,
+    AttLayer, PositionalEncoding, autoencoder_loss, build_evaluator,
     build_length_estimator, build_movement_autoencoder, build_temporal_vae, contrastive_loss,
     count_parameters, drop_contacts, kl_divergence, padding_mask, sample_snippet_lengths,
     start_code, vae_losses,
@@ -360,3 +360,32 @@ def test_evaluator_motion_encoder_uses_only_valid_snippets():
     codes2 = codes.clone()
     codes2[1, 3:] = 50.0  # beyond the length: must not matter
     torch.testing.assert_close(motion_enc(codes2, torch.tensor([6, 3])), a)
+
+
+def test_deferred_weight_gradient_equals_autograd_including_unused_steps():
+    from t2mlab.models.deferred import DeferredWeight, gru_cell
+
+    torch.manual_seed(0)
+    cell = torch.nn.GRUCell(4, 3).double()
+    xs = torch.randn(5, 2, 4, dtype=torch.float64)
+
+    def run(deferred):
+        cell.zero_grad()
+        w_ih = DeferredWeight(cell.weight_ih) if deferred else (lambda x: x @ cell.weight_ih.t())
+        w_hh = DeferredWeight(cell.weight_hh) if deferred else (lambda x: x @ cell.weight_hh.t())
+        h = torch.zeros(2, 3, dtype=torch.float64)
+        outs = []
+        for t in range(5):
+            h = gru_cell(xs[t], h, w_ih, w_hh, cell.bias_ih, cell.bias_hh)
+            outs.append(h)
+        (outs[2].sum() * 3 + outs[3].square().sum()).backward()  # step 4 does not reach the loss
+        return [p.grad.clone() for p in cell.parameters()], outs
+
+    g_plain, outs = run(False)
+    g_def, _ = run(True)
+    for a, b in zip(g_plain, g_def):
+        torch.testing.assert_close(a, b)
+    h = torch.zeros(2, 3, dtype=torch.float64)
+    for t in range(5):
+        h = cell(xs[t], h)
+    torch.testing.assert_close(h, outs[-1])  # the written-out cell is nn.GRUCell

@@ -139,3 +139,18 @@ def test_knobs_change_the_corpus():
     four = [len(make_item(i, 0, SynthConfig(max_actions=4, action_weights=(0, 0, 0, 1))).captions[0].tokens)
             for i in range(30)]
     assert np.mean(four) > np.mean(one) + 3
+
+
+def test_written_clips_stay_on_the_floor_and_feet_do_not_skate(corpus):
+    """Measured on what a user loads: new_joints and the foot-contact bits of new_joint_vecs."""
+    folder = HumanML3DFolder(corpus)
+    speeds = []
+    for mid in folder.split_ids("all"):
+        f, j = folder.features(mid), folder.joints(mid)
+        assert j[:, :, 1].min(1).min() > -0.01  # no frame has a joint more than 1 cm below the floor
+        for joint, col in ((7, 259), (10, 260), (8, 261), (11, 262)):
+            v = np.linalg.norm(np.diff(j[:, joint, [0, 2]], axis=0), axis=-1) * 20.0  # m/s
+            speeds.append(v[f[:-1, col] > 0.5])
+    speeds = np.concatenate(speeds)
+    # Horizontal foot speed while the contact bit is on (real clip 012314: mean 0.10 m/s, p95 0.48 m/s).
+    assert speeds.mean() < 0.05 and np.percentile(speeds, 95) < 0.3, (speeds.mean(), np.percentile(speeds, 95))

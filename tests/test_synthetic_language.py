@@ -32,7 +32,7 @@ def test_tokens_follow_the_humanml3d_conventions(captions):
                 assert word.isalpha() and word == word.lower(), tok  # non-alphabetic tokens dropped
                 assert pos in UPOS_TAGS, tok
                 if pos == "VERB":
-                    assert not word.endswith(("ing", "ed")) or word in ("swing", "spring", "proceed"), tok
+                    assert not word.endswith(("ing", "ed")) or word in ("swing", "spring", "fling", "proceed"), tok
                 if pos in ("NOUN", "VERB"):
                     assert word not in ("walks", "hands", "feet", "steps", "arms", "legs", "times", "ran", "sat"), tok
 
@@ -123,3 +123,17 @@ def test_verb_inflection():
     assert [inflect("run", f) for f in ("pres", "past", "ger")] == ["runs", "ran", "running"]
     assert [inflect("dance", f) for f in ("pres", "past", "ger")] == ["dances", "danced", "dancing"]
     assert inflect("touch", "pres") == "touches" and inflect("hurry", "pres") == "hurries"
+
+
+def test_every_caption_word_is_in_the_official_t2m_vocabulary(captions, official_vocab_fixture):
+    """So pretrained T2M word vectors (our_vab, 4199 words) cover the corpus: no 'unk' tokens."""
+    import pickle
+
+    class _NoGlobals(pickle.Unpickler):
+        def find_class(self, module, name):  # the file holds only a list of str
+            raise pickle.UnpicklingError(f"refusing {module}.{name}")
+
+    with open(official_vocab_fixture / "our_vab_words.pkl", "rb") as f:
+        vocab = set(_NoGlobals(f).load())
+    words = {w for _, caps in captions for c in caps for w in c.words}
+    assert not sorted(words - vocab)

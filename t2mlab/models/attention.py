@@ -46,7 +46,11 @@ class AttLayer(nn.Module):
     def weights(self, query: torch.Tensor, keys: torch.Tensor,
                 mask: torch.Tensor | None = None) -> torch.Tensor:
         """Softmax attention weights over words.  query (B, Hq), keys (B, L, A) -> (B, L)."""
-        q = self.W_q(query)  # (B, A)
+        return self.weights_projected(self.W_q(query), keys, mask)
+
+    def weights_projected(self, q: torch.Tensor, keys: torch.Tensor,
+                          mask: torch.Tensor | None = None) -> torch.Tensor:
+        """Same, from an already projected query q = W_q(query) (B, A)."""
         scores = torch.bmm(keys, q.unsqueeze(-1)).squeeze(-1) / math.sqrt(self.dim)  # (B, L)
         if mask is not None:
             scores = scores.masked_fill(~mask, float("-inf"))

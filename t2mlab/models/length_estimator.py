@@ -52,7 +52,8 @@ def sample_snippet_lengths(logits: torch.Tensor, generator: torch.Generator | No
     """
     if logits.dim() != 2:
         raise T2MLabError(f"length logits must be (B, n_bins), got {tuple(logits.shape)}.")
-    probs = torch.softmax(logits.float(), dim=-1)
+    # drawn on the CPU so a CPU torch.Generator seeds it whatever device the model is on
+    probs = torch.softmax(logits.detach().float().cpu(), dim=-1)
     draw = torch.multinomial(probs, 1, generator=generator).squeeze(1)  # (B,)
     for _ in range(resample):
         short = draw < min_mov_length
@@ -60,4 +61,4 @@ def sample_snippet_lengths(logits: torch.Tensor, generator: torch.Generator | No
             break
         redraw = torch.multinomial(probs, 1, generator=generator).squeeze(1)
         draw = torch.where(short, redraw, draw)
-    return draw
+    return draw.to(logits.device)

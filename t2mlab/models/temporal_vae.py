@@ -24,7 +24,9 @@ forcing, the attention-free sentence projection, the biases) are projected for a
 one batched matmul, and attention values are pushed through the three input layers once per
 sequence (softmax weights are linear in V, so ``W_emb @ (w V) = w (V W_emb^T)``). The prior's
 mu/logvar and (under teacher forcing) the generator's output MLP are applied to all steps at
-once after the loop.
+once after the loop, and the GRU weights' gradients are one GEMM over all steps
+(``deferred.py``). ``plain_loop`` is the official formulation; tests check that both give the
+same values and gradients.
 
 Ablation switches (config fields): ``vae.attention=False`` replaces the attentive vector by
 a learned projection ``sent_to_att`` of the sentence feature, the same at every step;
@@ -45,7 +47,8 @@ from torch import nn
 
 from t2mlab.errors import T2MLabError
 from t2mlab.models.attention import AttLayer, padding_mask
-from t2mlab.models.common import as_lengths, init_weight, linear_ln_lrelu
+from t2mlab.models.common import init_weight, linear_ln_lrelu
+from t2mlab.models.deferred import DeferredWeight, gru_cell
 from t2mlab.models.text_encoder import TextEncoderBiGRU
 
 
@@ -89,20 +92,31 @@ class _RecurrentCell(nn.Module):
     def pe(self, tta: torch.Tensor) -> torch.Tensor | None:
         return None if self.positional_encoder is None else self.positional_encoder(tta)
 
-    def cell(self, pre: torch.Tensor, hidden: list[torch.Tensor], pe: torch.Tensor | None
-             ) -> list[torch.Tensor]:
+    def deferred_gru_weights(self) -> list[tuple[DeferredWeight, DeferredWeight]] | None:
+        """Per-layer (W_ih, W_hh) with one-GEMM weight gradients for a training loop."""
+        if not torch.is_grad_enabled():
+            return None
+        return [(DeferredWeight(layer.weight_ih), DeferredWeight(layer.weight_hh)) for layer in self.gru]
+
+    def cell(self, pre: torch.Tensor, hidden: list[torch.Tensor], pe: torch.Tensor | None,
+             gru_weights=None) -> list[torch.Tensor]:
         """One step from the input Linear's output ``pre`` (B, H): LN, LReLU, + PE, GRU stack.
 
         Layers are properly stacked (layer k's output is layer k+1's input). The official
         ``TextDecoder`` feeds every layer the same input (a bug that only shows with
-        n_layers > 1; the released models have 1 layer).
+        n_layers > 1; the released models have 1 layer). ``gru_weights`` (from
+        ``deferred_gru_weights``) selects the same GRU maths with batched weight gradients.
         """
         h = self.emb[2](self.emb[1](pre))  # (B, H)
         if pe is not None:
             h = h + pe  # time-to-arrival encoding added after the input MLP (§4.4)
         new = []
-        for layer, h_prev in zip(self.gru, hidden):
-            h = layer(h, h_prev)  # (B, H)
+        for k, (layer, h_prev) in enumerate(zip(self.gru, hidden)):
+            if gru_weights is None:
+                h = layer(h, h_prev)  # (B, H)
+            else:
+                w_ih, w_hh = gru_weights[k]
+                h = gru_cell(h, h_prev, w_ih, w_hh, layer.bias_ih, layer.bias_hh)  # (B, H)
             new.append(h)
         return new
 
@@ -128,10 +142,14 @@ class TextDecoder(_RecurrentCell):
         self.mu_net.apply(init_weight)
         self.logvar_net.apply(init_weight)
 
-    def gaussian(self, top: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Top hidden (..., H) -> mu, logvar (..., Z) with one matmul for both heads."""
-        w = torch.cat([self.mu_net.weight, self.logvar_net.weight], 0)
-        b = torch.cat([self.mu_net.bias, self.logvar_net.bias], 0)
+    def gaussian_weights(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """mu_net and logvar_net stacked, (2Z, H) and (2Z,), so both heads are one matmul."""
+        return (torch.cat([self.mu_net.weight, self.logvar_net.weight], 0),
+                torch.cat([self.mu_net.bias, self.logvar_net.bias], 0))
+
+    def gaussian(self, top: torch.Tensor, weights=None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Top hidden (..., H) -> mu, logvar (..., Z); pass ``gaussian_weights()`` in loops."""
+        w, b = self.gaussian_weights() if weights is None else weights
         return F.linear(top, w, b).chunk(2, dim=-1)
 
     def forward(self, inputs, hidden, tta):
@@ -315,9 +333,23 @@ class TemporalVAE(nn.Module):
             pre_all = pre_all + torch.cat([zeros_p, code_part, zeros_g], dim=-1)
         gen_lin = self.generator.emb[0]
         W_z = gen_lin.weight[:, C + A:]  # (H_dec, Z)
+        # the net whose z drives the generator: the posterior in training, the prior otherwise
+        z_net = self.posterior if train else self.prior
+        z_heads = z_net.gaussian_weights()
 
         # all noise drawn up front on the CPU generator, so a seed gives the same z on any device
         eps = torch.randn(S, B, self.z_dim, generator=generator).to(dev, dt)  # (S, B, Z)
+
+        # every weight used at every step gets one weight-gradient GEMM per sequence
+        # (deferred.py); in inference mode these are plain matmuls
+        gru_w = {n: getattr(self, n).deferred_gru_weights() for n in nets}
+        prev_w = DeferredWeight(W_prev)
+        z_w = DeferredWeight(W_z)
+        heads_w, heads_b = DeferredWeight(z_heads[0]), z_heads[1]
+        out0, out_ln, out_act, out3 = self.generator.output
+        out0_w, out3_w = DeferredWeight(out0.weight), DeferredWeight(out3.weight)
+        if self.attention is not None:
+            q_w, q_b = DeferredWeight(self.attention.W_q.weight), self.attention.W_q.bias
 
         prev = start
         tops = {n: [] for n in nets}
@@ -328,33 +360,37 @@ class TemporalVAE(nn.Module):
         for i in range(S):
             pre = pre_steps[i]  # (B, Hsum)
             if not teacher_force:
-                pre = pre + prev @ W_prev.t()
+                pre = pre + prev_w(prev)  # (B, Hsum)
             if self.attention is not None:
                 # query: the generator's top hidden state from BEFORE this step's update
-                w = self.attention.weights(hidden["generator"][-1], keys, mask)  # (B, L')
+                q = q_w(hidden["generator"][-1]) + q_b  # (B, A)
+                w = self.attention.weights_projected(q, keys, mask)  # (B, L')
                 pre = pre + torch.bmm(w.unsqueeze(1), att_proj).squeeze(1)  # (B, Hsum)
                 w_all.append(w)
             parts = dict(zip(nets, pre.split(sizes, dim=-1)))
             pe_i = {n: (None if pes[n] is None else pes[n][i]) for n in nets}
 
-            hidden["prior"] = self.prior.cell(parts["prior"], hidden["prior"], pe_i["prior"])
+            hidden["prior"] = self.prior.cell(parts["prior"], hidden["prior"], pe_i["prior"], gru_w["prior"])
             tops["prior"].append(hidden["prior"][-1])
             if train:
                 hidden["posterior"] = self.posterior.cell(parts["posterior"], hidden["posterior"],
-                                                          pe_i["posterior"])
-                mu, logvar = self.posterior.gaussian(hidden["posterior"][-1])  # (B, Z) x2
+                                                          pe_i["posterior"], gru_w["posterior"])
+                mu, logvar = (heads_w(hidden["posterior"][-1]) + heads_b).chunk(2, dim=-1)  # (B, Z) x2
                 mu_q_all.append(mu)
                 logvar_q_all.append(logvar)
             else:
-                mu, logvar = self.prior.gaussian(hidden["prior"][-1])
+                mu, logvar = (heads_w(hidden["prior"][-1]) + heads_b).chunk(2, dim=-1)
                 mu_p_all.append(mu)
                 logvar_p_all.append(logvar)
             z = mu + eps[i] * torch.exp(0.5 * logvar)  # reparameterisation  # (B, Z)
-            g_pre = parts["generator"] + z @ W_z.t()  # (B, H_dec)
-            hidden["generator"] = self.generator.cell(g_pre, hidden["generator"], pe_i["generator"])
+            g_pre = parts["generator"] + z_w(z)  # (B, H_dec)
+            hidden["generator"] = self.generator.cell(g_pre, hidden["generator"], pe_i["generator"],
+                                                      gru_w["generator"])
             tops["generator"].append(hidden["generator"][-1])
             if not teacher_force:
-                fake = self.generator.output(hidden["generator"][-1])  # (B, C)
+                # generator.output (Linear, LN, LReLU, Linear) with deferred weights
+                top = hidden["generator"][-1]
+                fake = out3_w(out_act(out_ln(out0_w(top) + out0.bias))) + out3.bias  # (B, C)
                 fake_all.append(fake)
                 prev = fake.detach()  # autoregressive input is detached (BPTT via hidden only)
 
@@ -441,6 +477,7 @@ class TemporalVAE(nn.Module):
             raise T2MLabError(f"codes must be (B, S, {self.code_dim}) for a batch of "
                               f"{word_emb.shape[0]}, got {tuple(codes.shape)}.")
         B, S, _ = codes.shape
+        codes = codes.detach()  # targets from the frozen encoder (official: .detach())
         tta0 = self._steps(m_lens, B, codes.device)
         if int(tta0.min()) < S:
             raise T2MLabError(f"every m_lens // {self.unit} must be at least the {S} target steps, "

@@ -3,11 +3,14 @@
 Real HumanML3D cannot be downloaded or redistributed here, so t2mlab generates a corpus of
 motion-text pairs in exactly the HumanML3D layout (the same reader serves real data):
 
-* ``primitives`` -- 29 parameterised actions (walk/jog/run, sidestep, circle, turn, spin,
-  jump, jumping jacks, hop, kick, balance, kneel, lunge, squat, sit, bow, bend over, pick
-  up, stretch, dance, stand, look around, wave, raise arms, clap, punch, throw, reach);
-* ``timeline`` / ``body`` / ``style`` -- blending them on the SMPL-22 target skeleton with
-  planted feet and per-performer style;
+* ``primitives`` -- the registry of 29 parameterised actions (walk/jog/run, sidestep, circle,
+  turn, spin, jump, jumping jacks, hop, kick, balance, kneel, lunge, squat, sit, bow, bend
+  over, pick up, stretch, dance, stand, look around, wave, raise arms, clap, punch, throw,
+  reach), written in ``locomotion``, ``jumps``, ``body_actions`` and ``arm_actions`` from the
+  building blocks in ``actions``;
+* ``motion`` / ``timeline`` / ``body`` / ``style`` -- sampling and laying out a sequence,
+  blending it, solving it on the SMPL-22 target skeleton with planted feet, per-performer
+  style; ``config`` holds the difficulty knobs (``SynthConfig``);
 * ``language`` -- a grammar that writes three tagged captions per motion;
 * ``corpus`` -- seeding, mirrors, splits, statistics and the writer.
 

@@ -48,7 +48,7 @@ THIGH_LEN = (BONE_LEN[4], BONE_LEN[5])
 SHIN_LEN = (BONE_LEN[7], BONE_LEN[8])
 FOOT_LEN = (BONE_LEN[10], BONE_LEN[11])
 LEG_LEN = (THIGH_LEN[0] + SHIN_LEN[0], THIGH_LEN[1] + SHIN_LEN[1])
-MAX_REACH = 0.995  # fraction of the leg length the IK may use (a fully straight knee looks locked)
+MAX_REACH = 0.9995  # fraction of the leg length the IK may use (keeps the knee solve well conditioned)
 
 
 def _unit(v) -> np.ndarray:
@@ -257,7 +257,7 @@ def max_root_height(tracks: PoseTracks, pelvis_q: np.ndarray) -> np.ndarray:
         hip_rel = Q.qrot(pelvis_q, np.broadcast_to(HIP_OFFSET[s], tracks.root.shape))  # (T, 3)
         hip_xz = tracks.root[:, [0, 2]] + hip_rel[:, [0, 2]]
         dh2 = ((ankles[s][:, [0, 2]] - hip_xz) ** 2).sum(-1)
-        reach = (MAX_REACH - 0.003) * LEG_LEN[s]
+        reach = (MAX_REACH - 0.0005) * LEG_LEN[s]  # = a 5-degree knee bend
         caps.append(ankles[s][:, 1] + np.sqrt(np.maximum(reach * reach - dh2, 0.0)) - hip_rel[:, 1])
     return np.stack(caps)
 

@@ -82,7 +82,7 @@ def _make_chunk(args):
 def build_items(motions: int, seed: int, cfg: SynthConfig = SynthConfig(), *, progress: bool = True,
                 workers: int = 1) -> list[CorpusItem]:
     """Generate ``motions`` base motions (in index order) with a progress bar."""
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # plain text bar: works in terminals and notebooks without ipywidgets
 
     bar = tqdm(total=motions, desc="synthesising motions", unit="motion", disable=not progress)
     items: list[CorpusItem] = []
@@ -173,11 +173,12 @@ def corpus_stats(root: str | os.PathLike | HumanML3DFolder, split: str = "all") 
     }
 
 
-def cli_data_synth(out: str | os.PathLike, motions: int | None = None, seed: int = 0) -> int:
-    """``python -m t2mlab data synth --out DIR [--motions N] [--seed S]``; returns the exit code."""
+def cli_data_synth(out: str | os.PathLike, motions: int | None = None, seed: int = 0, force: bool = False,
+                   workers: int = 1) -> int:
+    """``python -m t2mlab data synth --out DIR [--motions N] [--seed S] [--force] [--workers K]``; exit code."""
     motions = DEFAULT_MOTIONS if motions is None else motions
     t0 = time.perf_counter()
-    root = generate_corpus(out, motions=motions, seed=seed, progress=True)
+    root = generate_corpus(out, motions=motions, seed=seed, progress=True, overwrite=force, workers=workers)
     dt = time.perf_counter() - t0
     stats = corpus_stats(root)
     print(

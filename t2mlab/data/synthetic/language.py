@@ -34,8 +34,8 @@ from t2mlab.errors import T2MLabError
 
 _LEX_SRC = {
     "DET": "a an the this both another each some any every all his her their that_d",
-    "PRON": "someone somebody something he she it him himself herself themselves one anything",
-    "ADP": "to on with in from of at over up down into toward towards for above across behind before after "
+    "PRON": "someone somebody something he she it him them himself herself themselves one anything nothing",
+    "ADP": "to on with in from of at over up down into toward towards along for above across behind before after "
            "like through onto out off by",
     "CCONJ": "and or but",
     "SCONJ": "while as if",
@@ -47,10 +47,12 @@ _LEX_SRC = {
            "ahead sideways clockwise counterclockwise twice once still away together there slightly deeply "
            "forth briefly repeatedly halfway upward quite very just alternately overhead around energetically casually happily "
            "gracefully confidently awkwardly smoothly vigorously lazily cheerfully nervously cautiously excitedly "
-           "playfully firmly hastily unhurriedly sadly angrily proudly politely lightly wildly loosely",
+           "playfully firmly hastily patiently sadly angrily proudly politely lightly wildly loosely quietly "
+           "rhythmically stiffly clumsily elegantly aggressively powerfully naturally normally comfortably "
+           "enthusiastically",
     "ADJ": "slow quick short long few little high low deep full half small big quick light brief same "
            "other several single standing circular heavy wide young elderly old tall shaky starting upright "
-           "original steady imaginary multiple outstretched moderate idle motionless whole entire relaxed happy angry sad careful slight straight_a",
+           "original open steady imaginary multiple outstretched moderate idle motionless whole entire relaxed happy angry sad careful slight straight_a",
     "NOUN": "person man woman figure individual guy human character step steps circle circles turn turns "
             "degree degrees hand hands arm arms leg legs foot feet knee knees head hip hips toe toes body "
             "waist shoulder shoulders side sides time times place chair seat floor ground ball object thing "
@@ -58,9 +60,10 @@ _LEX_SRC = {
             "movement movements exercise exercises motion dance stretch bow pace distance way air circle_n "
             "quarter front direction ceiling moment sky jog run curve semicircle lap jumping "
             "torso balance stop room walk stroll meter friend chest elbow elbows palm palms stool bench box item stone "
-            "baseball shelf audience star face performer gentleman adult teenager couple second seconds "
-            "boy girl lady subject athlete child kid actor stick height music area beat rhythm "
-            "boxer someone_n position start spot surroundings bit manner hurry",
+            "baseball shelf audience star face obstacle hallway frisbee dart heel line routine workout sport boxing "
+            "karate pose salute performer gentleman adult student worker couple second seconds "
+            "boy girl lady subject athlete child kid stick height music area beat rhythm "
+            "boxer someone_n position start spot bit manner hurry",
     "INTJ": "hello goodbye",
     "VERB": "",  # verbs are inflected by the grammar and carry their lemma
 }
@@ -191,6 +194,7 @@ class Ctx:
         else:
             self.poss = ("their", "his", "her")[int(rng.choice(3, p=[0.5, 0.3, 0.2]))]
             self.pron = {"their": "the|DET person", "his": "he", "her": "she"}[self.poss]
+        self.obj = {"his": "him|PRON", "her": "her|PRON", "their": "them|PRON"}[self.poss]
 
     def times(self, n: int) -> str:
         """"twice", "three times" -- or, less specifically, "a few times", "repeatedly"."""
@@ -216,14 +220,16 @@ SUBJECTS = (
     ("the woman", "f"), ("a figure", "n"), ("the figure", "n"), ("a guy", "m"), ("an individual", "n"),
     ("a human", "n"), ("this person", "n"), ("the character", "n"), ("somebody", "n"), ("a young man", "m"),
     ("an elderly man", "m"), ("a girl", "f"), ("a boy", "m"), ("a lady", "f"), ("the subject", "n"),
-    ("an athlete", "n"), ("a child", "n"), ("a kid", "n"), ("the actor", "m"), ("a stick figure", "n"),
+    ("an athlete", "n"), ("a child", "n"), ("a kid", "n"), ("the worker", "m"), ("a stick figure", "n"),
     ("a tall man", "m"), ("an old woman", "f"), ("a young woman", "f"), ("the performer", "n"), ("the guy", "m"),
-    ("a gentleman", "m"), ("an adult", "n"), ("a teenager", "n"), ("the boy", "m"), ("the girl", "f"), ("the lady", "f"),
+    ("a gentleman", "m"), ("an adult", "n"), ("a student", "n"), ("the boy", "m"), ("the girl", "f"), ("the lady", "f"),
 )
 
 # Manner adverbs annotators add without a motion meaning (noise the models must ignore).
 FLOURISH = ("energetically casually happily gracefully confidently awkwardly smoothly vigorously lazily cheerfully "
-            "nervously cautiously excitedly playfully firmly proudly lightly sadly angrily").split()
+            "nervously cautiously excitedly playfully firmly proudly lightly sadly angrily quietly rhythmically "
+            "stiffly clumsily elegantly aggressively powerfully naturally normally comfortably "
+            "enthusiastically").split()
 
 
 def _count(n: int, noun: str) -> str:
@@ -243,7 +249,7 @@ def _speed_words(ctx: Ctx, speed: str, kind: str = "move") -> list[str]:
     if speed == "normal" or not ctx.say(0.05):
         return []
     if speed == "slow":
-        return [ctx.pick(("slowly", "slowly", "slowly", "carefully", "at a slow pace", "gently", "unhurriedly",
+        return [ctx.pick(("slowly", "slowly", "slowly", "carefully", "at a slow pace", "gently", "patiently",
                           "very slowly", "in a slow manner", "leisurely" if kind == "walk" else "slowly"))]
     return [ctx.pick(("quickly", "quickly", "fast", "rapidly", "swiftly", "hastily", "in a hurry", "very quickly",
                       "at a fast pace", "briskly" if kind == "walk" else "quickly"))]
@@ -277,7 +283,9 @@ def _vp(a: Action, ctx: Ctx) -> list[VP]:
                 VP("walk", ("forward", "a", "few", "steps") + S), VP("proceed", ("forward",) + S),
                 VP("walk", ("across", "the", "room") + S), VP("walk", ("a", "short", "distance") + S),
                 VP("go", ("for", "a", "short", "walk")), VP("walk", ("forward", "swinging|VERB|swing", "{poss} arms") + S),
-                VP("walk", ("forward", "with", "{poss} arms", "at", "{poss} sides") + S)]
+                VP("walk", ("forward", "with", "{poss} arms", "at", "{poss} sides") + S),
+                VP("walk", ("along", "a", "straight|ADJ", "line") + S), VP("walk", ("across", "the", "floor") + S),
+                VP("walk", ("down", "a", "hallway") + S)]
         if a.speed == "slow":
             opts += [VP("stroll", ("forward",)), VP("amble", ("forward",)), VP("wander", ("forward",))]
         if a.speed == "fast":
@@ -314,6 +322,7 @@ def _vp(a: Action, ctx: Ctx) -> list[VP]:
         d = (a.direction,) if say(0.1) else ()
         shape = ("in", "a", "half", "circle") if a.angle < 300 else ("in", "a", "circle")
         return [VP("walk", shape + d + S), VP("walk", d + shape + S), VP("walk", ("around",) + shape + d + S),
+                VP("walk", ("around", "the", "room") + d + S) if a.angle > 300 else VP("walk", shape + d + S),
                 VP("circle", ("around",) + d + S)]
     if a.name == "turn":
         ang = int(a.angle)
@@ -338,6 +347,7 @@ def _vp(a: Action, ctx: Ctx) -> list[VP]:
         side_np = ("to the", f"{s}|NOUN") if say() else ()
         return [VP("spin", ("around",) + twice + side_np + S), VP("spin", ("in", "a", "full", "circle") + twice),
                 VP("twirl", ("around",) + twice + S), VP("do", ("a", "full", "turn") + side_np),
+                VP("spin", ("on", "{poss} heel") + twice + side_np),
                 VP("turn", ("all", "the", "way", "around") + twice + S), VP("spin", twice + side_np + S)]
     if a.name == "jump":
         cnt = (ctx.times(n),) if n > 1 and say() else ()
@@ -351,6 +361,8 @@ def _vp(a: Action, ctx: Ctx) -> list[VP]:
                 VP("jump", ("with", "both", "feet") + d + cnt), VP("jump", ("off", "the", "ground") + cnt)]
         if a.direction == "forward":
             opts += [VP("leap", ("forward",) + cnt), VP("jump", ("ahead",) + cnt)]
+            if n == 1 and say(-0.4):
+                opts.append(VP("jump", ("over", "an", "imaginary", "obstacle")))
         if n == 1 and a.amount > 1.15 and say():
             opts.append(VP("jump", ("high", "into", "the", "air")))
         return opts
@@ -382,7 +394,7 @@ def _vp(a: Action, ctx: Ctx) -> list[VP]:
         if say():
             other = "right" if s == "left" else "left"
             if a.variant == "behind":
-                opts.append(VP("raise", (f"{{poss}} {other}|ADJ leg", "behind", "him|PRON", "and|CCONJ", "&balance", "on", leg)))
+                opts.append(VP("raise", (f"{{poss}} {other}|ADJ leg", "behind", ctx.obj, "and|CCONJ", "&balance", "on", leg)))
             else:
                 opts.append(VP("lift", (f"{{poss}} {other}|ADJ knee", "up", "and|CCONJ", "&balance", "on", leg)))
         return opts
@@ -407,6 +419,8 @@ def _vp(a: Action, ctx: Ctx) -> list[VP]:
             opts.append(VP("squat", cnt + ("with", "{poss} arms", "stretched|VERB|stretch", "forward")))
         if a.amount > 1.05 and n == 1 and say():
             opts.append(VP("do", ("a", "deep", "squat")))
+        if n > 1 and say(-0.5):
+            opts.append(VP("do", ("a", "squat", "workout")))
         return opts
     if a.name == "sit":
         if a.variant == "stay":
@@ -434,6 +448,7 @@ def _vp(a: Action, ctx: Ctx) -> list[VP]:
     if a.name == "stretch":
         return [VP("stretch", S), VP("stretch", ("{poss} arms", "over", "{poss} head")),
                 VP("stretch", ("{poss} whole", "body") + S), VP("stretch", ("{poss} back|NOUN", "and", "arms")),
+                VP("do", ("a", "stretching|NOUN", "routine")),
                 VP("raise", ("{poss} arms", "and|CCONJ", "&lean", "to", "the", f"{s}|NOUN", "and|CCONJ", "to", "the",
                              f"{'right' if s == 'left' else 'left'}|NOUN")),
                 VP("do", ("a", "side", "stretch") + S), VP("stretch", ("to", "both", "sides"))]
@@ -452,11 +467,12 @@ def _vp(a: Action, ctx: Ctx) -> list[VP]:
                 VP("stand", ("still", "for", "a", "few", "seconds")), VP("wait", ("for", "a", "second")),
                 VP("stand", ("on", "the", "spot")),
                 VP("remain", ("standing|ADJ",)), VP("stand", ("upright",)), VP("stand", ("idle",)),
-                VP("stand", ("motionless",))]
+                VP("stand", ("motionless",)), VP("stand", ("with", "{poss} arms", "at", "{poss} sides")),
+                VP("stand", ("and|CCONJ", "&do", "nothing"))]
     if a.name == "look_around":
         other = "right" if s == "left" else "left"
         return [VP("look", ("around",) + S), VP("look", (f"{s}|ADV", "and|CCONJ", f"{other}|ADV")),
-                VP("glance", ("around",) + S), VP("scan", ("the", "area")), VP("look", ("at", "{poss} surroundings")),
+                VP("glance", ("around",) + S), VP("scan", ("the", "area")), VP("look", ("around", "the", "area")),
                 VP("look", ("over", "{poss} shoulder")),
                 VP("turn", ("{poss} head", f"{s}|ADV", "and|CCONJ", f"{other}|ADV")),
                 VP("look", ("to", "the", f"{s}|NOUN", "and", "then", "to", "the", f"{other}|NOUN"))]
@@ -466,7 +482,7 @@ def _vp(a: Action, ctx: Ctx) -> list[VP]:
         high = ("above", "{poss} head") if a.variant == "high" and say(-0.2) else ()
         opts = [VP("wave", (hand,) + high + cnt + S), VP("wave", ("with", hand) + high + cnt),
                 VP("wave", (hand, "back", "and|CCONJ", "forth") + high), VP("wave", ("at", "someone", "with", hand)),
-                VP("wave", ("to", "a", "friend", "with", hand))]
+                VP("wave", ("to", "a", "friend", "with", hand)), VP("wave", (hand, "with", "an", "open", "palm"))]
         if s != "both" and say(-0.5):
             opts.append(VP("wave", (ctx.pick(("hello", "goodbye")), "with", hand)))
         if say(-0.6):
@@ -478,7 +494,7 @@ def _vp(a: Action, ctx: Ctx) -> list[VP]:
         arm = _side(ctx, s, "arm")
         cnt = (ctx.times(n),) if n > 1 and say() else ()
         where = {"up": ctx.pick((("up",), ("above", "{poss} head"), ("over", "{poss} head"))),
-                 "forward": ("forward",) if say() else ("in", "front", "of", "him|PRON") if ctx.poss == "his" else ("forward",),
+                 "forward": ("forward",) if say() else ("in", "front", "of", ctx.obj),
                  "out": ("out", "to", "the", "sides")}[a.direction]
         if not say(0.05):
             where = ()
@@ -506,14 +522,15 @@ def _vp(a: Action, ctx: Ctx) -> list[VP]:
             return [VP("punch", ("with", "both", "fists") + cnt + S), VP("throw", ("punches", "with", "both", "hands") + S),
                     VP("punch", ("forward",) + cnt + S), VP("punch", ("the", "air") + cnt)]
         return [VP("punch", ("with", hand) + cnt + S), VP("punch", ("forward", "with", hand) + cnt),
+                VP("practice", ("boxing", "with", hand)), VP("do", ("a", "karate", "punch", "with", hand)),
                 VP("throw", ("a", "punch", "with", hand) + S), VP("punch", ("the", "air") + cnt),
                 VP("jab", ("forward", "with", hand) + cnt), VP("punch", ("forward", "like", "a", "boxer") + cnt)]
     if a.name == "throw":
         hand = ("with", _side(ctx, s, ctx.pick(("hand", "arm")))) if say(-0.1) else ()
         cnt = (ctx.times(n),) if n > 1 and say() else ()
         return [VP("throw", ("something",) + hand + cnt), VP("throw", ("a", "ball") + hand + cnt),
-                VP("toss", ("a", "ball") + hand + cnt), VP("hurl", ("something", "forward") + hand),
-                VP("throw", ("a", ctx.pick(("stone", "baseball", "ball")), "overhand|ADV") + hand + cnt),
+                VP("toss", ("a", "ball") + hand + cnt), VP("fling", ("something", "forward") + hand),
+                VP("throw", ("a", ctx.pick(("stone", "baseball", "ball", "dart", "frisbee")), "overhand|ADV") + hand + cnt),
                 VP("make", ("a", "throwing|NOUN", "motion") + hand + cnt), VP("throw", ("an", "object", "overhead") + hand)]
     if a.name == "reach":
         hand = _side(ctx, s, "hand") if s != "both" else "both hands"
@@ -657,23 +674,20 @@ def make_captions(actions: list[Action], rng: np.random.Generator, n: int = 3, s
     """``n`` different captions with 5-30 words each (long sequences drop to fewer, vaguer clauses)."""
     out: list[Caption] = []
     seen = set()
-    tries = 0
-    while len(out) < n:
-        tries += 1
-        acts = actions
-        cap = make_caption(acts, rng, specificity, vague_rate)
+    for tries in range(1000):
+        cap = make_caption(actions, rng, specificity, vague_rate)
         if len(cap.tokens) > max_words:  # describe the first actions only, as annotators do for long clips
             for keep in range(len(actions) - 1, 0, -1):
                 cap = make_caption(actions[:keep], rng, specificity, vague_rate)
                 if len(cap.tokens) <= max_words:
                     break
-        if len(cap.tokens) < min_words:
-            continue
-        if cap.text in seen and tries < 30:
+        if not min_words <= len(cap.tokens) <= max_words or (cap.text in seen and tries < 30):
             continue
         seen.add(cap.text)
         out.append(cap)
-    return out
+        if len(out) == n:
+            return out
+    raise T2MLabError(f"could not write {n} captions of {min_words}-{max_words} words for {actions}; widen the word limits")
 
 
 def mirror_caption_obj(caption: Caption) -> Caption:

@@ -16,7 +16,7 @@ import numpy as np
 
 from t2mlab.data.synthetic import body
 from t2mlab.data.synthetic.config import SynthConfig
-from t2mlab.data.synthetic.primitives import PRIMITIVES, Action, action_duration
+from t2mlab.data.synthetic.primitives import PRIMITIVES, Action, action_duration, add_idle
 from t2mlab.data.synthetic.style import MotionStyle, sample_style
 from t2mlab.data.synthetic.timeline import FPS, Timeline
 
@@ -58,7 +58,7 @@ def sample_action(name: str, rng: np.random.Generator, *, last: bool = False) ->
         return Action(name, direction=side, reps=int(rng.integers(2, 7)), speed=_speed(rng, 0.2, 0.1))
     if name == "circle":
         return Action(name, direction=_pick(rng, ("clockwise", "counterclockwise")),
-                      angle=float(_pick(rng, (360, 180), (0.7, 0.3))), amount=float(rng.uniform(0.8, 1.3)),
+                      angle=float(_pick(rng, (360, 180), (0.7, 0.3))), amount=float(rng.uniform(0.75, 1.05)),
                       speed=_speed(rng, 0.15, 0.1))
     if name == "turn":
         return Action(name, side=side, angle=float(_pick(rng, (45, 90, 135, 180), (0.15, 0.4, 0.1, 0.35))),
@@ -223,9 +223,11 @@ def layout(actions: list[Action], style: MotionStyle, rng: np.random.Generator, 
     return plan, T
 
 
-def render_motion(plan: list[PlannedAction], T: int, style: MotionStyle, rng: np.random.Generator) -> SynthMotion:
-    """Run the primitives of a plan on one timeline and the body model."""
+def render_motion(plan: list[PlannedAction], T: int, style: MotionStyle, rng: np.random.Generator,
+                  idle: float = 1.0) -> SynthMotion:
+    """Run the primitives of a plan on one timeline and the body model (``idle`` scales the micro-motion)."""
     tl = Timeline(T, style)
+    add_idle(tl, rng, idle)
     for p in plan:
         PRIMITIVES[p.action.name].render(tl, p.action, p.start, p.frames, rng)
         if p.action.overlay is not None:
@@ -241,4 +243,4 @@ def synthesize(rng: np.random.Generator, cfg: SynthConfig = SynthConfig(), actio
     style = sample_style(rng, cfg.style_noise) if style is None else style
     actions = sample_plan(rng, cfg) if actions is None else list(actions)
     plan, T = layout(actions, style, rng, cfg)
-    return render_motion(plan, T, style, rng)
+    return render_motion(plan, T, style, rng, idle=cfg.style_noise)

@@ -31,10 +31,10 @@ class MotionStyle:
     head_pitch: float = 3 * DEG  # head nod (+ = looking down)
     arm_abduction: float = 6 * DEG  # arms held away from the body
     elbow_flex: float = 12 * DEG
-    knee_bend: float = 8 * DEG  # standing knee flexion
+    knee_bend: float = 6 * DEG  # standing knee flexion
     stance_width: float = 0.09  # lateral distance of each toe from the root path
     toe_out: float = 6 * DEG  # feet turned outward
-    foot_pitch: float = 21 * DEG  # ankle->toe bone below horizontal when standing
+    foot_pitch: float = 23 * DEG  # ankle->toe bone below horizontal when standing
     heel_raise: float = 24 * DEG  # extra toe-down pitch at push-off
     step_scale: float = 1.0  # stride length factor
 
@@ -52,7 +52,7 @@ class MotionStyle:
         """Pelvis height standing with ``knee_bend`` on the shorter (right) leg, toes on the floor."""
         l1, l2 = body.THIGH_LEN[1], body.SHIN_LEN[1]
         d = np.sqrt(l1 * l1 + l2 * l2 + 2 * l1 * l2 * np.cos(self.knee_bend))
-        d = min(d, body.MAX_REACH * (l1 + l2) * 0.99)
+        d = min(d, (body.MAX_REACH - 0.0005) * (l1 + l2))
         dx = self.stance_width - abs(body.HIP_OFFSET[1][0])
         vertical = np.sqrt(d * d - dx * dx)
         return float(self.ankle_height + vertical - body.HIP_OFFSET[1][1])
@@ -86,10 +86,10 @@ def sample_style(rng: np.random.Generator, noise: float = 1.0) -> MotionStyle:
         head_pitch=jitter(3 * DEG, 4 * DEG, -8 * DEG, 15 * DEG),
         arm_abduction=jitter(6 * DEG, 3 * DEG, 0.0, 16 * DEG),
         elbow_flex=jitter(12 * DEG, 5 * DEG, 2 * DEG, 28 * DEG),
-        knee_bend=jitter(8 * DEG, 3 * DEG, 2 * DEG, 16 * DEG),
+        knee_bend=jitter(6 * DEG, 2 * DEG, 5 * DEG, 14 * DEG),
         stance_width=jitter(0.095, 0.012, 0.07, 0.13),
         toe_out=jitter(6 * DEG, 4 * DEG, -4 * DEG, 18 * DEG),
-        foot_pitch=jitter(21 * DEG, 2 * DEG, 16 * DEG, 26 * DEG),
+        foot_pitch=jitter(23 * DEG, 2 * DEG, 18 * DEG, 28 * DEG),
         heel_raise=jitter(24 * DEG, 4 * DEG, 12 * DEG, 34 * DEG),
         step_scale=jitter(1.0, 0.08, 0.8, 1.2),
     )

@@ -1,0 +1,542 @@
+"""The T2M evaluation protocol: replications of the five metrics with 95% intervals (paper §5.1.1).
+
+Official ``final_evaluations.py`` (official-t2m-code.md §10, §11.2-11.3), per replication:
+
+1. **Generation pass**: one pass over the test split (``Text2MotionDatasetV2`` draws: a
+   random caption and a double-coin length per item); each item is generated once from its
+   caption, its length either sampled by text2length (the paper's "Ours",
+   ``length_protocol="estimated"``: ``multinomial`` over the 50 bins, redrawn up to twice
+   while under ``generate.min_mov_length``) or the item's ground-truth length ("Ours w/ real
+   length", ``"real"``). The generated motions stay NORMALISED and are zero-padded to 196.
+2. **MultiModality set**: ``mm_num_samples`` (100) items, each generated
+   ``mm_num_repeats`` (30) times with a newly sampled length; the first of the 30 is the
+   item's sample of the main pass, as in the official code.
+3. **Ground truth**: the test loader is iterated twice more with fresh random captions and
+   crops: the first pass gives the "real motions" row (R-precision, MultiModal distance,
+   Diversity), the second the Gaussian that every FID (the real row's too) is measured
+   against -- hence a real-vs-real FID a little above 0.
+4. **Metrics**: shuffled pools of ``batch_size`` (32), the last partial pool dropped
+   (``metrics.matching_metrics_pooled``); FID and Diversity on the embeddings of the same
+   pools (the official loaders drop the last batch); MultiModality on (100, 30, H).
+
+The summary is ``mean +- 1.96 std / sqrt(R)`` with the population std (``stats.ci95`` via
+``stats.summarize``), R = 20 by default. Every replication's seed is recorded.
+
+Deliberate differences, none of which changes what is measured:
+
+- Generation is batched (the official code generates one item at a time). Batch
+  composition only matters through attention over padded words: with ``vae.attention_mask``
+  on (t2mlab's default) padded words get zero weight; with it off (the official model) the
+  batches are grouped by caption length, so every item sees exactly the words it would see
+  alone. Past an item's own length, its snippet codes are zeroed before decoding, as if it
+  had been decoded alone. Items are batched by length to save steps.
+- Embeddings are computed for the whole pass at once (per-item results do not depend on the
+  batch: the encoders pack their inputs) and cut into shuffled pools afterwards, which is
+  distributed exactly like the official shuffled ``drop_last`` loader.
+- All models evaluated together share one replication's ground-truth passes and its
+  generation-pass captions and lengths (common random numbers), and a model's numbers do
+  not depend on which other models are evaluated beside it or in which order.
+- Everything is seeded: the same ``seed`` gives identical results.
+
+Shapes: N test items, H co-embedding size, K = ``mm_num_repeats`` samples per text.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from t2mlab.checkpoint import load_config
+from t2mlab.config import RunConfig, config_hash, resolve_device
+from t2mlab.data.humanml3d import HumanML3DFolder
+from t2mlab.data.items import build_items
+from t2mlab.errors import T2MLabError
+from t2mlab.eval import metrics as M
+from t2mlab.eval.evaluator import EvaluatorHandle, load_evaluator, train_evaluator, vectors_sha256
+from t2mlab.eval.stats import summarize
+from t2mlab.io import write_json
+from t2mlab.provenance import code_revision, data_fingerprint, machine_info
+from t2mlab.text.vectors import WordVectors
+
+GT_NAME = "real motions"
+#: metric keys in the paper's Table 1 order, and their column names
+METRICS = ("top1", "top2", "top3", "fid", "mm_dist", "diversity", "multimodality")
+LABELS = {"top1": "R-precision top-1", "top2": "top-2", "top3": "top-3", "fid": "FID",
+          "mm_dist": "MultiModal dist", "diversity": "Diversity", "multimodality": "MultiModality"}
+#: better direction per metric: +1 higher, -1 lower, 0 closer to the real motions
+DIRECTION = {"top1": 1, "top2": 1, "top3": 1, "fid": -1, "mm_dist": -1, "diversity": 0, "multimodality": 1}
+GEN_BATCH = 256  # items per generation batch (speed only)
+LENGTH_PROTOCOLS = ("estimated", "real")
+
+
+# ----------------------------------------------------------------------------- the generator
+
+
+@dataclass
+class MotionGenerator:
+    """A trained run as the protocol sees it: captions in, normalised zero-padded motions out.
+
+    ``vectors``, ``mean`` and ``std`` are the run's own (captions for the generator are
+    encoded with its vectors; its motions live in its normalised space).
+    """
+
+    name: str
+    cfg: RunConfig
+    vae: torch.nn.Module
+    decoder: torch.nn.Module | None
+    length_estimator: torch.nn.Module | None
+    vectors: WordVectors
+    mean: np.ndarray
+    std: np.ndarray
+    run_dir: Path | None = None
+    info: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_run(cls, run_dir, *, name: str | None = None, device: str | None = None) -> "MotionGenerator":
+        """Load the temporal VAE (+ decoder) and, when trained, the length estimator of a run folder."""
+        from t2mlab.io import load_npy
+        from t2mlab.train.length import load_length_estimator
+        from t2mlab.train.loop import done_hash, load_stage
+        from t2mlab.train.vae import load_vae
+
+        run_dir = Path(run_dir)
+        if not (run_dir / "config.json").is_file():
+            raise T2MLabError(f"{run_dir} is not a run folder (no config.json); train one with "
+                              "`python -m t2mlab train --data DIR --out RUN`")
+        cfg = load_config(run_dir)
+        device = device or resolve_device(cfg)
+        vae, decoder = load_vae(cfg, run_dir, device)
+        est = load_length_estimator(cfg, run_dir, device) if load_stage(run_dir, "length") is not None else None
+        info = {"config_hash": config_hash(cfg), "stages_done": {s: done_hash(run_dir, s) is not None
+                                                                 for s in ("autoencoder", "length", "vae")}}
+        return cls(name or run_dir.name, cfg, vae, decoder, est, WordVectors.load(run_dir, "vectors"),
+                   load_npy(run_dir / "meta" / "mean.npy", "meta mean"),
+                   load_npy(run_dir / "meta" / "std.npy", "meta std"), run_dir, info)
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.vae.parameters()).device
+
+    @property
+    def config_hash(self) -> str:
+        return config_hash(self.cfg)
+
+    def sample_lengths(self, word_emb, pos_onehot, cap_len, generator: torch.Generator) -> np.ndarray:
+        """Lengths in frames drawn from text2length (official resampling of short draws).
+
+        Shapes: word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,) -> (B,) int64 frames.
+        """
+        from t2mlab.models.length_estimator import sample_snippet_lengths
+
+        if self.length_estimator is None:
+            raise T2MLabError(f"run {self.name!r} has no trained length estimator; train it "
+                              "(--stage length) or evaluate with length_protocol='real'")
+        g = self.cfg.generate
+        dev = self.device
+        with torch.inference_mode():
+            logits = self.length_estimator(torch.as_tensor(word_emb).to(dev), torch.as_tensor(pos_onehot).to(dev),
+                                           torch.as_tensor(cap_len))  # (B, n_bins)
+            snippets = sample_snippet_lengths(logits.cpu(), generator, g.min_mov_length, g.resample)  # (B,)
+        # bin k is k snippets; a draw of 0 snippets cannot be generated, so it becomes 1 (never
+        # reached in practice: 0 is under min_mov_length and redrawn; the official code would crash)
+        return np.maximum(snippets.numpy().astype(np.int64), 1) * self.cfg.data.unit_length
+
+    def generate(self, word_emb, pos_onehot, cap_len, m_lens, generator: torch.Generator) -> np.ndarray:
+        """Motions for encoded captions and lengths, normalised, zero-padded to 196 frames.
+
+        One batch: the caller groups items (by caption length when the attention has no
+        padding mask). Frames past each item's length are zero, and its codes past its own
+        length are zeroed before decoding, as if decoded alone.
+
+        Shapes: word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,), m_lens (B,) frames
+        -> (B, T, D) with T = data.max_motion_length.
+        """
+        d = self.cfg.data
+        T = d.max_motion_length
+        m_lens = np.asarray(m_lens, dtype=np.int64)
+        dev = self.device
+        with torch.inference_mode():
+            out = self.vae.generate(torch.as_tensor(word_emb).to(dev), torch.as_tensor(pos_onehot).to(dev),
+                                    torch.as_tensor(cap_len), torch.from_numpy(m_lens), generator=generator)
+            codes = out.codes  # (B, S, C); with w/o SnC the "codes" are frames (B, T', D)
+            unit = self.vae.unit
+            steps = torch.from_numpy(m_lens // unit).to(codes.device)  # (B,)
+            valid = torch.arange(codes.shape[1], device=codes.device)[None, :] < steps[:, None]  # (B, S)
+            codes = codes * valid[..., None]  # as if each item ran alone: no code past its length
+            frames = self.decoder(codes) if self.decoder is not None else codes  # (B, unit * S, D)
+            frames = frames.float().cpu().numpy()
+        motion = np.zeros((frames.shape[0], T, frames.shape[2]), dtype=np.float32)  # (B, T, D)
+        for b, n in enumerate(np.minimum((m_lens // unit) * unit, T)):
+            motion[b, :n] = frames[b, :n]  # official: generated frames, then zero padding to 196
+        return motion
+
+
+def _as_generators(run_or_generator) -> list[MotionGenerator]:
+    if isinstance(run_or_generator, MotionGenerator):
+        return [run_or_generator]
+    if isinstance(run_or_generator, dict):
+        return [g if isinstance(g, MotionGenerator) else MotionGenerator.from_run(g, name=str(name))
+                for name, g in run_or_generator.items()]
+    if isinstance(run_or_generator, (list, tuple)):
+        return [g for r in run_or_generator for g in _as_generators(r)]
+    if isinstance(run_or_generator, (str, Path)):
+        return [MotionGenerator.from_run(run_or_generator)]
+    raise T2MLabError("evaluate needs a run folder, a MotionGenerator, or a list/dict of them; "
+                      f"got {type(run_or_generator).__name__}")
+
+
+# ----------------------------------------------------------------------------- passes
+
+
+def _mix(*parts) -> int:
+    """A 63-bit seed from ints and strings (the training loop's SeedSequence hashing)."""
+    from t2mlab.train.loop import mix_seed
+
+    return mix_seed(*parts)
+
+
+@dataclass
+class _Pass:
+    """One pass over the test dataset: per-item caption tensors, lengths, motions."""
+
+    word_emb: np.ndarray  # (N, L, E)
+    pos_onehot: np.ndarray  # (N, L, P)
+    cap_len: np.ndarray  # (N,)
+    m_len: np.ndarray  # (N,)
+    motion: np.ndarray | None  # (N, T, D) or None when not kept
+    index: np.ndarray  # (N,) dataset index of each row
+
+
+def _read_pass(dataset, epoch: int, *, keep_motion: bool, chunk: int = 256) -> _Pass:
+    """Every item of ``dataset`` once, with the draws of ``epoch``, in index order."""
+    from t2mlab.train.dataset import make_loader
+
+    parts = {k: [] for k in ("word_emb", "pos_onehot", "cap_len", "m_len", "motion", "index")}
+    for batch in make_loader(dataset, chunk, seed=0, epoch=epoch, shuffle=False, drop_last=False):
+        for k in parts:
+            if k == "motion" and not keep_motion:
+                continue
+            parts[k].append(batch[k].numpy())
+    cat = {k: np.concatenate(v) if v else None for k, v in parts.items()}
+    order = np.argsort(cat["index"], kind="stable")  # collate sorts each chunk by cap_len: undo it
+    return _Pass(*(None if cat[k] is None else cat[k][order]
+                   for k in ("word_emb", "pos_onehot", "cap_len", "m_len", "motion", "index")))
+
+
+def _pool_rows(n: int, pool: int, rng: np.random.Generator) -> np.ndarray:
+    """Shuffled rows cut to full pools (the official shuffled loader with drop_last)."""
+    if n < pool:
+        raise T2MLabError(f"the test split has {n} items, fewer than one pool of {pool}; "
+                          "use a bigger corpus or a smaller batch_size")
+    return rng.permutation(n)[: (n // pool) * pool]  # (n_pools * pool,)
+
+
+def _matching_row(text_emb, motion_emb, gt_stats, pool: int, diversity_times: int,
+                  rng: np.random.Generator) -> dict:
+    """R-precision top 1..3, MultiModal distance, FID against ``gt_stats`` and Diversity."""
+    rows = _pool_rows(len(text_emb), pool, rng)
+    top, mm_dist = M.matching_metrics_pooled(text_emb[rows], motion_emb[rows], pool_size=pool,
+                                             top_k=M.TOP_K, rng=None)
+    mu, sigma = M.activation_statistics(motion_emb[rows])
+    fid = M.frechet_distance(mu, sigma, *gt_stats)
+    div = M.diversity(motion_emb[rows], diversity_times, rng=rng)
+    return {"top1": float(top[0]), "top2": float(top[1]), "top3": float(top[2]), "fid": fid,
+            "mm_dist": float(mm_dist), "diversity": div}
+
+
+def _batches_for(cap_len: np.ndarray, m_len: np.ndarray, group_by_caption: bool, size: int) -> list[np.ndarray]:
+    """Row groups for batched generation: by length (fewer wasted steps), by caption length when needed."""
+    order = np.lexsort((m_len, cap_len)) if group_by_caption else np.argsort(m_len, kind="stable")
+    out, i = [], 0
+    while i < len(order):
+        j = min(i + size, len(order))
+        if group_by_caption:  # never mix caption lengths: without a padding mask they change attention
+            same = np.nonzero(cap_len[order[i:j]] != cap_len[order[i]])[0]
+            if same.size:
+                j = i + int(same[0])
+        out.append(order[i:j])
+        i = j
+    return out
+
+
+def _generate_rows(gen: MotionGenerator, word_emb, pos_onehot, cap_len, m_len, g: torch.Generator) -> np.ndarray:
+    """Generated motions for all rows, batched. Shapes: -> (N, T, D) in the run's normalisation."""
+    group = not gen.cfg.vae.attention_mask
+    out = np.zeros((len(cap_len), gen.cfg.data.max_motion_length, gen.cfg.data.dim_pose), np.float32)
+    for rows in _batches_for(cap_len, m_len, group, GEN_BATCH):
+        out[rows] = gen.generate(word_emb[rows], pos_onehot[rows], cap_len[rows], m_len[rows], g)
+    return out
+
+
+def _sample_lengths(gen: MotionGenerator, word_emb, pos_onehot, cap_len, g: torch.Generator) -> np.ndarray:
+    return np.concatenate([gen.sample_lengths(word_emb[i:i + GEN_BATCH], pos_onehot[i:i + GEN_BATCH],
+                                              cap_len[i:i + GEN_BATCH], g)
+                           for i in range(0, len(cap_len), GEN_BATCH)])
+
+
+def _to_evaluator_space(motion: np.ndarray, m_len: np.ndarray, gen: MotionGenerator, ev: EvaluatorHandle):
+    """Generated motions re-expressed in the evaluator's normalisation, when the two differ.
+
+    Officially both are the Comp meta statistics, so nothing happens (generated motions are
+    not de-normalised, §8 item 16); a run normalised otherwise is mapped exactly, padding kept zero.
+    """
+    if ev.mean is None or (np.array_equal(ev.mean, gen.mean) and np.array_equal(ev.std, gen.std)):
+        return motion, False
+    raw = motion * gen.std + gen.mean  # (N, T, D) features
+    out = ((raw - ev.mean) / ev.std).astype(np.float32)
+    out[np.arange(motion.shape[1])[None, :] >= m_len[:, None]] = 0.0  # zero padding stays zero
+    return out, True
+
+
+# ----------------------------------------------------------------------------- result
+
+
+@dataclass
+class EvalResult:
+    """Per-replication records, their summary and the provenance of one protocol run.
+
+    ``records``: tidy dicts ``{model, variant, seed, replication, eval_seed, metric, value}``
+    (``variant`` = ``model`` and ``seed`` = the run's training seed, so ``stats.summarize``
+    and ``stats.compare_to_reference`` take them as they are; ``eval_seed`` is the
+    replication's seed). ``summary``: ``stats.summarize`` rows (mean, ci95 half-width, n ...).
+    """
+
+    records: list[dict]
+    summary: list[dict]
+    provenance: dict
+    replications: list[dict]
+
+    def to_dict(self) -> dict:
+        return {"records": self.records, "summary": self.summary, "provenance": self.provenance,
+                "replications": self.replications}
+
+    def save(self, path) -> Path:
+        """Write the result as JSON atomically."""
+        write_json(path, self.to_dict())
+        return Path(path)
+
+    def value(self, model: str, metric: str) -> tuple[float, float | None]:
+        """(mean, ci95 half-width) of one cell of the summary."""
+        for row in self.summary:
+            if row["variant"] == model and row["metric"] == metric:
+                return row["mean"], row["ci95"]
+        raise T2MLabError(f"no summary for model {model!r} and metric {metric!r}; "
+                          f"models are {sorted({r['variant'] for r in self.summary})}")
+
+    def table(self) -> str:
+        """The summary as a text table in the paper's layout (mean +- ci95 per cell)."""
+        models = list(dict.fromkeys(r["variant"] for r in self.summary))
+        cells = {(r["variant"], r["metric"]): r for r in self.summary}
+        head = ["model"] + [LABELS[m] for m in METRICS]
+        lines = [head]
+        for model in models:
+            row = [model]
+            for m in METRICS:
+                c = cells.get((model, m))
+                row.append("-" if c is None else f"{c['mean']:.3f}" + ("" if c["ci95"] is None else f" ±{c['ci95']:.3f}"))
+            lines.append(row)
+        widths = [max(len(r[i]) for r in lines) for i in range(len(head))]
+        return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in lines)
+
+
+# ----------------------------------------------------------------------------- protocol
+
+
+def _check_int(name: str, value, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise T2MLabError(f"{name} must be an integer of at least {low}, got {value!r}")
+    return int(value)
+
+
+def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20, length_protocol: str | None = None,
+             seed: int = 0, batch_size: int = M.POOL_SIZE, mm_num_samples: int = 100, mm_num_repeats: int = 30,
+             diversity_times: int = M.DIVERSITY_TIMES, mm_times: int = M.MM_NUM_TIMES, progress: bool = True,
+             cache_root=None) -> EvalResult:
+    """Run the replicated protocol for one run (or several) on ``folder``'s test split.
+
+    ``run_or_generator``: a run folder, a ``MotionGenerator``, or a list / ``{name: run}``
+    dict of them (all share each replication's ground truth). ``evaluator``: an
+    ``EvaluatorHandle``, a path (evaluator cache folder or official ``finest.tar``), or None
+    to train/load the dataset's evaluator with the first run's config (``train_evaluator``,
+    cached under ``cache_root``). ``length_protocol``: ``"estimated"`` (text2length, the
+    paper's "Ours"), ``"real"`` (ground-truth lengths) or None for each run's
+    ``generate.length_estimator`` setting. The defaults are the official constants.
+    """
+    gens = _as_generators(run_or_generator)
+    if not gens:
+        raise T2MLabError("evaluate got no run to evaluate; pass a run folder")
+    names = [g.name for g in gens]
+    if len(set(names)) != len(names) or GT_NAME in names:
+        raise T2MLabError(f"model names must be distinct and not {GT_NAME!r}, got {names}; pass a {{name: run}} dict")
+    if length_protocol is not None and length_protocol not in LENGTH_PROTOCOLS:
+        raise T2MLabError(f"length_protocol must be 'estimated' (text2length) or 'real' (ground-truth lengths), "
+                          f"got {length_protocol!r}")
+    protocols = {g.name: length_protocol or ("estimated" if g.cfg.generate.length_estimator else "real")
+                 for g in gens}
+    R = _check_int("replications", replications, 1)
+    pool = _check_int("batch_size", batch_size, 2)
+    mm_n = _check_int("mm_num_samples", mm_num_samples, 1)
+    mm_k = _check_int("mm_num_repeats", mm_num_repeats, 2)
+    seed = _check_int("seed", seed, 0)
+    folder = folder if isinstance(folder, HumanML3DFolder) else HumanML3DFolder(folder)
+    cfg0 = gens[0].cfg
+    for g in gens:
+        if g.cfg.data.dim_pose != folder.dim:
+            raise T2MLabError(f"run {g.name!r} is for {g.cfg.data.dim_pose}-d motions but {folder.root} holds "
+                              f"{folder.dim}-d ones; evaluate it on its own dataset")
+    if evaluator is None:
+        evaluator = train_evaluator(cfg0, folder, cache_root, progress=progress)
+    elif not isinstance(evaluator, EvaluatorHandle):
+        evaluator = load_evaluator(evaluator)
+    ev = evaluator
+    t_start = time.perf_counter()
+
+    from t2mlab.train.dataset import TextMotionEvalDataset
+
+    d = cfg0.data
+    items = build_items(folder, "test", min_len=d.min_motion_len, max_len=d.max_motion_len, unit_length=d.unit_length)
+    ev_vectors = ev.vectors if ev.vectors is not None else gens[0].vectors
+    ev_mean = ev.mean if ev.mean is not None else gens[0].mean
+    ev_std = ev.std if ev.std is not None else gens[0].std
+    data_seed = _mix(seed, "test data")
+
+    def dataset(vectors, mean, std):
+        return TextMotionEvalDataset(folder, items, vectors, mean, std, unit_length=d.unit_length,
+                                     max_text_len=cfg0.text.max_text_len, seed=data_seed,
+                                     max_motion_length=d.max_motion_length)
+
+    gt_ds = dataset(ev_vectors, ev_mean, ev_std)
+    n_items = len(gt_ds)
+    if n_items < pool:
+        raise T2MLabError(f"the test split of {folder.root} has {n_items} items, fewer than one pool of {pool}; "
+                          "use a bigger corpus or pass a smaller batch_size")
+    if mm_n > n_items:
+        raise T2MLabError(f"mm_num_samples={mm_n} exceeds the {n_items} test items; pass a smaller mm_num_samples")
+    ev_sha = vectors_sha256(ev_vectors)
+    run_ds = {}  # datasets with each run's own word vectors, when they differ from the evaluator's
+    for g in gens:
+        sha = vectors_sha256(g.vectors)
+        if sha != ev_sha and sha not in run_ds:
+            run_ds[sha] = dataset(g.vectors, ev_mean, ev_std)
+    gen_sha = {g.name: vectors_sha256(g.vectors) for g in gens}
+
+    rep_seeds = [_mix(seed, "replication", r) for r in range(R)]
+    records, reps = [], []
+    converted = {}
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=R, desc="evaluate", unit="rep")
+    for r, rs in enumerate(rep_seeds):
+        t0 = time.perf_counter()
+        epochs = {"generation": 3 * r, "ground_truth": 3 * r + 1, "ground_truth_fid": 3 * r + 2}
+        gt_rng = np.random.default_rng([rs, 0])
+        # ground truth: pass 1 (the real-motions row), pass 2 (the FID reference)
+        gt1 = _read_pass(gt_ds, epochs["ground_truth"], keep_motion=True)
+        gt1_text = ev.embed_texts(gt1.word_emb, gt1.pos_onehot, gt1.cap_len)
+        gt1_motion = ev.embed_motions(gt1.motion, gt1.m_len)
+        gt2 = _read_pass(gt_ds, epochs["ground_truth_fid"], keep_motion=True)
+        gt2_motion = ev.embed_motions(gt2.motion, gt2.m_len)
+        gt_stats = M.activation_statistics(gt2_motion[_pool_rows(n_items, pool, gt_rng)])
+        rows = {GT_NAME: _matching_row(gt1_text, gt1_motion, gt_stats, pool, diversity_times, gt_rng)}
+        # generation pass: captions and real lengths of this replication's draw
+        gen_pass = _read_pass(gt_ds, epochs["generation"], keep_motion=False)
+        gen_text = ev.embed_texts(gen_pass.word_emb, gen_pass.pos_onehot, gen_pass.cap_len)  # (N, H)
+        passes = {ev_sha: gen_pass}
+        for sha, ds in run_ds.items():
+            passes[sha] = _read_pass(ds, epochs["generation"], keep_motion=False)
+        rep_info = {"replication": r, "seed": rs, "data_seed": data_seed, "epochs": epochs, "lengths": {}}
+        for g in gens:
+            p = passes[gen_sha[g.name]]
+            tg = torch.Generator().manual_seed(rs)  # the same stream for every model (see module doc)
+            rng = np.random.default_rng([rs, 1])
+            estimated = protocols[g.name] == "estimated"
+
+            def lengths():
+                return _sample_lengths(g, p.word_emb, p.pos_onehot, p.cap_len, tg) if estimated else p.m_len.copy()
+
+            m_len = lengths()
+            motion = _generate_rows(g, p.word_emb, p.pos_onehot, p.cap_len, m_len, tg)
+            motion, converted[g.name] = _to_evaluator_space(motion, m_len, g, ev)
+            motion_emb = ev.embed_motions(motion, m_len)  # (N, H)
+            row = _matching_row(gen_text, motion_emb, gt_stats, pool, diversity_times, rng)
+            # MultiModality: mm_n texts x mm_k samples, the first being the main pass's
+            mm_rows = np.sort(rng.choice(n_items, mm_n, replace=False))
+            mm_emb = [motion_emb[mm_rows]]
+            sub = (p.word_emb[mm_rows], p.pos_onehot[mm_rows], p.cap_len[mm_rows])
+            for _ in range(mm_k - 1):
+                ml = (_sample_lengths(g, *sub, tg) if estimated else m_len[mm_rows])
+                mo = _generate_rows(g, *sub, ml, tg)
+                mo, _ = _to_evaluator_space(mo, ml, g, ev)
+                mm_emb.append(ev.embed_motions(mo, ml))
+            row["multimodality"] = M.multimodality(np.stack(mm_emb, axis=1), mm_times, rng=rng)  # (mm_n, K, H)
+            rows[g.name] = row
+            rep_info["lengths"][g.name] = {"protocol": protocols[g.name], "mean": float(m_len.mean()),
+                                           "min": int(m_len.min()), "max": int(m_len.max()),
+                                           "sha256": _lengths_sha(m_len)}
+        for model, row in rows.items():
+            train_seed = gens[0].cfg.train.seed if model == GT_NAME else next(
+                g.cfg.train.seed for g in gens if g.name == model)
+            for metric in METRICS:
+                if metric in row:
+                    records.append({"model": model, "variant": model, "seed": train_seed, "replication": r,
+                                    "eval_seed": rs, "metric": metric, "value": float(row[metric])})
+        rep_info["seconds"] = time.perf_counter() - t0
+        reps.append(rep_info)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(top1=f"{rows[gens[0].name]['top1']:.3f}", real=f"{rows[GT_NAME]['top1']:.3f}")
+    if bar is not None:
+        bar.close()
+    provenance = {
+        "models": {g.name: {"run": None if g.run_dir is None else str(g.run_dir), "config_hash": g.config_hash,
+                            "preset": g.cfg.preset, "length_protocol": protocols[g.name],
+                            "train_seed": g.cfg.train.seed, "normalisation_converted": converted.get(g.name, False),
+                            "own_word_vectors": gen_sha[g.name] != ev_sha, **g.info} for g in gens},
+        "config_hash": gens[0].config_hash if len(gens) == 1 else {g.name: g.config_hash for g in gens},
+        "data": str(folder.root), "data_fingerprint": data_fingerprint(folder.root),
+        "evaluator": ev.describe(), "evaluator_checksum": ev.checksum, "code_revision": code_revision(),
+        "seeds": {"seed": seed, "data_seed": data_seed, "replications": rep_seeds},
+        "protocol": {"replications": R, "batch_size": pool, "top_k": M.TOP_K, "diversity_times": diversity_times,
+                     "mm_num_samples": mm_n, "mm_num_repeats": mm_k, "mm_times": mm_times,
+                     "length_protocol": length_protocol, "test_items": n_items, "interval": "mean +- 1.96 std/sqrt(R), population std"},
+        "machine": machine_info(), "seconds": time.perf_counter() - t_start,
+        "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    return EvalResult(records, summarize(records), provenance, reps)
+
+
+def _lengths_sha(m_len: np.ndarray) -> str:
+    import hashlib
+
+    return hashlib.sha256(np.asarray(m_len, dtype=np.int64).tobytes()).hexdigest()[:16]
+
+
+def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: str | None = None, seed: int = 0,
+                 *, evaluator=None, cache_root=None, progress: bool = True) -> int:
+    """``python -m t2mlab evaluate RUN --data DIR [--replications R] --out RESULTS.json``.
+
+    Prints the summary table and writes records, summary and provenance to ``out``.
+    """
+    if out is None or str(out) == "":
+        raise T2MLabError("evaluate needs --out RESULTS.json to write the results to")
+    if not str(out).endswith(".json"):
+        raise T2MLabError(f"--out must name a .json file, got {out}")
+    result = evaluate(run, data, evaluator, replications=replications, length_protocol=length_protocol, seed=seed,
+                      progress=progress, cache_root=cache_root)
+    result.save(out)
+    print(result.table())
+    secs = result.provenance["seconds"]
+    print(f"{replications} replications in {secs:.0f} s; evaluator {result.provenance['evaluator_checksum'][:12]}; "
+          f"results in {out}")
+    return 0
+
+
+__all__ = ["evaluate", "cli_evaluate", "EvalResult", "MotionGenerator", "GT_NAME", "METRICS", "LABELS",
+           "DIRECTION", "LENGTH_PROTOCOLS"]

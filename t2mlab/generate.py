@@ -1,0 +1,283 @@
+"""Text -> motions with a trained run: text2length, then the temporal VAE's prior (paper §3.2-3.3).
+
+The official inference (official-t2m-code.md §4.5, §10), kept:
+
+- the caption is tokenised with the run's tagger and encoded with its word vectors;
+- unless a length is given, the number of snippets k is drawn from softmax(text2length) over
+  50 bins; a draw below ``generate.min_mov_length`` (10 snippets) is redrawn up to
+  ``generate.resample`` (2) more times and the last draw is kept even if still short;
+  the motion has 4k frames;
+- the generator runs k steps from the start code (the encoder's code of 4 mean-pose
+  frames), z drawn from the learned prior at every step, each output fed back; the movement
+  decoder turns the codes into 4k normalised frames, de-normalised with the run's meta
+  mean/std and turned into joints by ``t2mlab.representation.features_to_joints``.
+
+n motions of one text are generated as one batch of n copies with one seeded generator, so
+they differ by their noise (and sampled lengths) and a seed reproduces them. Each motion's
+codes are decoded separately (the convolutional decoder would otherwise mix in the steps
+past a shorter motion's end). The official ``gen_motion_script.py`` also smooths the joints
+with a Gaussian filter (sigma 1) before saving; that is display-only and not done here.
+
+Shapes: features (T, D), joints (T, J, 3), attention (L, S) with L = the caption's tokens
+(sos ... eos) and S = steps (snippets; frames with ``vae.snippets=false``); each column sums
+to 1 over the words.
+"""
+
+from __future__ import annotations
+
+import json
+import numbers
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from t2mlab.errors import T2MLabError
+
+MIN_LENGTH, MAX_LENGTH = 40, 196  # frames a user may ask for (the training length filter; 49 snippets)
+
+
+@dataclass
+class Generation:
+    """n generated motions of one text.
+
+    ``features[k]`` (T_k, D) de-normalised, ``joints[k]`` (T_k, J, 3), ``lengths`` (n,) frames,
+    ``attention[k]`` (L, S_k) or None (w/o attention), ``tokens`` the caption's word/POS tokens,
+    ``length_probs`` (n_bins,) the estimator's distribution (None for a given length).
+    """
+
+    text: str
+    tokens: list[str]
+    features: list[np.ndarray]
+    joints: list[np.ndarray]
+    lengths: np.ndarray
+    attention: list[np.ndarray | None]
+    normalized: list[np.ndarray] = field(repr=False, default_factory=list)
+    length_probs: np.ndarray | None = None
+    seed: int = 0
+    unknown_words: list[str] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.features)
+
+    def padded(self, what: str = "joints") -> np.ndarray:
+        """All motions in one array padded to the longest: joints (n, T, J, 3) hold their last
+        pose, features (n, T, D) and attention (n, L, S) are zero-padded."""
+        arrays = {"joints": self.joints, "features": self.features, "attention": self.attention}.get(what)
+        if arrays is None:
+            raise T2MLabError(f"unknown array {what!r}; use 'joints', 'features' or 'attention'")
+        if what == "attention":
+            if arrays[0] is None:
+                raise T2MLabError("this run has no attention (vae.attention=false), so there are no weights to pad")
+            S = max(a.shape[1] for a in arrays)
+            out = np.zeros((len(arrays), arrays[0].shape[0], S), dtype=np.float32)
+            for k, a in enumerate(arrays):
+                out[k, :, : a.shape[1]] = a
+            return out
+        T = max(len(a) for a in arrays)
+        out = np.zeros((len(arrays), T) + arrays[0].shape[1:], dtype=np.float32)
+        for k, a in enumerate(arrays):
+            out[k, : len(a)] = a
+            if what == "joints":
+                out[k, len(a):] = a[-1]  # hold the last pose rather than collapse to the origin
+        return out
+
+
+# --------------------------------------------------------------------------- a loaded run
+@dataclass
+class Run:
+    """A trained run folder loaded for inference (``load_run``)."""
+
+    path: Path
+    cfg: object
+    tagger: object
+    vectors: object
+    mean: np.ndarray
+    std: np.ndarray
+    vae: object
+    decoder: object
+    estimator: object | None
+    device: str = "cpu"
+
+
+_CACHE: dict = {}
+
+
+def _stamp(path: Path) -> tuple:
+    files = [path / "config.json", path / "vae" / "checkpoint.pt", path / "length" / "checkpoint.pt"]
+    return tuple(f.stat().st_mtime_ns if f.is_file() else 0 for f in files)
+
+
+def load_run(run, device: str = "cpu") -> Run:
+    """Load (and cache) what generation needs from a run folder: config, text assets, models."""
+    if isinstance(run, Run):
+        return run
+    from t2mlab.checkpoint import load_config
+    from t2mlab.io import load_npy
+    from t2mlab.text.tagger import Tagger
+    from t2mlab.text.vectors import WordVectors
+    from t2mlab.train.length import load_length_estimator
+    from t2mlab.train.vae import load_vae
+
+    path = Path(run)
+    if not path.is_dir() or not (path / "config.json").is_file():
+        raise T2MLabError(f"{path} is not a t2mlab run folder (no config.json); train one with "
+                          "`python -m t2mlab train --data DIR --out RUN` or point at an existing run")
+    key = (str(path.resolve()), device)
+    stamp = _stamp(path)
+    hit = _CACHE.get(key)
+    if hit is not None and hit[0] == stamp:
+        return hit[1]
+    cfg = load_config(path)
+    for name in ("tagger.json", "vectors.npy", "meta/mean.npy"):
+        if not (path / name).is_file():
+            raise T2MLabError(f"run folder {path} lacks {name}; rerun `python -m t2mlab train` on it to complete it")
+    if not (path / "vae" / "DONE").is_file():
+        raise T2MLabError(f"run folder {path} has no finished temporal VAE (vae/DONE); run "
+                          f"`python -m t2mlab train --data DIR --out {path} --stage vae` (same flags as before)")
+    vae, decoder = load_vae(cfg, path, device)
+    estimator = load_length_estimator(cfg, path, device) if (path / "length" / "DONE").is_file() else None
+    loaded = Run(path, cfg, Tagger.load(path / "tagger.json"), WordVectors.load(path, "vectors"),
+                 load_npy(path / "meta" / "mean.npy", "meta mean"), load_npy(path / "meta" / "std.npy", "meta std"),
+                 vae, decoder, estimator, device)
+    _CACHE[key] = (stamp, loaded)
+    return loaded
+
+
+# ------------------------------------------------------------------------------ lengths
+def check_length(length) -> int:
+    """A user's length in frames -> a multiple of 4 in [40, 196] (rounded down); clear errors."""
+    if isinstance(length, bool):
+        raise T2MLabError(f"length {length!r} is not a number of frames; give an integer from {MIN_LENGTH} to {MAX_LENGTH}")
+    try:
+        if isinstance(length, str):
+            value = int(length.strip())
+        elif isinstance(length, numbers.Integral):
+            value = int(length)
+        elif isinstance(length, numbers.Real) and float(length).is_integer():
+            value = int(length)
+        else:
+            raise ValueError
+    except (ValueError, TypeError, OverflowError):
+        raise T2MLabError(f"length {length!r} is not a whole number of frames; give an integer from {MIN_LENGTH} to "
+                          f"{MAX_LENGTH} (it is rounded down to a multiple of 4)") from None
+    if not MIN_LENGTH <= value <= MAX_LENGTH:
+        raise T2MLabError(f"length {value} frames is outside {MIN_LENGTH}-{MAX_LENGTH} (2 to 9.8 s at 20 fps); give a "
+                          f"length in that range (it is rounded down to a multiple of 4)")
+    return value - value % 4
+
+
+# --------------------------------------------------------------------------- generation
+def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: str = "cpu") -> Generation:
+    """Generate ``n`` motions of ``text`` with the trained run in folder ``run``.
+
+    ``length`` (frames, 40-196, rounded down to a multiple of 4) fixes every motion's length;
+    None samples each from the run's text2length estimator with the official resampling rule.
+    ``seed`` fixes the lengths and the noise. Returns a ``Generation``.
+    """
+    from t2mlab.models import sample_snippet_lengths
+    from t2mlab.representation import features_to_joints
+    from t2mlab.text.caption import encode_text
+
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not 1 <= int(n) <= 256:
+        raise T2MLabError(f"n must be a whole number of motions from 1 to 256, got {n!r}")
+    n = int(n)
+    r = load_run(run, device)
+    cfg = r.cfg
+    frames = None if length is None else check_length(length)
+    enc = encode_text(text, r.tagger, r.vectors, max_text_len=cfg.text.max_text_len)
+    word_emb = torch.from_numpy(enc.word_emb).unsqueeze(0).expand(n, -1, -1).contiguous().to(device)  # (n, L, E)
+    pos_onehot = torch.from_numpy(enc.pos_onehot).unsqueeze(0).expand(n, -1, -1).contiguous().to(device)  # (n, L, P)
+    cap_len = torch.full((n,), enc.cap_len, dtype=torch.int64)  # (n,)
+    g = torch.Generator().manual_seed(int(seed))
+    unit = cfg.data.unit_length
+    probs = None
+    with torch.inference_mode():
+        if frames is None:
+            if r.estimator is None:
+                raise T2MLabError(f"run {r.path} has no trained length estimator (length/DONE); give a length in frames "
+                                  f"({MIN_LENGTH}-{MAX_LENGTH}) or train it with --stage length")
+            logits = r.estimator(word_emb, pos_onehot, cap_len).float().cpu()  # (n, n_bins)
+            probs = torch.softmax(logits[0], -1).numpy()
+            snippets = sample_snippet_lengths(logits, generator=g, min_mov_length=cfg.generate.min_mov_length,
+                                              resample=cfg.generate.resample)  # (n,)
+            # a draw of 0 snippets (possible only if bin 0 keeps mass) would be an empty motion
+            m_lens = snippets.clamp(min=1) * unit  # (n,) frames
+        else:
+            m_lens = torch.full((n,), frames, dtype=torch.int64)
+        out = r.vae.generate(word_emb, pos_onehot, cap_len, m_lens, generator=g)
+        steps = out.lengths.cpu()  # (n,) steps per motion
+        feats, joints, norm, atts = [], [], [], []
+        for k in range(n):
+            S_k = int(steps[k])
+            codes = out.codes[k : k + 1, :S_k]  # (1, S_k, C)
+            motion = r.decoder(codes)[0] if r.decoder is not None else codes[0]  # (T_k, D) normalised
+            motion = motion.float().cpu().numpy()
+            norm.append(motion)
+            f = motion * r.std + r.mean  # de-normalised with the run's meta statistics  # (T_k, D)
+            feats.append(f.astype(np.float32))
+            joints.append(np.asarray(features_to_joints(f.astype(np.float32), cfg.data.dataset), dtype=np.float32))
+            if out.att_weights is not None:
+                atts.append(out.att_weights[k, : enc.cap_len, :S_k].float().cpu().numpy())  # (L, S_k)
+            else:
+                atts.append(None)
+    return Generation(text=text, tokens=list(enc.tokens), features=feats, joints=joints,
+                      lengths=np.array([len(f) for f in feats], dtype=np.int64), attention=atts, normalized=norm,
+                      length_probs=probs, seed=int(seed), unknown_words=list(enc.unknown_words))
+
+
+# ------------------------------------------------------------------------------ the CLI
+IMAGE_SUFFIXES = (".png", ".gif", ".mp4")
+
+
+def save_generation(gen: Generation, out) -> dict:
+    """Write ``OUT.npy`` (joints (n, T, J, 3), last pose held past each length),
+    ``OUT_features.npy`` ((n, T, D) de-normalised, zero-padded), ``OUT_lengths.npy`` ((n,)
+    frames), ``OUT_attention.npy`` ((n, L, S), when the run has attention) and ``OUT.json``
+    (text, tokens, lengths, seed). ``out`` may end in .npy or not. Returns the paths."""
+    from t2mlab.io import save_npy, write_json
+
+    out = Path(out)
+    stem = out.with_suffix("") if out.suffix.lower() == ".npy" else out
+    base = stem.parent / stem.name
+    paths = {"joints": base.with_name(base.name + ".npy"), "features": base.with_name(base.name + "_features.npy"),
+             "lengths": base.with_name(base.name + "_lengths.npy"), "info": base.with_name(base.name + ".json")}
+    save_npy(paths["joints"], gen.padded("joints"))
+    save_npy(paths["features"], gen.padded("features"))
+    save_npy(paths["lengths"], gen.lengths)
+    if gen.attention[0] is not None:
+        paths["attention"] = base.with_name(base.name + "_attention.npy")
+        save_npy(paths["attention"], gen.padded("attention"))
+    write_json(paths["info"], {"text": gen.text, "tokens": gen.tokens, "lengths": gen.lengths.tolist(),
+                               "seed": gen.seed, "unknown_words": gen.unknown_words})
+    return {k: str(v) for k, v in paths.items()}
+
+
+def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", seed: int = 0,
+                 renderer: str = "raster") -> int:
+    """``python -m t2mlab generate --run RUN --text "..." [--n 3] [--length F] [--seed S] --out OUT``.
+
+    ``OUT.npy`` etc. as ``save_generation``; if OUT ends in .png/.gif/.mp4 the n motions are
+    also rendered side by side with ``t2mlab.viz`` (the arrays go beside it, same stem).
+    """
+    gen = generate(run, text, n=n, length=length, seed=seed)
+    out = Path(out)
+    image = out.suffix.lower() in IMAGE_SUFFIXES
+    paths = save_generation(gen, out.with_suffix(".npy") if image else out)
+    print(f"generated {len(gen)} motions of {', '.join(str(x) for x in gen.lengths)} frames for {text!r}")
+    if gen.unknown_words:
+        print(f"words not in the run's vocabulary (encoded as unk): {', '.join(sorted(set(gen.unknown_words)))}")
+    for k, p in paths.items():
+        print(f"  {k}: {p}")
+    if image:
+        from t2mlab.viz.render3d import render_motion
+
+        info = render_motion(gen.joints if len(gen) > 1 else gen.joints[0], out,
+                             caption=[text] + [""] * (len(gen) - 1) if len(gen) > 1 else text, renderer=renderer)
+        print(f"  picture: {info['path']}")
+    return 0
+
+
+__all__ = ["Generation", "Run", "load_run", "check_length", "generate", "save_generation", "cli_generate",
+           "MIN_LENGTH", "MAX_LENGTH"]

@@ -1,0 +1,379 @@
+"""Training-loop utilities shared by the three stages: state, seeds, logs, budgets, resume.
+
+What makes a stage resumable to the bit (kill it mid-stage, rerun, and the final weights
+equal an uninterrupted run's):
+
+- the data order and every sample's random draws are functions of (seed, epoch, index)
+  (``t2mlab.train.dataset``), so the loader is rebuilt at (epoch, batch) from two integers;
+- per-step randomness (the teacher-forcing coin, the VAE's reparameterisation noise) comes
+  from ``step_generator(seed, stage, step)``, a fresh ``torch.Generator`` per step;
+- what remains global (dropout in the autoencoder) is covered by saving and restoring the
+  python / numpy / torch RNG states with the checkpoint;
+- models, optimisers, progress counters, curriculum state and the partial loss-log window
+  go into one ``checkpoint.pt`` written atomically; ``losses.csv`` is cut back to the
+  checkpoint's step on resume.
+
+``StageStopped`` is what a ``hook`` raises to simulate an interruption in tests; a
+``KeyboardInterrupt`` behaves the same (the last checkpoint survives).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import random
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from t2mlab.checkpoint import load_checkpoint, save_checkpoint
+from t2mlab.errors import T2MLabError
+from t2mlab.io import atomic_path
+
+CHECKPOINT_FORMAT = "t2mlab-stage-1"
+STAGES = ("autoencoder", "length", "vae")
+
+
+class StageStopped(Exception):
+    """Raised by a hook to stop training after a step (an interruption, for tests)."""
+
+
+# ------------------------------------------------------------------------------- seeding
+def mix_seed(*parts) -> int:
+    """A 63-bit seed from integers and strings (SeedSequence hashing; stable across runs)."""
+    ints = []
+    for p in parts:
+        if isinstance(p, str):
+            ints.extend(p.encode())
+            ints.append(256)
+        else:
+            ints.append(int(p) & 0xFFFFFFFF)
+    return int(np.random.SeedSequence(ints).generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def step_generator(seed: int, stage: str, step: int, kind: str = "train") -> torch.Generator:
+    """The torch.Generator of one step: teacher-forcing coin and posterior noise draw from it."""
+    return torch.Generator().manual_seed(mix_seed(seed, stage, kind, step))
+
+
+def seed_everything(seed: int) -> None:
+    """Seed python, numpy and torch's global RNGs (only dropout reads them here)."""
+    random.seed(seed)
+    np.random.seed(seed & 0xFFFFFFFF)
+    torch.manual_seed(seed)
+
+
+def rng_state() -> dict:
+    """Global RNG states as checkpoint-safe values (tensors, lists)."""
+    np_state = np.random.get_state()
+    py_state = random.getstate()
+    return {
+        "torch": torch.get_rng_state(),
+        "numpy": {"keys": torch.from_numpy(np_state[1].astype(np.int64)), "pos": int(np_state[2]),
+                  "has_gauss": int(np_state[3]), "gauss": float(np_state[4])},
+        "python": [py_state[0], list(py_state[1]), py_state[2]],
+    }
+
+
+def set_rng_state(state: dict) -> None:
+    torch.set_rng_state(state["torch"])
+    n = state["numpy"]
+    np.random.set_state(("MT19937", n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["gauss"]))
+    p = state["python"]
+    random.setstate((p[0], tuple(p[1]), p[2]))
+
+
+# ------------------------------------------------------------------------------- budgets
+def budget_left(step: int, max_steps: int) -> bool:
+    """True while ``step`` is below ``max_steps`` (0 = unbounded)."""
+    return max_steps <= 0 or step < max_steps
+
+
+def clip_per_network(nets: dict, clip: float) -> None:
+    """``clip_grad_norm_`` separately for each network, as the official trainers (§5.4)."""
+    if clip and clip > 0:
+        for net in nets.values():
+            torch.nn.utils.clip_grad_norm_(net.parameters(), clip)
+
+
+# ----------------------------------------------------------------------------- loss log
+class LossLog:
+    """``losses.csv`` of one stage: one row per ``log_every`` training steps (window means)
+    and one row per validation; columns fixed at creation.
+
+    The window's running sums are part of the checkpoint (``state``/``load_state``), and
+    ``truncate(step)`` drops rows written after the checkpoint, so a resumed run writes the
+    same file as an uninterrupted one.
+    """
+
+    def __init__(self, path: Path, columns: list[str], log_every: int):
+        self.path = Path(path)
+        self.columns = ["step", "epoch", "length", "split"] + columns
+        self.log_every = max(1, int(log_every))
+        self.sums: dict[str, float] = {}
+        self.count = 0
+        self.rows: list[dict] = []
+        if self.path.is_file():
+            self.rows = list(csv.DictReader(io.StringIO(self.path.read_text())))
+
+    def state(self) -> dict:
+        return {"sums": dict(self.sums), "count": self.count}
+
+    def load_state(self, state: dict) -> None:
+        self.sums = {k: float(v) for k, v in state.get("sums", {}).items()}
+        self.count = int(state.get("count", 0))
+
+    def truncate(self, step: int) -> None:
+        """Keep the rows of steps <= ``step`` (those covered by the checkpoint)."""
+        self.rows = [r for r in self.rows if int(r["step"]) <= step]
+        self.flush()
+
+    def reset(self) -> None:
+        self.rows, self.sums, self.count = [], {}, 0
+        self.flush()
+
+    def add_train(self, step: int, epoch: int, length, values: dict) -> dict | None:
+        """Accumulate one step; return (and write) the window means every ``log_every`` steps."""
+        for k, v in values.items():
+            self.sums[k] = self.sums.get(k, 0.0) + float(v)
+        self.count += 1
+        if self.count < self.log_every:
+            return None
+        means = {k: v / self.count for k, v in self.sums.items()}
+        self.sums, self.count = {}, 0
+        self._row(step, epoch, length, "train", means)
+        return means
+
+    def add_val(self, step: int, epoch: int, length, values: dict) -> None:
+        self._row(step, epoch, length, "val", values)
+
+    def _row(self, step, epoch, length, split, values) -> None:
+        row = {"step": step, "epoch": epoch, "length": "" if length is None else length, "split": split}
+        for c in self.columns[4:]:
+            v = values.get(c, "")
+            row[c] = f"{v:.6g}" if isinstance(v, float) else v
+        self.rows.append(row)
+        self.flush()
+
+    def flush(self) -> None:
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=self.columns, extrasaction="ignore", lineterminator="\n")
+        writer.writeheader()
+        for r in self.rows:
+            writer.writerow(r)
+        with atomic_path(self.path) as tmp:
+            tmp.write_text(buf.getvalue())
+
+
+def read_losses(path: str | Path) -> list[dict]:
+    """Rows of a ``losses.csv`` with numbers parsed (empty cells become None)."""
+    path = Path(path)
+    if not path.is_file():
+        raise T2MLabError(f"no loss log at {path}; train the stage first")
+    out = []
+    for row in csv.DictReader(io.StringIO(path.read_text())):
+        parsed = {}
+        for k, v in row.items():
+            if v in ("", None):
+                parsed[k] = None
+            elif k == "split":
+                parsed[k] = v
+            else:
+                f = float(v)
+                parsed[k] = int(f) if k in ("step", "epoch", "length") else f
+        out.append(parsed)
+    return out
+
+
+# ---------------------------------------------------------------------------- checkpoints
+def stage_checkpoint(run_dir: Path, stage: str) -> Path:
+    return Path(run_dir) / stage / "checkpoint.pt"
+
+
+def save_stage(run_dir: Path, stage: str, stage_hash: str, models: dict, optimizers: dict, progress: dict,
+               log: LossLog | None) -> None:
+    """Write ``RUN/<stage>/checkpoint.pt`` atomically: everything a resume needs."""
+    state = {
+        "format": CHECKPOINT_FORMAT,
+        "stage": stage,
+        "hash": stage_hash,
+        "models": {k: m.state_dict() for k, m in models.items()},
+        "optimizers": {k: o.state_dict() for k, o in optimizers.items()},
+        "progress": dict(progress),
+        "log": log.state() if log is not None else {},
+        "rng": rng_state(),
+    }
+    save_checkpoint(stage_checkpoint(run_dir, stage), state, None)
+
+
+def load_stage(run_dir: Path, stage: str) -> dict | None:
+    """The stage checkpoint's state, or None when there is none yet."""
+    path = stage_checkpoint(run_dir, stage)
+    if not path.is_file():
+        return None
+    state = load_checkpoint(path)
+    if state.get("format") != CHECKPOINT_FORMAT or state.get("stage") != stage:
+        raise T2MLabError(f"{path} is not a t2mlab {stage} checkpoint; delete {path.parent} to retrain the stage")
+    return state
+
+
+def restore(state: dict, models: dict, optimizers: dict) -> None:
+    for k, m in models.items():
+        m.load_state_dict(state["models"][k])
+    for k, o in optimizers.items():
+        o.load_state_dict(state["optimizers"][k])
+
+
+def mark_done(run_dir: Path, stage: str, stage_hash: str, summary: dict) -> None:
+    """Write ``RUN/<stage>/DONE`` (the stage hash and a summary, JSON)."""
+    from t2mlab.io import write_json
+
+    write_json(Path(run_dir) / stage / "DONE", {"hash": stage_hash, **summary})
+
+
+def done_hash(run_dir: Path, stage: str) -> str | None:
+    from t2mlab.io import read_json
+
+    path = Path(run_dir) / stage / "DONE"
+    return read_json(path, "stage marker").get("hash") if path.is_file() else None
+
+
+# ------------------------------------------------------------------------------ progress
+def progress_bar(total: int | None, desc: str, enabled: bool, initial: int = 0):
+    """A tqdm bar (or a no-op stand-in when ``enabled`` is False)."""
+    if enabled:
+        from tqdm.auto import tqdm
+
+        return tqdm(total=total, desc=desc, initial=initial, dynamic_ncols=True, leave=False)
+    return _NoBar()
+
+
+class _NoBar:
+    def update(self, n=1):
+        pass
+
+    def set_postfix(self, *a, **k):
+        pass
+
+    def set_description(self, *a, **k):
+        pass
+
+    def close(self):
+        pass
+
+
+class StepTimer:
+    """Mean wall time per training step (excluding checkpoints and validation)."""
+
+    def __init__(self):
+        self.total = 0.0
+        self.steps = 0
+        self._t = None
+
+    def start(self):
+        self._t = time.perf_counter()
+
+    def stop(self):
+        self.total += time.perf_counter() - self._t
+        self.steps += 1
+
+    @property
+    def mean(self) -> float:
+        return self.total / self.steps if self.steps else math.nan
+
+
+Hook = Callable[[str, int, dict], None]
+
+__all__ = [
+    "STAGES", "StageStopped", "mix_seed", "step_generator", "seed_everything", "rng_state", "set_rng_state",
+    "budget_left", "clip_per_network", "LossLog", "read_losses", "stage_checkpoint", "save_stage", "load_stage",
+    "restore", "mark_done", "done_hash", "progress_bar", "StepTimer", "Hook",
+]
+
+
+# ----------------------------------------------------------------- the epoch-stage driver
+def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, seed: int, models: dict, optimizers: dict,
+                    make_loader: Callable, train_step: Callable, validate: Callable | None, epochs: int,
+                    max_steps: int, log: LossLog, progress: bool, checkpoint_every: int,
+                    hook: Hook | None = None, length=None) -> dict:
+    """Epochs of ``train_step`` over ``make_loader(epoch, start_batch)``, resumable, with budgets.
+
+    The stage ends after ``epochs`` epochs or ``max_steps`` steps (0 = unbounded), whichever
+    comes first; ``validate(epoch)`` runs after every epoch (and after a budget stop); a
+    checkpoint is written every ``checkpoint_every`` steps and after every epoch. Used by the
+    autoencoder and length-estimator stages (the VAE adds its curriculum around the same parts).
+    Returns the summary that is also written to ``RUN/<stage>/DONE``.
+    """
+    run_dir = Path(run_dir)
+    state = load_stage(run_dir, stage)
+    prog = {"step": 0, "epoch": 0, "batch": 0, "seconds": 0.0, "last_val": None}
+    if state is not None:
+        restore(state, models, optimizers)
+        prog.update(state["progress"])
+        log.load_state(state["log"])
+        log.truncate(prog["step"])
+        set_rng_state(state["rng"])
+    else:
+        log.reset()
+    timer = StepTimer()
+    total = None
+    if max_steps > 0:
+        total = max_steps
+    bar = progress_bar(total, stage, progress, initial=prog["step"])
+    last = {}
+    t_stage = time.perf_counter()
+    seconds0 = prog["seconds"]
+
+    def save():
+        prog["seconds"] = seconds0 + time.perf_counter() - t_stage
+        save_stage(run_dir, stage, stage_hash, models, optimizers, prog, log)
+
+    try:
+        while prog["epoch"] < epochs and budget_left(prog["step"], max_steps):
+            loader = make_loader(prog["epoch"], prog["batch"])
+            for batch in loader:
+                for m in models.values():
+                    m.train()
+                timer.start()
+                last = train_step(batch, prog["step"])
+                timer.stop()
+                prog["step"] += 1
+                prog["batch"] += 1
+                log.add_train(prog["step"], prog["epoch"], length, last)
+                bar.update(1)
+                bar.set_postfix(epoch=prog["epoch"], loss=f"{last.get('loss', float('nan')):.4f}")
+                if checkpoint_every and prog["step"] % checkpoint_every == 0:
+                    save()
+                if hook is not None:
+                    hook(stage, prog["step"], last)
+                if not budget_left(prog["step"], max_steps):
+                    break
+            if validate is not None:
+                val = validate(prog["epoch"])
+                if val:
+                    log.add_val(prog["step"], prog["epoch"], length, val)
+                    prog["last_val"] = {k: float(v) for k, v in val.items()}
+            prog["epoch"] += 1
+            prog["batch"] = 0
+            save()
+    finally:
+        bar.close()
+    save()
+    summary = {"steps": prog["step"], "epochs": prog["epoch"], "seconds": round(prog["seconds"], 3),
+               "sec_per_step": (timer.mean if timer.steps else None),
+               "final": {k: round(float(v), 6) for k, v in last.items()} if last else None,
+               "val": prog["last_val"]}
+    mark_done(run_dir, stage, stage_hash, summary)
+    return summary
+
+
+def reused_summary(run_dir: Path, stage: str) -> dict:
+    from t2mlab.io import read_json
+
+    info = read_json(Path(run_dir) / stage / "DONE", "stage marker")
+    info.pop("hash", None)
+    return {**info, "reused": True}

@@ -1,0 +1,264 @@
+"""The run folder and the three-stage pipeline: ``train_run`` and ``python -m t2mlab train``.
+
+Run folder layout (everything needed to rebuild and use the run, nothing else)::
+
+    RUN/config.json          the RunConfig (t2mlab.config.to_json); the run is rebuilt from it
+    RUN/provenance.json      code revision, data fingerprint, config hash, stage hashes, machine
+    RUN/meta/mean.npy        (D,) Mean.npy of the data
+    RUN/meta/std.npy         (D,) training std (root/contact dims / 25, official meta std)
+    RUN/tagger.json          caption tagger fitted on the train captions (t2mlab.text.Tagger)
+    RUN/vectors.npy/.json    word vectors (WordVectors.save(RUN, "vectors"))
+    RUN/assets.json          hash of the data + text settings the four files above came from
+    RUN/<stage>/checkpoint.pt   models, optimisers, progress, RNG states (resume) -- stages:
+    RUN/<stage>/losses.csv      autoencoder, length, vae
+    RUN/<stage>/DONE            JSON: the stage hash and a summary (steps, time per step ...)
+
+Each stage has a hash of the config fields it depends on (``stage_hashes``; the VAE's also
+covers the autoencoder it fine-tunes). Rerunning with the same config reuses DONE stages and
+resumes unfinished ones from their checkpoint; a config that changes what a stage already
+present in the folder was trained with is refused with the fix (a new ``--out``, the same
+flags, or deleting ``RUN/<stage>``). Changing only stages not yet trained is allowed and
+``config.json`` is updated.
+
+The pipeline order is the official one (§1.1): snippet autoencoder, text2length, temporal
+VAE (the VAE needs the autoencoder; the length estimator is independent).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from t2mlab.config import RunConfig, config_hash, from_json, preset, to_dict, to_json
+from t2mlab.data.humanml3d import HumanML3DFolder
+from t2mlab.data.items import MotionItem, build_items
+from t2mlab.errors import T2MLabError
+from t2mlab.io import read_json, save_npy, write_json
+from t2mlab.train.dataset import run_mean_std
+from t2mlab.train.loop import STAGES, done_hash, load_stage
+
+# config fields that never change a trained result (or belong to no training stage)
+_NEUTRAL = {("preset",), ("data", "path"), ("train", "device"), ("train", "log_every")}
+
+
+# ---------------------------------------------------------------------------- hashing
+def _section(cfg: RunConfig, name: str, drop: tuple[str, ...] = ()) -> dict:
+    d = dataclasses.asdict(getattr(cfg, name))
+    for key in drop:
+        d.pop(key, None)
+    return d
+
+
+def _h(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
+
+
+def stage_hashes(cfg: RunConfig, data_fingerprint: str) -> dict[str, str]:
+    """Hash of what each stage (and the shared assets) depends on.
+
+    - assets (meta stats, tagger, vectors): data fingerprint, data section, text vectors/sizes, seed;
+    - autoencoder: data + autoencoder section + its step budget + seed;
+    - length: assets + length section + its budget;
+    - vae: assets + text + vae sections + VAE budgets (+ the autoencoder hash with snippets).
+    """
+    t = cfg.train
+    data = _section(cfg, "data", ("path",))
+    text_assets = {k: v for k, v in _section(cfg, "text").items() if k in ("vectors", "word_dim", "max_text_len")}
+    assets = _h({"fp": data_fingerprint, "data": data, "text": text_assets, "seed": t.seed})
+    ae = _h({"fp": data_fingerprint, "data": data, "ae": _section(cfg, "autoencoder"),
+             "steps": t.autoencoder_max_steps, "seed": t.seed})
+    length = _h({"assets": assets, "length": _section(cfg, "length"), "text": _section(cfg, "text"),
+                 "steps": t.length_max_steps})
+    vae = _h({"assets": assets, "text": _section(cfg, "text"), "vae": _section(cfg, "vae"),
+              "ae": ae if cfg.vae.snippets else None,
+              "steps": [t.vae_max_steps_per_stage, t.vae_max_steps]})
+    return {"assets": assets, "autoencoder": ae, "length": length, "vae": vae}
+
+
+def _diff(old: RunConfig, new: RunConfig) -> list[str]:
+    a, b = to_dict(old), to_dict(new)
+    out = []
+    for section in b:
+        if isinstance(b[section], dict):
+            for k in b[section]:
+                if (section, k) in _NEUTRAL:
+                    continue
+                if a.get(section, {}).get(k) != b[section][k]:
+                    out.append(f"{section}.{k}: {a.get(section, {}).get(k)!r} -> {b[section][k]!r}")
+    return out
+
+
+# ------------------------------------------------------------------------- the context
+@dataclass
+class RunContext:
+    """What every stage of one run shares: config, data, statistics, text assets, items."""
+
+    cfg: RunConfig
+    folder: HumanML3DFolder
+    run_dir: Path
+    mean: np.ndarray
+    std: np.ndarray
+    vectors: object
+    tagger: object
+    hashes: dict
+    items: dict = field(default_factory=dict)
+
+    def split_items(self, split: str) -> list[MotionItem]:
+        if split not in self.items:
+            d = self.cfg.data
+            self.items[split] = build_items(self.folder, split, min_len=d.min_motion_len, max_len=d.max_motion_len,
+                                            unit_length=d.unit_length, seed=self.cfg.train.seed)
+        return self.items[split]
+
+
+def open_data(data) -> HumanML3DFolder:
+    """A dataset folder from a path (clear error when it is not one)."""
+    if isinstance(data, HumanML3DFolder):
+        return data
+    if data is None or str(data) == "":
+        raise T2MLabError("no dataset folder given; pass --data DIR (a HumanML3D-layout folder, e.g. from "
+                          "`python -m t2mlab data synth --out DIR`)")
+    return HumanML3DFolder(data)
+
+
+def _vectors_for(cfg: RunConfig, train_items: list[MotionItem]):
+    from t2mlab.text.vectors import load_vectors
+
+    tokens = [c.tokens for it in train_items for c in it.captions]
+    source = cfg.text.vectors
+    if source == "ppmi":
+        return load_vectors("ppmi_svd", train_tokens=tokens, dim=cfg.text.word_dim, seed=cfg.train.seed,
+                            cache_dir=None)
+    kind, _, path = source.partition(":")
+    if not Path(path).exists():
+        raise T2MLabError(f"text.vectors points at {path!r}, which does not exist; fix the path or use text.vectors=ppmi")
+    return load_vectors(path, train_tokens=tokens if kind == "glove" else None, dim=cfg.text.word_dim,
+                        seed=cfg.train.seed)
+
+
+def prepare_run(cfg: RunConfig, data, run_dir, *, data_fingerprint: str | None = None) -> RunContext:
+    """Create or reopen a run folder for ``cfg`` and return the shared ``RunContext``.
+
+    Refuses (T2MLabError) when a stage already in the folder was trained with other settings.
+    Writes config.json, provenance.json, meta/{mean,std}.npy, tagger.json and vectors.*
+    (the last three only when missing or made for other data/text settings).
+    """
+    from t2mlab.provenance import code_revision, data_fingerprint as fingerprint, machine_info
+    from t2mlab.text.tagger import Tagger
+    from t2mlab.text.vectors import WordVectors
+
+    folder = open_data(data)
+    if folder.dim != cfg.data.dim_pose:
+        raise T2MLabError(f"the data in {folder.root} is {folder.dataset} ({folder.dim} features) but the config says "
+                          f"data.dataset={cfg.data.dataset}; pass --set data.dataset={folder.dataset}")
+    run_dir = Path(run_dir)
+    if run_dir.exists() and not run_dir.is_dir():
+        raise T2MLabError(f"{run_dir} exists and is not a folder; choose another --out")
+    fp = data_fingerprint or fingerprint(folder.root)
+    hashes = stage_hashes(cfg, fp)
+    old_cfg = None
+    if (run_dir / "config.json").is_file():
+        try:
+            old_cfg = from_json((run_dir / "config.json").read_text())
+        except T2MLabError:
+            old_cfg = None
+    for stage in STAGES:
+        stored = done_hash(run_dir, stage)
+        if stored is None and (run_dir / stage / "checkpoint.pt").is_file():
+            state = load_stage(run_dir, stage)
+            stored = state.get("hash") if state else None
+        if stored is not None and stored != hashes[stage]:
+            changes = _diff(old_cfg, cfg) if old_cfg is not None else []
+            what = "; ".join(changes[:6]) if changes else "the data folder's contents or a setting it depends on"
+            raise T2MLabError(
+                f"run folder {run_dir} holds a {stage} stage trained with another config ({what}); use a new --out, "
+                f"or rerun with the same --preset/--set flags as before, or delete {run_dir / stage} to retrain it")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    cfg_to_save = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, path=str(Path(folder.root).resolve())))
+    write_text_atomic(run_dir / "config.json", to_json(cfg_to_save))
+
+    ctx = RunContext(cfg=cfg, folder=folder, run_dir=run_dir, mean=None, std=None, vectors=None, tagger=None,
+                     hashes=hashes)
+    assets_file = run_dir / "assets.json"
+    have = assets_file.is_file() and read_json(assets_file, "assets record").get("hash") == hashes["assets"] and all(
+        (run_dir / p).is_file() for p in ("meta/mean.npy", "meta/std.npy", "tagger.json", "vectors.npy", "vectors.json"))
+    if have:
+        from t2mlab.io import load_npy
+
+        ctx.mean = load_npy(run_dir / "meta" / "mean.npy", "meta mean")
+        ctx.std = load_npy(run_dir / "meta" / "std.npy", "meta std")
+        ctx.vectors = WordVectors.load(run_dir, "vectors")
+        ctx.tagger = Tagger.load(run_dir / "tagger.json")
+    else:
+        ctx.mean, ctx.std = run_mean_std(folder, cfg)
+        save_npy(run_dir / "meta" / "mean.npy", ctx.mean)
+        save_npy(run_dir / "meta" / "std.npy", ctx.std)
+        train = ctx.split_items("train")
+        ctx.tagger = Tagger.fit([c for it in train for c in it.captions], seed=cfg.train.seed)
+        ctx.tagger.save(run_dir / "tagger.json")
+        ctx.vectors = _vectors_for(cfg, train)
+        ctx.vectors.save(run_dir, "vectors")
+        write_json(assets_file, {"hash": hashes["assets"]})
+    write_json(run_dir / "provenance.json", {
+        "code_revision": code_revision(), "data": str(Path(folder.root).resolve()), "data_fingerprint": fp,
+        "config_hash": config_hash(cfg_to_save), "stage_hashes": hashes, "machine": machine_info(),
+        "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    })
+    return ctx
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    from t2mlab.io import atomic_path
+
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+# ------------------------------------------------------------------------- the pipeline
+def train_run(cfg: RunConfig, data_dir, run_dir, stages=STAGES, progress: bool = True, *,
+              checkpoint_every: int = 200, hook=None) -> dict:
+    """Train the requested stages in pipeline order; returns ``{stage: summary}``.
+
+    DONE stages with an unchanged config are reused (their summary is returned with
+    ``"reused": True``); an interrupted stage resumes from its checkpoint.
+    """
+    from t2mlab.train.autoencoder import train_autoencoder
+    from t2mlab.train.length import train_length_estimator
+    from t2mlab.train.vae import train_vae
+
+    if isinstance(stages, str):
+        stages = (stages,)
+    unknown = [s for s in stages if s not in STAGES]
+    if unknown:
+        raise T2MLabError(f"unknown stage {unknown[0]!r}; choose from {', '.join(STAGES)} (or leave --stage out for all)")
+    ctx = prepare_run(cfg, data_dir, run_dir)
+    fns = {"autoencoder": train_autoencoder, "length": train_length_estimator, "vae": train_vae}
+    out = {}
+    for stage in STAGES:  # pipeline order whatever the order asked
+        if stage in stages:
+            out[stage] = fns[stage](cfg, ctx.folder, run_dir, progress=progress, ctx=ctx,
+                                    checkpoint_every=checkpoint_every, hook=hook)
+    return out
+
+
+def cli_train(data, out, preset_name: str = "lab", stage: str | None = None, overrides=(), progress: bool = True) -> int:
+    """``python -m t2mlab train --data DIR --out RUN --preset lab [--stage S] [--set k=v ...]``."""
+    cfg = preset(preset_name, list(overrides or ()))
+    stages = STAGES if stage in (None, "", "all") else (stage,)
+    t0 = time.perf_counter()
+    summaries = train_run(cfg, data, out, stages=stages, progress=progress)
+    for name, s in summaries.items():
+        how = "reused" if s.get("reused") else f"{s.get('steps', 0)} steps, {s.get('seconds', 0):.0f} s"
+        extra = f", final {s['final']}" if s.get("final") else ""
+        print(f"{name}: {how}{extra}")
+    print(f"run folder {out} ready ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+__all__ = ["RunContext", "stage_hashes", "prepare_run", "open_data", "train_run", "cli_train"]

@@ -1,0 +1,309 @@
+"""Stage 3: the temporal VAE with the curriculum (paper §3.3, Eq. 6; official ``train_comp_v6.py``).
+
+Official training scheme (official-t2m-code.md §4, §5), kept:
+
+- **Curriculum** (§5.1): at length L snippets (from ``vae.curriculum_start`` = 10 to
+  ``vae.curriculum_end`` = 49) the dataset keeps the items of at least 4L frames
+  (``reset_max_len``) and crops them to 4L frames with the official quirks (§8 items 11-13,
+  ``TextMotionDataset``); up to ``vae.max_sub_epoch`` epochs per length; after each epoch a
+  validation pass (posterior z, no teacher forcing, no gradients) whose summed loss is divided
+  by ``len(val_loader) + 1`` (an official quirk, kept: it scales the 0.1 threshold below).
+  Early stopping: a new minimum resets the counter; otherwise the counter grows up to
+  ``vae.patience`` and the next non-improving epoch ends the length; the length also ends when
+  ``val - min >= 0.1``. Then L += 1. Optimisers are not reset between lengths; no LR schedule.
+- **Scheduled sampling** (§5.2): teacher forcing is drawn once per batch with probability
+  ``vae.tf_ratio`` (0.4) -- here from the step's seeded generator (``teacher_force_coin``).
+- **Networks** (§5.4): the movement encoder is frozen in eval mode (codes computed on the fly
+  from the frames without foot contacts, detached); the movement decoder is fine-tuned at
+  ``lr * dec_lr_scale``; one Adam per network (text encoder, attention, prior, posterior,
+  generator, movement decoder) and ``clip_grad_norm_(vae.clip)`` separately per network.
+- **Loss** (Eq. 6, §5.3): SmoothL1 on the decoded frames and on the snippet codes plus
+  ``lambda_kld`` times the KL to the learned prior (``t2mlab.models.vae_losses``).
+- ``vae.snippets=False`` ("w/o SnC"): no autoencoder; every step is one normalised frame
+  (the TemporalVAE's frame mode), one reconstruction term. The curriculum still counts
+  snippets of 4 frames for the crop, so a step count of 4L frames.
+
+Budgets that bound time (deliberately not official): ``train.vae_max_steps_per_stage``
+steps at most per curriculum length and ``train.vae_max_steps`` in total (0 = unbounded);
+validation uses at most ``VAL_BATCHES`` batches.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import torch
+
+from t2mlab.config import resolve_device
+from t2mlab.errors import T2MLabError
+from t2mlab.models import build_temporal_vae, drop_contacts, start_code, vae_losses
+from t2mlab.train.dataset import TextMotionDataset, make_loader, split_seed
+from t2mlab.train.loop import (
+    LossLog, StepTimer, budget_left, clip_per_network, done_hash, load_stage, mark_done, mix_seed, progress_bar,
+    restore, reused_summary, save_stage, seed_everything, set_rng_state, step_generator,
+)
+
+STAGE = "vae"
+VAL_BATCHES = 10
+LOSS_COLUMNS = ["loss", "rec_mot", "rec_code", "kl", "teacher_force"]
+
+
+def teacher_force_coin(seed: int, step: int, tf_ratio: float) -> tuple[bool, torch.Generator]:
+    """The step's teacher-forcing decision (p = tf_ratio) and its generator (then used for z noise)."""
+    g = step_generator(seed, STAGE, step)
+    return bool(torch.rand((), generator=g) < tf_ratio), g
+
+
+def early_stopping(val: float, min_val: float, stop_cnt: int, patience: int) -> tuple[float, int, str | None]:
+    """One epoch of the official curriculum's early stopping (``CompTrainerV6.train``).
+
+    A new minimum resets the counter; otherwise the counter grows while below ``patience``
+    and the next non-improving epoch stops the length (the (patience+1)-th in a row); a
+    validation loss 0.1 or more above the minimum also stops it. Returns the new
+    (min_val, stop_cnt, reason or None).
+    """
+    if val < min_val:
+        min_val, stop_cnt = val, 0
+    elif stop_cnt < patience:
+        stop_cnt += 1
+    else:
+        return min_val, stop_cnt, "early stop"
+    if val - min_val >= 0.1:
+        return min_val, stop_cnt, "val - min >= 0.1"
+    return min_val, stop_cnt, None
+
+
+def vae_networks(vae) -> dict:
+    """The VAE's networks by official name, each with its own optimiser and gradient clip."""
+    nets = {"text_encoder": vae.text_encoder, "prior": vae.prior, "posterior": vae.posterior,
+            "generator": vae.generator}
+    nets["attention"] = vae.attention if vae.attention is not None else vae.sent_to_att
+    return nets
+
+
+def build_vae_for_training(cfg, run_dir, device):
+    """(vae, movement encoder, movement decoder); the autoencoder comes from the run's stage 1."""
+    vae = build_temporal_vae(cfg)
+    if not cfg.vae.snippets:
+        return vae.to(device), None, None
+    from t2mlab.train.autoencoder import STAGE as AE
+
+    if done_hash(Path(run_dir), AE) is None:
+        raise T2MLabError(f"the temporal VAE fine-tunes the snippet autoencoder, which {run_dir} has not finished "
+                          "training; run `python -m t2mlab train --stage autoencoder` (or all stages) first")
+    from t2mlab.train.autoencoder import load_autoencoder
+
+    encoder, decoder = load_autoencoder(cfg, run_dir, device)
+    for p in encoder.parameters():
+        p.requires_grad_(False)  # frozen (official: not in any optimiser)
+    vae.set_start_code(start_code(encoder).cpu())  # codes of 4 mean-pose frames (§8 item 4)
+    return vae.to(device), encoder, decoder
+
+
+def curriculum_datasets(cfg, ctx) -> dict:
+    out = {}
+    for split in ("train", "val"):
+        try:
+            items = ctx.split_items(split)
+        except T2MLabError:
+            if split == "train":
+                raise
+            continue
+        out[split] = TextMotionDataset(ctx.folder, items, ctx.vectors, ctx.mean, ctx.std,
+                                       unit_length=cfg.data.unit_length, max_text_len=cfg.text.max_text_len,
+                                       seed=split_seed(mix_seed(cfg.train.seed, STAGE), split))
+    return out
+
+
+def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoint_every: int = 200,
+              hook=None) -> dict:
+    """Train (or resume, or reuse) the temporal VAE with the curriculum; writes ``RUN/vae/*``.
+
+    The checkpoint's models are ``vae`` (TemporalVAE), and with snippets ``movement_decoder``
+    (fine-tuned) and ``movement_encoder`` (frozen copy), so generation needs this stage only
+    (plus ``length`` for sampled lengths). Returns the summary, including per-length records.
+    """
+    from t2mlab.train.runner import prepare_run
+
+    ctx = ctx or prepare_run(cfg, folder, run_dir)
+    run_dir = Path(run_dir)
+    h = ctx.hashes[STAGE]
+    if done_hash(run_dir, STAGE) == h:
+        return reused_summary(run_dir, STAGE)
+    v, t, seed, unit = cfg.vae, cfg.train, cfg.train.seed, cfg.data.unit_length
+    device = resolve_device(cfg)
+    seed_everything(mix_seed(seed, STAGE))
+    vae, encoder, decoder = build_vae_for_training(cfg, run_dir, device)
+    nets = vae_networks(vae)
+    optimizers = {k: torch.optim.Adam(n.parameters(), lr=v.lr) for k, n in nets.items()}
+    models = {"vae": vae}
+    if decoder is not None:
+        nets["movement_decoder"] = decoder
+        optimizers["movement_decoder"] = torch.optim.Adam(decoder.parameters(), lr=v.lr * v.dec_lr_scale)
+        models.update(movement_decoder=decoder, movement_encoder=encoder)
+    ds = curriculum_datasets(cfg, ctx)
+    train_ds, val_ds = ds["train"], ds.get("val")
+
+    def forward(batch, step: int, kind: str):
+        motion = batch["motion"].to(device)  # (B, 4L, D)
+        if encoder is not None:
+            with torch.no_grad():
+                codes = encoder(drop_contacts(motion))  # (B, L, C): frozen, eval mode
+        else:
+            codes = motion  # (B, 4L, D): w/o SnC, the frames are the steps
+        if kind == "train":
+            tf, g = teacher_force_coin(seed, step, v.tf_ratio)
+        else:
+            tf, g = False, step_generator(seed, STAGE, step, kind)
+        out = vae(batch["word_emb"].to(device), batch["pos_onehot"].to(device), batch["cap_len"], codes,
+                  batch["m_len"], teacher_force=tf, generator=g)
+        fake_motion = decoder(out.codes) if decoder is not None else None  # (B, 4L, D)
+        losses = vae_losses(out, codes, fake_motion, motion if decoder is not None else None,
+                            lambda_kld=v.lambda_kld, lambda_rec_mot=v.lambda_rec_mot,
+                            lambda_rec_code=v.lambda_rec_code)
+        return losses, tf
+
+    def train_step(batch, step):
+        vae.train()
+        if decoder is not None:
+            decoder.train()
+            encoder.eval()
+        losses, tf = forward(batch, step, "train")
+        for opt in optimizers.values():
+            opt.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        clip_per_network(nets, v.clip)
+        for opt in optimizers.values():
+            opt.step()
+        return {**{k: float(x.detach()) for k, x in losses.items()}, "teacher_force": float(tf)}
+
+    @torch.no_grad()
+    def validate(epoch):
+        # official: networks stay in train mode (they have no dropout), posterior z, tf 0
+        if val_ds is None or len(val_ds) < v.batch_size:
+            return None
+        sums, n = {}, 0
+        loader = make_loader(val_ds, v.batch_size, seed=mix_seed(seed, STAGE, "val"), epoch=epoch)
+        for i, batch in enumerate(loader):
+            if i >= VAL_BATCHES:
+                break
+            losses, _ = forward(batch, epoch * 1000 + i, "val")
+            for k, x in losses.items():
+                sums[k] = sums.get(k, 0.0) + float(x)
+            n += 1
+        return {k: x / (n + 1) for k, x in sums.items()}  # official divides by len(val_loader) + 1
+
+    log = LossLog(run_dir / STAGE / "losses.csv", LOSS_COLUMNS, t.log_every)
+    prog = {"step": 0, "epoch": 0, "length": v.curriculum_start, "epoch_in_length": 0, "batch": 0,
+            "length_steps": 0, "min_val": math.inf, "stop_cnt": 0, "seconds": 0.0, "lengths": []}
+    state = load_stage(run_dir, STAGE)
+    if state is not None:
+        restore(state, models, optimizers)
+        prog.update(state["progress"])
+        log.load_state(state["log"])
+        log.truncate(prog["step"])
+        set_rng_state(state["rng"])
+    else:
+        log.reset()
+
+    import time
+
+    timer = StepTimer()
+    t0, seconds0 = time.perf_counter(), prog["seconds"]
+    bar = progress_bar(t.vae_max_steps or None, STAGE, progress, initial=prog["step"])
+    last: dict = {}
+
+    def save():
+        prog["seconds"] = seconds0 + time.perf_counter() - t0
+        save_stage(run_dir, STAGE, h, models, optimizers, prog, log)
+
+    def next_length(reason: str):
+        prog["lengths"].append({"length": prog["length"], "epochs": prog["epoch_in_length"],
+                                "steps": prog["length_steps"],
+                                "min_val": None if math.isinf(prog["min_val"]) else prog["min_val"],
+                                "items": len(train_ds), "end": reason})
+        prog.update(length=prog["length"] + 1, epoch_in_length=0, batch=0, length_steps=0, min_val=math.inf,
+                    stop_cnt=0)
+
+    try:
+        while prog["length"] <= v.curriculum_end and budget_left(prog["step"], t.vae_max_steps):
+            L = prog["length"]
+            train_ds.reset_max_len(L * unit)
+            if val_ds is not None:
+                val_ds.reset_max_len(L * unit)
+            if len(train_ds) < v.batch_size:
+                # official drop_last would give no batch at all: nothing to train at this length
+                next_length("fewer items than one batch")
+                save()
+                continue
+            bar.set_description(f"{STAGE} L={L}")
+            stop = None
+            while stop is None:
+                loader = make_loader(train_ds, v.batch_size, seed=mix_seed(seed, STAGE, "data", L),
+                                     epoch=prog["epoch"], start_batch=prog["batch"])
+                for batch in loader:
+                    timer.start()
+                    last = train_step(batch, prog["step"])
+                    timer.stop()
+                    prog["step"] += 1
+                    prog["batch"] += 1
+                    prog["length_steps"] += 1
+                    log.add_train(prog["step"], prog["epoch"], L, last)
+                    bar.update(1)
+                    bar.set_postfix(loss=f"{last['loss']:.4f}", epoch=prog["epoch"])
+                    if checkpoint_every and prog["step"] % checkpoint_every == 0:
+                        save()
+                    if hook is not None:
+                        hook(STAGE, prog["step"], last)
+                    if not (budget_left(prog["length_steps"], t.vae_max_steps_per_stage)
+                            and budget_left(prog["step"], t.vae_max_steps)):
+                        break
+                val = validate(prog["epoch"])
+                if val is not None:
+                    log.add_val(prog["step"], prog["epoch"], L, val)
+                    prog["min_val"], prog["stop_cnt"], stop = early_stopping(
+                        val["loss"], prog["min_val"], prog["stop_cnt"], v.patience)
+                prog["epoch"] += 1
+                prog["epoch_in_length"] += 1
+                prog["batch"] = 0
+                if stop is None and prog["epoch_in_length"] >= v.max_sub_epoch:
+                    stop = "max_sub_epoch"
+                if stop is None and not budget_left(prog["length_steps"], t.vae_max_steps_per_stage):
+                    stop = "step budget per length"
+                if stop is None and not budget_left(prog["step"], t.vae_max_steps):
+                    stop = "total step budget"
+                if stop is not None:
+                    next_length(stop)  # decided and recorded before saving: a resume never repeats it
+                save()
+    finally:
+        bar.close()
+    save()
+    summary = {"steps": prog["step"], "epochs": prog["epoch"], "seconds": round(prog["seconds"], 3),
+               "sec_per_step": timer.mean if timer.steps else None,
+               "final_length": prog["lengths"][-1]["length"] if prog["lengths"] else None,
+               "reached_end": bool(prog["lengths"]) and prog["lengths"][-1]["length"] >= v.curriculum_end,
+               "lengths": prog["lengths"],
+               "final": {k: round(float(x), 6) for k, x in last.items()} if last else None}
+    mark_done(run_dir, STAGE, h, summary)
+    return summary
+
+
+def load_vae(cfg, run_dir, device: str = "cpu"):
+    """(TemporalVAE, movement decoder or None) of a trained run, in eval mode."""
+    state = load_stage(Path(run_dir), STAGE)
+    if state is None:
+        raise T2MLabError(f"{run_dir} has no trained temporal VAE; run `python -m t2mlab train --stage vae` first")
+    vae = build_temporal_vae(cfg)
+    vae.load_state_dict(state["models"]["vae"])
+    decoder = None
+    if cfg.vae.snippets:
+        from t2mlab.models import build_movement_autoencoder
+
+        _, decoder = build_movement_autoencoder(cfg)
+        decoder.load_state_dict(state["models"]["movement_decoder"])
+        decoder = decoder.to(device).eval()
+    return vae.to(device).eval(), decoder
+
+
+__all__ = ["train_vae", "load_vae", "teacher_force_coin", "early_stopping", "vae_networks", "curriculum_datasets", "VAL_BATCHES"]

@@ -1,0 +1,216 @@
+"""The three training stages, the run folder, resume to the bit, reuse, and the 16 ablations."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from t2mlab.checkpoint import load_checkpoint
+from t2mlab.config import config_hash, from_json, preset
+from t2mlab.errors import T2MLabError
+from t2mlab.train import StageStopped, read_losses, train_run
+from t2mlab.train.runner import cli_train
+from t2mlab.train.vae import early_stopping, teacher_force_coin
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    from t2mlab.data.synthetic import generate_corpus
+
+    root = tmp_path_factory.mktemp("corpus40")
+    generate_corpus(root, motions=40, seed=0, progress=False)
+    return root
+
+
+@pytest.fixture(scope="module")
+def smoke_run(data_dir, tmp_path_factory):
+    run = tmp_path_factory.mktemp("runs") / "smoke"
+    summaries = train_run(preset("smoke"), data_dir, run, progress=False)
+    return run, summaries
+
+
+def _weights(run, stage):
+    return load_checkpoint(run / stage / "checkpoint.pt")["models"]
+
+
+def _assert_same_weights(a, b):
+    assert a.keys() == b.keys()
+    for net in a:
+        assert a[net].keys() == b[net].keys()
+        for k in a[net]:
+            assert torch.equal(a[net][k], b[net][k]), f"{net}.{k} differs"
+
+
+def test_run_folder_holds_everything_to_rebuild_the_run(smoke_run, data_dir):
+    run, _ = smoke_run
+    for rel in ("config.json", "provenance.json", "meta/mean.npy", "meta/std.npy", "tagger.json", "vectors.npy",
+                "vectors.json"):
+        assert (run / rel).is_file(), rel
+    for stage in ("autoencoder", "length", "vae"):
+        for rel in ("checkpoint.pt", "losses.csv", "DONE"):
+            assert (run / stage / rel).is_file(), f"{stage}/{rel}"
+    cfg = from_json((run / "config.json").read_text())
+    assert cfg.preset == "smoke" and cfg.data.path == str(data_dir.resolve())
+    prov = json.loads((run / "provenance.json").read_text())
+    assert prov["config_hash"] == config_hash(cfg) and len(prov["data_fingerprint"]) == 64
+    assert {"code_revision", "machine", "stage_hashes"} <= prov.keys()
+    std = np.load(run / "meta" / "std.npy")
+    from t2mlab.data import HumanML3DFolder
+
+    np.testing.assert_allclose(HumanML3DFolder(data_dir).std[:4] / std[:4], 25.0, rtol=1e-5)
+    rows = read_losses(run / "vae" / "losses.csv")
+    assert {r["length"] for r in rows} == {2, 3, 4}  # the smoke curriculum, 2..4 snippets
+    assert {"loss", "rec_mot", "rec_code", "kl", "teacher_force"} <= rows[0].keys()
+
+
+def test_smoke_budgets_bound_every_stage(smoke_run):
+    _, s = smoke_run
+    cfg = preset("smoke")
+    assert s["autoencoder"]["steps"] == cfg.train.autoencoder_max_steps
+    assert s["length"]["steps"] == cfg.train.length_max_steps
+    assert s["vae"]["steps"] == cfg.train.vae_max_steps
+    assert [x["steps"] for x in s["vae"]["lengths"]] == [2, 2, 2]  # vae_max_steps_per_stage
+    assert s["vae"]["reached_end"]
+
+
+def test_rerun_reuses_done_stages(smoke_run, data_dir):
+    run, _ = smoke_run
+    before = (run / "vae" / "checkpoint.pt").stat().st_mtime_ns
+    again = train_run(preset("smoke"), data_dir, run, progress=False)
+    assert all(s["reused"] for s in again.values())
+    assert (run / "vae" / "checkpoint.pt").stat().st_mtime_ns == before
+
+
+def test_changed_config_of_a_trained_stage_is_refused_with_the_fix(smoke_run, data_dir):
+    run, _ = smoke_run
+    with pytest.raises(T2MLabError, match="--out"):
+        train_run(preset("smoke", ["vae.z_dim=6"]), data_dir, run, progress=False)
+
+
+def test_untrained_stages_may_change_config(data_dir, tmp_path):
+    run = tmp_path / "run"
+    train_run(preset("smoke"), data_dir, run, stages=("autoencoder",), progress=False)
+    out = train_run(preset("smoke", ["vae.z_dim=6"]), data_dir, run, stages=("autoencoder", "vae"), progress=False)
+    assert out["autoencoder"]["reused"] and not out["vae"].get("reused")
+    assert from_json((run / "config.json").read_text()).vae.z_dim == 6
+
+
+def test_losses_decrease_when_overfitting_a_tiny_corpus(data_dir, tmp_path):
+    cfg = preset("smoke", [
+        "autoencoder.lr=0.003", "autoencoder.epochs=100", "train.autoencoder_max_steps=40",
+        "length.lr=0.003", "length.epochs=100", "train.length_max_steps=40",
+        "vae.lr=0.003", "vae.curriculum_start=2", "vae.curriculum_end=2", "vae.max_sub_epoch=100",
+        "vae.patience=100", "train.vae_max_steps_per_stage=40", "train.vae_max_steps=40",
+    ])
+    run = tmp_path / "overfit"
+    train_run(cfg, data_dir, run, progress=False)
+    for stage in ("autoencoder", "length", "vae"):
+        loss = [r["loss"] for r in read_losses(run / stage / "losses.csv") if r["split"] == "train"]
+        assert len(loss) == 40
+        assert np.mean(loss[-8:]) < 0.8 * np.mean(loss[:8]), stage
+
+
+def test_curriculum_advances_and_the_dataset_shrinks_to_long_items(data_dir, tmp_path):
+    cfg = preset("smoke", ["vae.curriculum_start=11", "vae.curriculum_end=20", "train.vae_max_steps_per_stage=1",
+                           "train.vae_max_steps=0"])
+    s = train_run(cfg, data_dir, tmp_path / "cur", stages=("autoencoder", "vae"), progress=False)["vae"]
+    trained = [x for x in s["lengths"] if x["steps"] > 0]
+    assert [x["length"] for x in s["lengths"]] == list(range(11, 21))
+    items = [x["items"] for x in s["lengths"]]
+    assert all(a >= b for a, b in zip(items, items[1:])) and items[-1] < items[0]
+    from t2mlab.data import build_items
+
+    lengths = [it.length for it in build_items(data_dir, "train")]
+    assert items == [sum(1 for T in lengths if T >= 4 * L) for L in range(11, 21)]
+    rows = read_losses(tmp_path / "cur" / "vae" / "losses.csv")
+    assert sorted({r["length"] for r in rows}) == [x["length"] for x in trained]
+
+
+def test_early_stopping_follows_the_official_rule():
+    # patience 3: improving resets, 3 non-improving epochs are tolerated, the 4th stops
+    m, c, stop = early_stopping(1.0, float("inf"), 0, 3)
+    assert (m, c, stop) == (1.0, 0, None)
+    for expected in (1, 2, 3):
+        m, c, stop = early_stopping(1.05, m, c, 3)
+        assert (c, stop) == (expected, None)
+    assert early_stopping(1.05, m, c, 3)[2] == "early stop"
+    assert early_stopping(1.2, 1.0, 0, 3)[2] == "val - min >= 0.1"  # a jump of 0.1 ends the length
+    assert early_stopping(0.5, 1.0, 2, 0) == (0.5, 0, None)
+    assert early_stopping(1.0, 1.0, 0, 0)[2] == "early stop"  # patience 0: first non-improvement stops
+
+
+def test_teacher_forcing_is_drawn_per_batch_with_p_tf_ratio(smoke_run):
+    coins = [teacher_force_coin(0, step, 0.4)[0] for step in range(4000)]
+    assert abs(np.mean(coins) - 0.4) < 0.03
+    assert not any(teacher_force_coin(0, s, 0.0)[0] for s in range(200))
+    assert all(teacher_force_coin(0, s, 1.0)[0] for s in range(200))
+    run, _ = smoke_run  # the training used exactly these coins (smoke logs every step)
+    rows = [r for r in read_losses(run / "vae" / "losses.csv") if r["split"] == "train"]
+    assert [bool(r["teacher_force"]) for r in rows] == [teacher_force_coin(0, r["step"] - 1, 0.4)[0] for r in rows]
+
+
+@pytest.mark.parametrize("stop_stage,stop_step", [("autoencoder", 2), ("length", 2), ("vae", 3), ("vae", 5)])
+def test_interrupted_run_resumes_to_bit_identical_weights(smoke_run, data_dir, tmp_path, stop_stage, stop_step):
+    ref_run, _ = smoke_run
+    run = tmp_path / "interrupted"
+
+    def hook(stage, step, losses):
+        if stage == stop_stage and step == stop_step:
+            raise StageStopped(f"simulated kill at {stage} step {step}")
+
+    with pytest.raises(StageStopped):
+        train_run(preset("smoke"), data_dir, run, progress=False, checkpoint_every=2, hook=hook)
+    assert not (run / stop_stage / "DONE").exists() and (run / stop_stage / "checkpoint.pt").exists()
+    resumed = train_run(preset("smoke"), data_dir, run, progress=False, checkpoint_every=2)
+    assert not resumed[stop_stage].get("reused")
+    for stage in ("autoencoder", "length", "vae"):
+        _assert_same_weights(_weights(ref_run, stage), _weights(run, stage))
+        assert (run / stage / "losses.csv").read_text() == (ref_run / stage / "losses.csv").read_text()
+
+
+def test_bad_inputs_are_clear_errors(data_dir, tmp_path):
+    with pytest.raises(T2MLabError, match="unknown stage"):
+        train_run(preset("smoke"), data_dir, tmp_path / "r", stages=("decoder",), progress=False)
+    with pytest.raises(T2MLabError, match="new_joint_vecs"):
+        train_run(preset("smoke"), tmp_path, tmp_path / "r", progress=False)
+    with pytest.raises(T2MLabError, match="w/o SnC"):
+        train_run(preset("smoke", ["vae.snippets=false"]), data_dir, tmp_path / "r2", stages=("autoencoder",),
+                  progress=False)
+    with pytest.raises(T2MLabError, match="autoencoder"):
+        train_run(preset("smoke"), data_dir, tmp_path / "r3", stages=("vae",), progress=False)
+
+
+def test_cli_train_trains_one_stage_and_reports(data_dir, tmp_path, capsys):
+    assert cli_train(data_dir, tmp_path / "c", "smoke", "length", ["train.length_max_steps=2"], progress=False) == 0
+    out = capsys.readouterr().out
+    assert "length: 2 steps" in out and (tmp_path / "c" / "length" / "DONE").is_file()
+    assert not (tmp_path / "c" / "vae").exists()
+
+
+SWITCHES = list(itertools.product([True, False], repeat=4))
+
+
+@pytest.mark.parametrize("snippets,attention,pos_tags,tta", SWITCHES,
+                         ids=[f"snc{int(a)}-att{int(b)}-pos{int(c)}-poe{int(d)}" for a, b, c, d in SWITCHES])
+def test_every_ablation_trains_a_step_and_generates(smoke_run, tmp_path, snippets, attention, pos_tags, tta):
+    from t2mlab.generate import generate
+
+    base, _ = smoke_run
+    run = tmp_path / "abl"
+    shutil.copytree(base, run, ignore=shutil.ignore_patterns("vae", "length"))  # reuse assets and autoencoder
+    cfg = preset("smoke", [f"vae.snippets={snippets}", f"vae.attention={attention}", f"text.pos_tags={pos_tags}",
+                           f"vae.tta_encoding={tta}", "train.vae_max_steps=1"])
+    data = from_json((base / "config.json").read_text()).data.path
+    s = train_run(cfg, data, run, stages=("vae",), progress=False)["vae"]
+    assert s["steps"] == 1 and np.isfinite(s["final"]["loss"])
+    if not snippets:
+        assert not (run / "vae" / "checkpoint.pt").exists() or "movement_decoder" not in _weights(run, "vae")
+    g = generate(run, "a person walks forward", n=2, length=48, seed=0)
+    assert [f.shape for f in g.features] == [(48, 263)] * 2 and [j.shape for j in g.joints] == [(48, 22, 3)] * 2
+    assert all(np.isfinite(f).all() for f in g.features) and all(np.isfinite(j).all() for j in g.joints)
+    assert (g.attention[0] is None) == (not attention)
