@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test venv notebooks clean
+.PHONY: demo test venv notebooks sync-notebooks clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -25,6 +25,10 @@ test: $(STAMP)
 
 notebooks: $(STAMP)
 	$(VENV)/bin/jupyter lab notebooks/
+
+# rebuild every NN_name.ipynb (no outputs) from its paired NN_name.py
+sync-notebooks: $(STAMP)
+	cd notebooks && ../$(VENV)/bin/jupytext --sync [0-9][0-9]_*.py
 
 clean:
 	rm -rf $(VENV) .t2mlab-cache

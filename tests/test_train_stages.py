@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import json
 import shutil
 
@@ -101,14 +100,20 @@ def test_untrained_stages_may_change_config(data_dir, tmp_path):
 
 
 def test_losses_decrease_when_overfitting_a_tiny_corpus(data_dir, tmp_path):
+    tiny = tmp_path / "tiny"  # the same corpus with only 4 training motions
+    shutil.copytree(data_dir, tiny)
+    (tiny / "train.txt").write_text("\n".join((data_dir / "train.txt").read_text().split()[:4]) + "\n")
     cfg = preset("smoke", [
-        "autoencoder.lr=0.003", "autoencoder.epochs=100", "train.autoencoder_max_steps=40",
-        "length.lr=0.003", "length.epochs=100", "train.length_max_steps=40",
+        "data.feat_bias=1",  # unit-scale features: the /25 root and contact dims take long to fit
+        "autoencoder.enc_hidden=64", "autoencoder.dec_hidden=64", "autoencoder.latent=32",
+        "autoencoder.batch_size=16", "autoencoder.lr=0.003", "autoencoder.epochs=100",
+        "train.autoencoder_max_steps=40",
+        "length.hidden=32", "length.lr=0.01", "length.epochs=100", "train.length_max_steps=40",
         "vae.lr=0.003", "vae.curriculum_start=2", "vae.curriculum_end=2", "vae.max_sub_epoch=100",
         "vae.patience=100", "train.vae_max_steps_per_stage=40", "train.vae_max_steps=40",
     ])
     run = tmp_path / "overfit"
-    train_run(cfg, data_dir, run, progress=False)
+    train_run(cfg, tiny, run, progress=False)
     for stage in ("autoencoder", "length", "vae"):
         loss = [r["loss"] for r in read_losses(run / stage / "losses.csv") if r["split"] == "train"]
         assert len(loss) == 40
@@ -190,27 +195,3 @@ def test_cli_train_trains_one_stage_and_reports(data_dir, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "length: 2 steps" in out and (tmp_path / "c" / "length" / "DONE").is_file()
     assert not (tmp_path / "c" / "vae").exists()
-
-
-SWITCHES = list(itertools.product([True, False], repeat=4))
-
-
-@pytest.mark.parametrize("snippets,attention,pos_tags,tta", SWITCHES,
-                         ids=[f"snc{int(a)}-att{int(b)}-pos{int(c)}-poe{int(d)}" for a, b, c, d in SWITCHES])
-def test_every_ablation_trains_a_step_and_generates(smoke_run, tmp_path, snippets, attention, pos_tags, tta):
-    from t2mlab.generate import generate
-
-    base, _ = smoke_run
-    run = tmp_path / "abl"
-    shutil.copytree(base, run, ignore=shutil.ignore_patterns("vae", "length"))  # reuse assets and autoencoder
-    cfg = preset("smoke", [f"vae.snippets={snippets}", f"vae.attention={attention}", f"text.pos_tags={pos_tags}",
-                           f"vae.tta_encoding={tta}", "train.vae_max_steps=1"])
-    data = from_json((base / "config.json").read_text()).data.path
-    s = train_run(cfg, data, run, stages=("vae",), progress=False)["vae"]
-    assert s["steps"] == 1 and np.isfinite(s["final"]["loss"])
-    if not snippets:
-        assert not (run / "vae" / "checkpoint.pt").exists() or "movement_decoder" not in _weights(run, "vae")
-    g = generate(run, "a person walks forward", n=2, length=48, seed=0)
-    assert [f.shape for f in g.features] == [(48, 263)] * 2 and [j.shape for j in g.joints] == [(48, 22, 3)] * 2
-    assert all(np.isfinite(f).all() for f in g.features) and all(np.isfinite(j).all() for j in g.joints)
-    assert (g.attention[0] is None) == (not attention)

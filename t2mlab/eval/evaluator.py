@@ -419,11 +419,11 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
             opt_m.step()
             step += 1
             for k in ("loss", "pos", "neg"):
-                log[k].append(float(losses[k]))
+                log[k].append(float(losses[k].detach()))
             log["step"].append(step)
             if bar is not None:
                 bar.update(1)
-                bar.set_postfix(loss=f"{float(losses['loss']):.3f}")
+                bar.set_postfix(loss=f"{log['loss'][-1]:.3f}")
             if step >= max_steps:
                 break
         val = _val_loss((text, motion, mov), val_batches, cfg, unit, device)  # per epoch, as official

@@ -519,17 +519,19 @@ def _lengths_sha(m_len: np.ndarray) -> str:
 
 
 def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: str | None = None, seed: int = 0,
-                 *, evaluator=None, cache_root=None, progress: bool = True) -> int:
+                 *, evaluator=None, cache_root=None, progress: bool = True, **options) -> int:
     """``python -m t2mlab evaluate RUN --data DIR [--replications R] --out RESULTS.json``.
 
     Prints the summary table and writes records, summary and provenance to ``out``.
+    ``evaluator`` (a cache folder or an official ``finest.tar``) and ``options`` (the
+    protocol sizes of ``evaluate``) are for library callers; the CLI keeps the official ones.
     """
     if out is None or str(out) == "":
         raise T2MLabError("evaluate needs --out RESULTS.json to write the results to")
     if not str(out).endswith(".json"):
         raise T2MLabError(f"--out must name a .json file, got {out}")
     result = evaluate(run, data, evaluator, replications=replications, length_protocol=length_protocol, seed=seed,
-                      progress=progress, cache_root=cache_root)
+                      progress=progress, cache_root=cache_root, **options)
     result.save(out)
     print(result.table())
     secs = result.provenance["seconds"]

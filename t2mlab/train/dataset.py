@@ -362,7 +362,11 @@ def make_loader(dataset: Dataset, batch_size: int, *, seed: int = 0, epoch: int 
                           "lower the batch size or use a bigger corpus")
     sampler = EpochBatchSampler(len(dataset), batch_size, seed=seed, epoch=epoch, shuffle=shuffle,
                                 drop_last=drop_last, start_batch=start_batch)
-    return DataLoader(dataset, batch_sampler=sampler, collate_fn=collate, num_workers=num_workers)
+    # the DataLoader draws a base seed for its workers when an iterator starts; from its own
+    # generator, so rebuilding a loader on resume never moves the global torch RNG (dropout)
+    loader_gen = torch.Generator().manual_seed(_mix(seed, epoch))
+    return DataLoader(dataset, batch_sampler=sampler, collate_fn=collate, num_workers=num_workers,
+                      generator=loader_gen)
 
 
 # ------------------------------------------------------------------ building from a run

@@ -1,0 +1,40 @@
+"""Where t2mlab keeps derived files, and the embedded corpus on demand.
+
+``cache_dir()`` is ``$T2MLAB_CACHE`` if set, else ``~/.cache/t2mlab``. Everything under it
+can be deleted at any time: it is recomputed (deterministically) when needed.
+``embedded_corpus(motions, seed)`` returns the folder of the procedural corpus with that
+size and seed, generating it into the cache the first time, so notebooks, tests and the
+ablation runner share one copy instead of each writing their own.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+
+
+def cache_dir() -> Path:
+    """The root of t2mlab's cache (``$T2MLAB_CACHE`` or ``~/.cache/t2mlab``)."""
+    root = os.environ.get("T2MLAB_CACHE")
+    return Path(root) if root else Path.home() / ".cache" / "t2mlab"
+
+
+def embedded_corpus(motions: int | None = None, seed: int = 0, *, progress: bool = False, workers: int = 1) -> Path:
+    """The embedded corpus of ``motions`` base motions (default size if None) and ``seed``, cached.
+
+    The folder name carries the size, the seed and a hash of the generator's default config,
+    so a change of the generator's defaults never serves a stale corpus.
+    """
+    from t2mlab.data.synthetic import SynthConfig, generate_corpus
+    from t2mlab.data.synthetic.corpus import DEFAULT_MOTIONS
+
+    motions = DEFAULT_MOTIONS if motions is None else int(motions)
+    key = hashlib.sha256(repr(SynthConfig()).encode()).hexdigest()[:10]
+    folder = cache_dir() / "corpus" / f"synth-{motions}-seed{seed}-{key}"
+    marker = folder / ".complete"  # written after the last file: a killed generation is redone
+    if not marker.is_file():
+        generate_corpus(folder, motions=motions, seed=seed, progress=progress, overwrite=True, workers=workers)
+        marker.write_text("ok\n")
+    return folder

@@ -1,0 +1,149 @@
+"""The replicated protocol on a smoke run: records, intervals, seeds, length protocols, provenance."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from t2mlab.config import preset
+from t2mlab.data import HumanML3DFolder, build_items
+from t2mlab.data.synthetic import generate_corpus
+from t2mlab.errors import T2MLabError
+from t2mlab.eval import protocol as P
+from t2mlab.eval.evaluator import train_evaluator
+from t2mlab.provenance import data_fingerprint
+from t2mlab.train.dataset import TextMotionEvalDataset
+from t2mlab.train.runner import train_run
+
+R = 3
+# the test split of a 40-motion corpus has 12 items: small pools and sets instead of 32/300/100x30
+SMALL = dict(batch_size=4, mm_num_samples=5, mm_num_repeats=4, mm_times=2, diversity_times=5, progress=False)
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    root = tmp_path_factory.mktemp("protocol")
+    corpus = generate_corpus(root / "corpus", motions=40, seed=0, progress=False)
+    cfg = preset("smoke", ["train.device=cpu"])
+    train_run(cfg, corpus, root / "run", progress=False)
+    ev = train_evaluator(cfg, corpus, root / "evaluators", progress=False)
+    return {"corpus": corpus, "run": root / "run", "ev": ev, "root": root}
+
+
+@pytest.fixture(scope="module")
+def result(setup):
+    return P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=R, seed=5, **SMALL)
+
+
+def _values(res, model, metric):
+    recs = sorted((r for r in res.records if r["model"] == model and r["metric"] == metric),
+                  key=lambda r: r["replication"])
+    return [r["value"] for r in recs]
+
+
+def test_records_hold_every_metric_for_every_replication_and_real_motions_lack_multimodality(result):
+    model = "run"
+    for metric in P.METRICS:
+        assert [r["replication"] for r in result.records if r["model"] == model and r["metric"] == metric] == \
+            list(range(R)), metric
+    gt_metrics = {r["metric"] for r in result.records if r["model"] == P.GT_NAME}
+    assert gt_metrics == set(P.METRICS) - {"multimodality"}
+    for r in result.records:
+        assert set(r) == {"model", "variant", "seed", "replication", "eval_seed", "metric", "value"}
+        assert math.isfinite(r["value"])
+    # R-precision is a fraction of hits, non-decreasing in k; the real-vs-real FID uses a second pass, so is > 0
+    for model in (model, P.GT_NAME):
+        t1, t2, t3 = (np.array(_values(result, model, m)) for m in ("top1", "top2", "top3"))
+        assert np.all((0 <= t1) & (t1 <= t2) & (t2 <= t3) & (t3 <= 1))
+    assert all(v > 0 for v in _values(result, P.GT_NAME, "fid"))
+
+
+def test_summary_is_mean_plus_minus_1_96_population_std_over_sqrt_r(result):
+    for row in result.summary:
+        values = np.array(_values(result, row["variant"], row["metric"]))
+        assert row["n"] == R
+        assert row["mean"] == pytest.approx(values.mean())
+        assert row["ci95"] == pytest.approx(1.96 * values.std(ddof=0) / math.sqrt(R))
+    mean, half = result.value("run", "fid")
+    assert mean == pytest.approx(np.mean(_values(result, "run", "fid")))
+    assert "R-precision top-1" in result.table()
+
+
+def test_same_seed_gives_identical_results_and_another_seed_differs(setup, result):
+    again = P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=R, seed=5, **SMALL)
+    assert again.records == result.records
+    other = P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=1, seed=6, **SMALL)
+    assert _values(other, "run", "fid")[0] != _values(result, "run", "fid")[0]
+    # replications differ from each other (each redraws captions, crops, lengths, samples)
+    assert len(set(_values(result, P.GT_NAME, "mm_dist"))) == R
+    assert len({r["eval_seed"] for r in result.records}) == R
+
+
+def test_real_length_protocol_generates_with_the_ground_truth_lengths(setup, result):
+    real = P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=R, seed=5, length_protocol="real",
+                      **SMALL)
+    ev = setup["ev"]
+    folder = HumanML3DFolder(setup["corpus"])
+    ds = TextMotionEvalDataset(folder, build_items(folder, "test"), ev.vectors, ev.mean, ev.std,
+                               seed=real.replications[0]["data_seed"])
+    for rep_real, rep_est in zip(real.replications, result.replications):
+        gt_lengths = P._read_pass(ds, rep_real["epochs"]["generation"], keep_motion=False).m_len
+        assert rep_real["lengths"]["run"]["sha256"] == P._lengths_sha(gt_lengths)
+        assert rep_real["lengths"]["run"]["protocol"] == "real"
+        assert rep_est["lengths"]["run"]["protocol"] == "estimated"
+        assert rep_est["lengths"]["run"]["sha256"] != rep_real["lengths"]["run"]["sha256"]
+    # the ground truth does not depend on how the model's lengths are chosen
+    assert _values(real, P.GT_NAME, "top1") == _values(result, P.GT_NAME, "top1")
+    assert _values(real, "run", "fid") != _values(result, "run", "fid")
+
+
+def test_a_models_numbers_do_not_depend_on_the_other_models_evaluated_with_it(setup, result):
+    both = P.evaluate({"first": setup["run"], "run": setup["run"]}, setup["corpus"], setup["ev"],
+                      replications=R, seed=5, **SMALL)
+    for metric in P.METRICS:
+        assert _values(both, "run", metric) == _values(result, "run", metric)
+        assert _values(both, "first", metric) == _values(result, "run", metric)
+    assert _values(both, P.GT_NAME, "top1") == _values(result, P.GT_NAME, "top1")
+
+
+def test_json_written_atomically_with_provenance(setup, result, tmp_path):
+    out = tmp_path / "res.json"
+    assert P.cli_evaluate(setup["run"], setup["corpus"], 1, out, None, 5, evaluator=setup["ev"], **SMALL) == 0
+    saved = json.loads(out.read_text())
+    assert not list(tmp_path.glob(".*tmp"))
+    prov = saved["provenance"]
+    assert prov["evaluator_checksum"] == setup["ev"].checksum
+    assert prov["data_fingerprint"] == data_fingerprint(setup["corpus"])
+    assert prov["config_hash"] == P.MotionGenerator.from_run(setup["run"]).config_hash
+    assert prov["code_revision"]
+    assert len(prov["seeds"]["replications"]) == 1 and prov["seeds"]["seed"] == 5
+    assert prov["protocol"]["batch_size"] == SMALL["batch_size"]
+    assert prov["models"]["run"]["length_protocol"] == "estimated"
+    # the saved records are the per-replication records of the in-memory result
+    full = json.loads(json.dumps(result.to_dict()))
+    assert full["provenance"]["seeds"]["replications"] == [r["seed"] for r in result.replications]
+
+
+def test_generated_motions_are_zero_past_their_length(setup):
+    gen = P.MotionGenerator.from_run(setup["run"])
+    folder = HumanML3DFolder(setup["corpus"])
+    ds = TextMotionEvalDataset(folder, build_items(folder, "test"), gen.vectors, gen.mean, gen.std)
+    p = P._read_pass(ds, 0, keep_motion=False)
+    import torch
+
+    m_len = np.array([40, 196, 64] * 4)[: len(p.m_len)]
+    motion = P._generate_rows(gen, p.word_emb, p.pos_onehot, p.cap_len, m_len, torch.Generator().manual_seed(0))
+    assert motion.shape == (len(m_len), 196, folder.dim)
+    for b, n in enumerate(m_len):
+        assert np.all(motion[b, n:] == 0) and np.any(motion[b, :n] != 0)
+
+
+def test_bad_protocol_arguments_are_clear_errors(setup):
+    with pytest.raises(T2MLabError, match="length_protocol"):
+        P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=1, length_protocol="oracle", **SMALL)
+    with pytest.raises(T2MLabError, match="pool"):
+        P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=1,
+                   **{**SMALL, "batch_size": 32})
+    with pytest.raises(T2MLabError, match="out"):
+        P.cli_evaluate(setup["run"], setup["corpus"], 1, None, None, 0, evaluator=setup["ev"])
