@@ -131,7 +131,7 @@ def test_official_layout_checkpoint_loads_into_a_handle(tmp_path, rng):
     assert handle.checksum == hashlib.sha256(path.read_bytes()).hexdigest()
     # embeddings equal the official computation with the original modules
     B, D = 5, cfg.data.dim_pose
-    m_lens = np.array([196, 40, 120, 64, 88])
+    m_lens = np.array([148, 40, 120, 64, 88])  # < 188: embed_motions crops, the reference does not
     mo = rng.standard_normal((B, 196, D)).astype(np.float32)
     mo[np.arange(196)[None, :] >= m_lens[:, None]] = 0.0
     enc.eval(), motion.eval(), text.eval()

@@ -80,6 +80,11 @@ def test_same_seed_gives_identical_results_and_another_seed_differs(setup, resul
     assert len({r["eval_seed"] for r in result.records}) == R
 
 
+def test_worker_processes_give_the_same_records(setup, result):
+    parallel = P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=2, seed=5, workers=2, **SMALL)
+    assert parallel.records == [r for r in result.records if r["replication"] < 2]
+
+
 def test_real_length_protocol_generates_with_the_ground_truth_lengths(setup, result):
     real = P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=R, seed=5, length_protocol="real",
                       **SMALL)
@@ -88,7 +93,7 @@ def test_real_length_protocol_generates_with_the_ground_truth_lengths(setup, res
     ds = TextMotionEvalDataset(folder, build_items(folder, "test"), ev.vectors, ev.mean, ev.std,
                                seed=real.replications[0]["data_seed"])
     for rep_real, rep_est in zip(real.replications, result.replications):
-        gt_lengths = P._read_pass(ds, rep_real["epochs"]["generation"], keep_motion=False).m_len
+        gt_lengths = P._read_pass(ds, rep_real["epochs"]["generation"]).m_len
         assert rep_real["lengths"]["run"]["sha256"] == P._lengths_sha(gt_lengths)
         assert rep_real["lengths"]["run"]["protocol"] == "real"
         assert rep_est["lengths"]["run"]["protocol"] == "estimated"
@@ -129,7 +134,7 @@ def test_generated_motions_are_zero_past_their_length(setup):
     gen = P.MotionGenerator.from_run(setup["run"])
     folder = HumanML3DFolder(setup["corpus"])
     ds = TextMotionEvalDataset(folder, build_items(folder, "test"), gen.vectors, gen.mean, gen.std)
-    p = P._read_pass(ds, 0, keep_motion=False)
+    p = P._read_pass(ds, 0)
     import torch
 
     m_len = np.array([40, 196, 64] * 4)[: len(p.m_len)]
@@ -147,3 +152,29 @@ def test_bad_protocol_arguments_are_clear_errors(setup):
                    **{**SMALL, "batch_size": 32})
     with pytest.raises(T2MLabError, match="out"):
         P.cli_evaluate(setup["run"], setup["corpus"], 1, None, None, 0, evaluator=setup["ev"])
+
+
+def test_an_official_layout_evaluator_uses_the_runs_vectors_and_normalisation(setup, tmp_path):
+    import torch
+
+    from t2mlab.eval.evaluator import load_evaluator
+
+    src = setup["ev"]
+    path = tmp_path / "finest.tar"
+    torch.save({"text_encoder": src.text_encoder.state_dict(), "motion_encoder": src.motion_encoder.state_dict(),
+                "movement_encoder": src.movement_encoder.state_dict()}, path)
+    official = load_evaluator(path, preset("smoke", ["train.device=cpu"]))
+    assert official.vectors is None and official.mean is None
+    res = P.evaluate(setup["run"], setup["corpus"], official, replications=1, seed=5, **SMALL)
+    assert res.provenance["evaluator"]["source"] == "official"
+    assert res.provenance["evaluator_checksum"] == official.checksum != src.checksum
+    # same weights, and the run's vectors and meta statistics equal the cached evaluator's here
+    ref = P.evaluate(setup["run"], setup["corpus"], src, replications=1, seed=5, **SMALL)
+    assert [r["value"] for r in res.records] == pytest.approx([r["value"] for r in ref.records], rel=1e-6)
+
+
+def test_real_motions_alone_give_the_same_row_as_beside_a_model(setup, result):
+    alone = P.evaluate(None, setup["corpus"], setup["ev"], replications=R, seed=5, **SMALL)
+    assert {r["model"] for r in alone.records} == {P.GT_NAME}
+    for metric in ("top1", "top3", "fid", "mm_dist", "diversity"):
+        assert _values(alone, P.GT_NAME, metric) == _values(result, P.GT_NAME, metric)

@@ -190,8 +190,38 @@ def test_bad_inputs_are_clear_errors(data_dir, tmp_path):
         train_run(preset("smoke"), data_dir, tmp_path / "r3", stages=("vae",), progress=False)
 
 
+def test_without_snippets_all_stages_skip_the_autoencoder(data_dir, tmp_path):
+    out = train_run(preset("smoke", ["vae.snippets=false"]), data_dir, tmp_path / "nosnc", progress=False)
+    assert "skipped" in out["autoencoder"] and out["vae"]["steps"] == preset("smoke").train.vae_max_steps
+    assert not (tmp_path / "nosnc" / "autoencoder").exists()
+
+
 def test_cli_train_trains_one_stage_and_reports(data_dir, tmp_path, capsys):
     assert cli_train(data_dir, tmp_path / "c", "smoke", "length", ["train.length_max_steps=2"], progress=False) == 0
     out = capsys.readouterr().out
     assert "length: 2 steps" in out and (tmp_path / "c" / "length" / "DONE").is_file()
     assert not (tmp_path / "c" / "vae").exists()
+
+
+def test_a_foreign_non_empty_out_folder_is_refused(data_dir, tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(T2MLabError, match="not a t2mlab run"):
+        train_run(preset("smoke"), data_dir, tmp_path, progress=False)
+
+
+def test_unbounded_budgets_end_each_stage_by_its_epochs(data_dir, tmp_path):
+    cfg = preset("smoke", ["train.autoencoder_max_steps=0", "autoencoder.batch_size=1024", "autoencoder.epochs=2",
+                           "train.length_max_steps=0", "length.batch_size=32", "length.epochs=2",
+                           "train.vae_max_steps=0", "train.vae_max_steps_per_stage=0", "vae.batch_size=32",
+                           "vae.max_sub_epoch=2", "vae.patience=5", "vae.curriculum_end=3", "train.log_every=1000"])
+    s = train_run(cfg, data_dir, tmp_path / "epochs", progress=False)
+    from t2mlab.data import HumanML3DFolder, build_items
+    from t2mlab.train.dataset import MotionWindowDataset, run_mean_std
+
+    folder = HumanML3DFolder(data_dir)
+    windows = len(MotionWindowDataset(folder, "train", *run_mean_std(folder, cfg), 24))
+    n_items = len(build_items(data_dir, "train"))
+    assert s["autoencoder"]["steps"] == 2 * (windows // 1024) and s["autoencoder"]["epochs"] == 2
+    assert s["length"]["steps"] == 2 * (n_items // 32)
+    assert [x["steps"] for x in s["vae"]["lengths"]] == [2 * (n_items // 32)] * 2
+    assert all(x["end"] == "max_sub_epoch" for x in s["vae"]["lengths"])

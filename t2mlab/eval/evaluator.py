@@ -61,7 +61,7 @@ from t2mlab.data.humanml3d import HumanML3DFolder
 from t2mlab.data.items import build_items
 from t2mlab.errors import T2MLabError
 from t2mlab.io import read_json, save_npy, write_json
-from t2mlab.models import build_evaluator, build_movement_autoencoder, contrastive_loss
+from t2mlab.models import build_evaluator, contrastive_loss
 from t2mlab.models.snippet_autoencoder import MovementConvEncoder, drop_contacts
 from t2mlab.provenance import code_revision, data_fingerprint
 from t2mlab.text.vectors import WordVectors, load_vectors
@@ -137,15 +137,6 @@ def _device_of(module: nn.Module) -> torch.device:
     return next(module.parameters()).device
 
 
-def _as_tensor(x, what: str, dtype=torch.float32) -> torch.Tensor:
-    t = torch.as_tensor(np.asarray(x) if not isinstance(x, torch.Tensor) else x)
-    if dtype is not None and t.dtype != dtype:
-        t = t.to(dtype)
-    if t.dtype.is_floating_point and not torch.isfinite(t).all():
-        raise T2MLabError(f"{what} contains NaN or inf; check the motions or captions given to the evaluator")
-    return t
-
-
 def _motion_codes_and_steps(movement_encoder, motion: torch.Tensor, m_lens: torch.Tensor, unit: int):
     """Frozen snippet codes of zero-padded motions and their lengths in snippets.
 
@@ -172,7 +163,8 @@ def co_embed(text_encoder, motion_encoder, movement_encoder, word_emb, pos_oneho
     """
     m_lens = torch.as_tensor(m_lens).long().cpu()
     align_idx = torch.argsort(m_lens, descending=True, stable=True)  # (B,) longest motion first
-    codes, steps = _motion_codes_and_steps(movement_encoder, motion[align_idx.to(motion.device)],
+    Tc = crop_frames(int(m_lens.max()), motion.shape[1], unit)  # same codes as the full 196 frames
+    codes, steps = _motion_codes_and_steps(movement_encoder, motion[align_idx.to(motion.device), :Tc],
                                            m_lens[align_idx], unit)
     if int(steps.min()) < 1:
         raise T2MLabError(f"every motion needs at least {unit} frames for the evaluator, got lengths "
@@ -188,9 +180,9 @@ def embed_texts(evaluator: EvaluatorHandle, word_emb, pos_onehot, cap_len, *,
 
     Shapes: word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,) -> (B, H) float32.
     """
-    we = _as_tensor(word_emb, "word_emb")
-    po = _as_tensor(pos_onehot, "pos_onehot")
-    cl = _as_tensor(cap_len, "cap_len", dtype=torch.int64)
+    we = torch.as_tensor(word_emb, dtype=torch.float32)
+    po = torch.as_tensor(pos_onehot, dtype=torch.float32)
+    cl = torch.as_tensor(cap_len).long().reshape(-1)
     if we.dim() != 3 or po.shape[:2] != we.shape[:2] or cl.shape != (we.shape[0],):
         raise T2MLabError(f"embed_texts needs word_emb (B, L, E), pos_onehot (B, L, P) and cap_len (B,); "
                           f"got {tuple(we.shape)}, {tuple(po.shape)}, {tuple(cl.shape)}")
@@ -201,7 +193,23 @@ def embed_texts(evaluator: EvaluatorHandle, word_emb, pos_onehot, cap_len, *,
             e = evaluator.text_encoder(we[i:i + batch_size].to(dev), po[i:i + batch_size].to(dev),
                                        cl[i:i + batch_size])  # (b, H)
             out.append(e.float().cpu())
-    return torch.cat(out).numpy() if out else np.zeros((0, evaluator.coemb), np.float32)
+    emb = torch.cat(out).numpy() if out else np.zeros((0, evaluator.coemb), np.float32)
+    if not np.isfinite(emb).all():
+        raise T2MLabError("the text embeddings are not finite: the word vectors contain NaN or inf; "
+                          "check the caption encoding")
+    return emb
+
+
+def crop_frames(max_len: int, total: int, unit: int = 4) -> int:
+    """Frames of a zero-padded batch that decide every valid snippet code of its items.
+
+    The movement encoder's two convolutions (kernel 4, stride 2, padding 1) give code k a
+    receptive field up to frame 4k + 6; past the items' lengths the frames are zero, and
+    zero padding is what the convolutions add at the edge. So cropping the batch to its
+    longest item plus 8 frames (rounded to ``unit``) leaves every code below ``m_len // 4``
+    bit-for-bit what the full 196-frame pass gives -- at a fraction of the cost.
+    """
+    return min(total, -(-(int(max_len) + 8) // unit) * unit)
 
 
 def embed_motions(evaluator: EvaluatorHandle, motion, m_lens, *, batch_size: int = EMBED_BATCH) -> np.ndarray:
@@ -210,34 +218,42 @@ def embed_motions(evaluator: EvaluatorHandle, motion, m_lens, *, batch_size: int
     The motions must be normalised with the evaluator's statistics and NOT de-normalised
     (official §8 item 16); frames beyond ``m_len`` should be zero, as the official loaders
     pad them (the convolutions of the movement encoder see the padding at the boundary).
+    Items are encoded longest first (the official re-sort by motion length), in batches of
+    similar length cropped by ``crop_frames``; the order is restored on return.
 
     Shapes: motion (B, T, D) with T = 196, m_lens (B,) frames -> (B, H) float32.
     """
-    mo = _as_tensor(motion, "motion")
-    ml = _as_tensor(m_lens, "m_lens", dtype=None)
-    if ml.dtype.is_floating_point:
-        if not torch.all(ml == ml.round()):
+    ml = np.asarray(m_lens.detach().cpu() if isinstance(m_lens, torch.Tensor) else m_lens)
+    if ml.dtype.kind == "f":
+        if not np.all(ml == np.round(ml)):
             raise T2MLabError("m_lens must be whole numbers of frames; round them before embedding")
-    ml = ml.long().reshape(-1)
-    if mo.dim() != 3 or mo.shape[-1] != evaluator.dim_pose or ml.shape[0] != mo.shape[0]:
+    if ml.dtype.kind not in "iuf":
+        raise T2MLabError(f"m_lens must be numbers of frames, got dtype {ml.dtype}")
+    ml = ml.astype(np.int64).reshape(-1)
+    shape = tuple(motion.shape) if hasattr(motion, "shape") else np.shape(motion)
+    if len(shape) != 3 or shape[-1] != evaluator.dim_pose or ml.shape[0] != shape[0]:
         raise T2MLabError(f"embed_motions needs motion (B, T, {evaluator.dim_pose}) and m_lens (B,); "
-                          f"got {tuple(mo.shape)} and {tuple(ml.shape)}")
-    if mo.shape[0] and (int(ml.min()) < evaluator.unit_length or int(ml.max()) > mo.shape[1]):
-        raise T2MLabError(f"m_lens must lie in {evaluator.unit_length}..{mo.shape[1]} frames, got "
+                          f"got {shape} and {ml.shape}")
+    B, T = shape[0], shape[1]
+    if B and (int(ml.min()) < evaluator.unit_length or int(ml.max()) > T):
+        raise T2MLabError(f"m_lens must lie in {evaluator.unit_length}..{T} frames, got "
                           f"{int(ml.min())}..{int(ml.max())}; fix the lengths")
     dev = _device_of(evaluator.motion_encoder)
-    out = []
+    out = np.zeros((B, evaluator.coemb), np.float32)
+    order = np.argsort(-ml, kind="stable")  # official align_idx: longest motion first
     with torch.inference_mode():
-        for i in range(0, mo.shape[0], batch_size):
-            m, lens = mo[i:i + batch_size].to(dev), ml[i:i + batch_size]
-            align = torch.argsort(lens, descending=True, stable=True)  # official re-sort by length
-            codes, steps = _motion_codes_and_steps(evaluator.movement_encoder, m[align.to(dev)], lens[align],
+        for i in range(0, B, batch_size):
+            rows = order[i:i + batch_size]
+            Tc = crop_frames(ml[rows[0]], T, evaluator.unit_length)
+            m = motion[torch.from_numpy(rows)] if isinstance(motion, torch.Tensor) else motion[rows]
+            m = torch.as_tensor(m[:, :Tc], dtype=torch.float32).to(dev)  # (b, Tc, D)
+            codes, steps = _motion_codes_and_steps(evaluator.movement_encoder, m, torch.from_numpy(ml[rows]),
                                                    evaluator.unit_length)
-            e = evaluator.motion_encoder(codes, steps)  # (b, H) in aligned order
-            undo = torch.empty_like(align)
-            undo[align] = torch.arange(align.numel())
-            out.append(e.float().cpu()[undo])  # (b, H) back in the callers' order
-    return torch.cat(out).numpy() if out else np.zeros((0, evaluator.coemb), np.float32)
+            out[rows] = evaluator.motion_encoder(codes, steps).float().cpu().numpy()  # (b, H)
+    if not np.isfinite(out).all():  # checked on the result: a NaN or inf in any input frame ends here
+        raise T2MLabError("the motion embeddings are not finite: the motions contain NaN or inf (or huge values); "
+                          "check the generated or loaded motions and their normalisation")
+    return out
 
 
 # ----------------------------------------------------------------------------- cache key

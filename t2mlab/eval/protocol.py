@@ -36,14 +36,20 @@ Deliberate differences, none of which changes what is measured:
 - All models evaluated together share one replication's ground-truth passes and its
   generation-pass captions and lengths (common random numbers), and a model's numbers do
   not depend on which other models are evaluated beside it or in which order.
-- Everything is seeded: the same ``seed`` gives identical results.
+- The mm_k - 1 extra MultiModality samples of all mm_n texts are generated together, each
+  with its own newly drawn length ("real": the item's ground-truth length every time, as
+  the official code).
+- A run normalised with other statistics than the evaluator's has its motions mapped into
+  the evaluator's normalisation (officially the two are the same meta statistics, and
+  nothing is done -- generated motions are never de-normalised for the evaluator).
+- Everything is seeded: the same ``seed`` gives identical results, with any number of
+  ``workers`` (replications run in separate processes).
 
 Shapes: N test items, H co-embedding size, K = ``mm_num_repeats`` samples per text.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -202,30 +208,36 @@ def _mix(*parts) -> int:
 
 @dataclass
 class _Pass:
-    """One pass over the test dataset: per-item caption tensors, lengths, motions."""
+    """One pass over the test dataset: per-item caption tensors, lengths, motion embeddings."""
 
     word_emb: np.ndarray  # (N, L, E)
     pos_onehot: np.ndarray  # (N, L, P)
     cap_len: np.ndarray  # (N,)
     m_len: np.ndarray  # (N,)
-    motion: np.ndarray | None  # (N, T, D) or None when not kept
+    motion_emb: np.ndarray | None  # (N, H), when an evaluator was given
     index: np.ndarray  # (N,) dataset index of each row
 
 
-def _read_pass(dataset, epoch: int, *, keep_motion: bool, chunk: int = 256) -> _Pass:
-    """Every item of ``dataset`` once, with the draws of ``epoch``, in index order."""
+def _read_pass(dataset, epoch: int, evaluator: EvaluatorHandle | None = None, chunk: int = 256) -> _Pass:
+    """Every item of ``dataset`` once, with the draws of ``epoch``, in index order.
+
+    With ``evaluator``, each chunk's zero-padded motions are embedded at once and dropped
+    (a whole pass of 196-frame motions would be hundreds of MB). Chunks follow the item
+    order, which ``build_items`` sorts by length, so the crops of ``embed_motions`` are short.
+    """
     from t2mlab.train.dataset import make_loader
 
-    parts = {k: [] for k in ("word_emb", "pos_onehot", "cap_len", "m_len", "motion", "index")}
+    keys = ("word_emb", "pos_onehot", "cap_len", "m_len", "index")
+    parts = {k: [] for k in keys + ("motion_emb",)}
     for batch in make_loader(dataset, chunk, seed=0, epoch=epoch, shuffle=False, drop_last=False):
-        for k in parts:
-            if k == "motion" and not keep_motion:
-                continue
+        for k in keys:
             parts[k].append(batch[k].numpy())
+        if evaluator is not None:
+            parts["motion_emb"].append(evaluator.embed_motions(batch["motion"], batch["m_len"]))
     cat = {k: np.concatenate(v) if v else None for k, v in parts.items()}
     order = np.argsort(cat["index"], kind="stable")  # collate sorts each chunk by cap_len: undo it
     return _Pass(*(None if cat[k] is None else cat[k][order]
-                   for k in ("word_emb", "pos_onehot", "cap_len", "m_len", "motion", "index")))
+                   for k in ("word_emb", "pos_onehot", "cap_len", "m_len", "motion_emb", "index")))
 
 
 def _pool_rows(n: int, pool: int, rng: np.random.Generator) -> np.ndarray:
@@ -271,6 +283,19 @@ def _generate_rows(gen: MotionGenerator, word_emb, pos_onehot, cap_len, m_len, g
     for rows in _batches_for(cap_len, m_len, group, GEN_BATCH):
         out[rows] = gen.generate(word_emb[rows], pos_onehot[rows], cap_len[rows], m_len[rows], g)
     return out
+
+
+def _embed_generated(gen: MotionGenerator, ev: EvaluatorHandle, word_emb, pos_onehot, cap_len, m_len,
+                     g: torch.Generator) -> tuple[np.ndarray, bool]:
+    """Generate every row (batched by length) and embed each batch at once. Shapes: -> (N, H)."""
+    group = not gen.cfg.vae.attention_mask
+    emb = np.zeros((len(cap_len), ev.coemb), np.float32)
+    converted = False
+    for rows in _batches_for(cap_len, m_len, group, GEN_BATCH):
+        motion = gen.generate(word_emb[rows], pos_onehot[rows], cap_len[rows], m_len[rows], g)  # (b, T, D)
+        motion, converted = _to_evaluator_space(motion, m_len[rows], gen, ev)
+        emb[rows] = ev.embed_motions(motion, m_len[rows])
+    return emb, converted
 
 
 def _sample_lengths(gen: MotionGenerator, word_emb, pos_onehot, cap_len, g: torch.Generator) -> np.ndarray:
@@ -353,23 +378,127 @@ def _check_int(name: str, value, low: int) -> int:
     return int(value)
 
 
+@dataclass
+class _Setup:
+    """Everything one replication needs (picklable, so that worker processes can run replications)."""
+
+    gens: list
+    ev: EvaluatorHandle
+    gt_ds: object
+    run_ds: dict
+    gen_sha: dict
+    ev_sha: str
+    protocols: dict
+    n_items: int
+    pool: int
+    mm_n: int
+    mm_k: int
+    mm_times: int
+    diversity_times: int
+    data_seed: int
+
+
+def _replication(setup: _Setup, r: int, rs: int) -> tuple[dict, dict, dict]:
+    """One replication: (rows {model: {metric: value}}, replication record, normalisation flags)."""
+    S, ev, t0 = setup, setup.ev, time.perf_counter()
+    epochs = {"generation": 3 * r, "ground_truth": 3 * r + 1, "ground_truth_fid": 3 * r + 2}
+    gt_rng = np.random.default_rng([rs, 0])
+    # ground truth: pass 1 (the real-motions row), pass 2 (the FID reference)
+    gt1 = _read_pass(S.gt_ds, epochs["ground_truth"], ev)
+    gt1_text = ev.embed_texts(gt1.word_emb, gt1.pos_onehot, gt1.cap_len)
+    gt2 = _read_pass(S.gt_ds, epochs["ground_truth_fid"], ev)
+    gt_stats = M.activation_statistics(gt2.motion_emb[_pool_rows(S.n_items, S.pool, gt_rng)])
+    rows = {GT_NAME: _matching_row(gt1_text, gt1.motion_emb, gt_stats, S.pool, S.diversity_times, gt_rng)}
+    info = {"replication": r, "seed": rs, "data_seed": S.data_seed, "epochs": epochs, "lengths": {}}
+    if not S.gens:  # the real motions alone (calibrating a dataset)
+        info["seconds"] = time.perf_counter() - t0
+        return rows, info, {}
+    # generation pass: captions and real lengths of this replication's draw
+    gen_pass = _read_pass(S.gt_ds, epochs["generation"])
+    gen_text = ev.embed_texts(gen_pass.word_emb, gen_pass.pos_onehot, gen_pass.cap_len)  # (N, H)
+    passes = {S.ev_sha: gen_pass}
+    for sha, ds in S.run_ds.items():  # same draws, captions encoded with a run's own vectors
+        passes[sha] = _read_pass(ds, epochs["generation"])
+    converted = {}
+    for g in S.gens:
+        p = passes[S.gen_sha[g.name]]
+        tg = torch.Generator().manual_seed(rs)  # the same stream for every model (see module doc)
+        rng = np.random.default_rng([rs, 1])
+        estimated = S.protocols[g.name] == "estimated"
+        m_len = _sample_lengths(g, p.word_emb, p.pos_onehot, p.cap_len, tg) if estimated else p.m_len.copy()
+        motion_emb, converted[g.name] = _embed_generated(g, ev, p.word_emb, p.pos_onehot, p.cap_len, m_len, tg)
+        row = _matching_row(gen_text, motion_emb, gt_stats, S.pool, S.diversity_times, rng)
+        # MultiModality: mm_n texts x mm_k samples, the first being the main pass's sample;
+        # the other mm_k - 1 of every text are generated together (each with a new length)
+        mm_rows = np.sort(rng.choice(S.n_items, S.mm_n, replace=False))
+        rep_rows = np.tile(mm_rows, S.mm_k - 1)  # ((mm_k - 1) * mm_n,) repeat-major
+        sub = (p.word_emb[rep_rows], p.pos_onehot[rep_rows], p.cap_len[rep_rows])
+        ml = _sample_lengths(g, *sub, tg) if estimated else m_len[rep_rows]
+        more, _ = _embed_generated(g, ev, *sub, ml, tg)  # ((mm_k - 1) * mm_n, H)
+        mm_emb = np.concatenate([motion_emb[mm_rows][None], more.reshape(S.mm_k - 1, S.mm_n, -1)])  # (K, mm_n, H)
+        row["multimodality"] = M.multimodality(mm_emb.transpose(1, 0, 2), S.mm_times, rng=rng)  # (mm_n, K, H)
+        rows[g.name] = row
+        info["lengths"][g.name] = {"protocol": S.protocols[g.name], "mean": float(m_len.mean()),
+                                   "min": int(m_len.min()), "max": int(m_len.max()), "sha256": _lengths_sha(m_len)}
+    info["seconds"] = time.perf_counter() - t0
+    return rows, info, converted
+
+
+_WORKER_SETUP: _Setup | None = None
+
+
+def _worker_init(setup: _Setup) -> None:
+    global _WORKER_SETUP
+    torch.set_num_threads(1)  # one core per worker: the processes are the parallelism
+    _WORKER_SETUP = setup
+
+
+def _worker_run(args):
+    r, rs = args
+    return _replication(_WORKER_SETUP, r, rs)
+
+
+def _run_replications(setup: _Setup, rep_seeds: list[int], workers: int):
+    """Yield each replication's result in order, in this process or in ``workers`` processes.
+
+    A replication depends only on its index and seed, so any number of workers gives the same
+    results; worker processes are spawned (not forked: forking after torch has started its
+    thread pool can hang).
+    """
+    jobs = list(enumerate(rep_seeds))
+    if workers <= 1 or len(jobs) == 1:
+        for r, rs in jobs:
+            yield _replication(setup, r, rs)
+        return
+    import torch.multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(min(workers, len(jobs)), initializer=_worker_init, initargs=(setup,)) as pool:
+        yield from pool.imap(_worker_run, jobs)
+
+
 def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20, length_protocol: str | None = None,
              seed: int = 0, batch_size: int = M.POOL_SIZE, mm_num_samples: int = 100, mm_num_repeats: int = 30,
              diversity_times: int = M.DIVERSITY_TIMES, mm_times: int = M.MM_NUM_TIMES, progress: bool = True,
-             cache_root=None) -> EvalResult:
+             cache_root=None, workers: int = 1) -> EvalResult:
     """Run the replicated protocol for one run (or several) on ``folder``'s test split.
 
     ``run_or_generator``: a run folder, a ``MotionGenerator``, or a list / ``{name: run}``
-    dict of them (all share each replication's ground truth). ``evaluator``: an
+    dict of them (all share each replication's ground truth); None evaluates the real
+    motions alone (to calibrate a dataset; ``evaluator`` is then required). ``evaluator``: an
     ``EvaluatorHandle``, a path (evaluator cache folder or official ``finest.tar``), or None
     to train/load the dataset's evaluator with the first run's config (``train_evaluator``,
     cached under ``cache_root``). ``length_protocol``: ``"estimated"`` (text2length, the
     paper's "Ours"), ``"real"`` (ground-truth lengths) or None for each run's
     ``generate.length_estimator`` setting. The defaults are the official constants.
+    ``workers`` > 1 runs replications in that many processes (same results, about
+    ``workers`` times faster on as many cores).
     """
-    gens = _as_generators(run_or_generator)
-    if not gens:
+    gens = [] if run_or_generator is None else _as_generators(run_or_generator)
+    if not gens and run_or_generator is not None:
         raise T2MLabError("evaluate got no run to evaluate; pass a run folder")
+    if not gens and evaluator is None:
+        raise T2MLabError("evaluating the real motions alone needs an evaluator; pass evaluator= (a handle or path)")
     names = [g.name for g in gens]
     if len(set(names)) != len(names) or GT_NAME in names:
         raise T2MLabError(f"model names must be distinct and not {GT_NAME!r}, got {names}; pass a {{name: run}} dict")
@@ -383,8 +512,12 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     mm_n = _check_int("mm_num_samples", mm_num_samples, 1)
     mm_k = _check_int("mm_num_repeats", mm_num_repeats, 2)
     seed = _check_int("seed", seed, 0)
+    workers = _check_int("workers", workers, 1)
     folder = folder if isinstance(folder, HumanML3DFolder) else HumanML3DFolder(folder)
-    cfg0 = gens[0].cfg
+    from t2mlab.config import preset
+
+    # data conventions (length filter, crop unit, padding) come from the first run's config
+    cfg0 = gens[0].cfg if gens else preset("paper", [f"data.dataset={folder.dataset}"])
     for g in gens:
         if g.cfg.data.dim_pose != folder.dim:
             raise T2MLabError(f"run {g.name!r} is for {g.cfg.data.dim_pose}-d motions but {folder.root} holds "
@@ -400,9 +533,15 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
 
     d = cfg0.data
     items = build_items(folder, "test", min_len=d.min_motion_len, max_len=d.max_motion_len, unit_length=d.unit_length)
-    ev_vectors = ev.vectors if ev.vectors is not None else gens[0].vectors
-    ev_mean = ev.mean if ev.mean is not None else gens[0].mean
-    ev_std = ev.std if ev.std is not None else gens[0].std
+    if gens:
+        ev_vectors = ev.vectors if ev.vectors is not None else gens[0].vectors
+        ev_mean = ev.mean if ev.mean is not None else gens[0].mean
+        ev_std = ev.std if ev.std is not None else gens[0].std
+    elif ev.vectors is None or ev.mean is None:
+        raise T2MLabError("an official evaluator needs its word vectors and mean/std to evaluate real motions alone; "
+                          "pass them to load_evaluator(path, vectors=..., mean=..., std=...)")
+    else:
+        ev_vectors, ev_mean, ev_std = ev.vectors, ev.mean, ev.std
     data_seed = _mix(seed, "test data")
 
     def dataset(vectors, mean, std):
@@ -426,72 +565,30 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     gen_sha = {g.name: vectors_sha256(g.vectors) for g in gens}
 
     rep_seeds = [_mix(seed, "replication", r) for r in range(R)]
-    records, reps = [], []
-    converted = {}
+    setup = _Setup(gens, ev, gt_ds, run_ds, gen_sha, ev_sha, protocols, n_items, pool, mm_n, mm_k, mm_times,
+                   diversity_times, data_seed)
+    records, reps, converted = [], [], {}
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=R, desc="evaluate", unit="rep")
-    for r, rs in enumerate(rep_seeds):
-        t0 = time.perf_counter()
-        epochs = {"generation": 3 * r, "ground_truth": 3 * r + 1, "ground_truth_fid": 3 * r + 2}
-        gt_rng = np.random.default_rng([rs, 0])
-        # ground truth: pass 1 (the real-motions row), pass 2 (the FID reference)
-        gt1 = _read_pass(gt_ds, epochs["ground_truth"], keep_motion=True)
-        gt1_text = ev.embed_texts(gt1.word_emb, gt1.pos_onehot, gt1.cap_len)
-        gt1_motion = ev.embed_motions(gt1.motion, gt1.m_len)
-        gt2 = _read_pass(gt_ds, epochs["ground_truth_fid"], keep_motion=True)
-        gt2_motion = ev.embed_motions(gt2.motion, gt2.m_len)
-        gt_stats = M.activation_statistics(gt2_motion[_pool_rows(n_items, pool, gt_rng)])
-        rows = {GT_NAME: _matching_row(gt1_text, gt1_motion, gt_stats, pool, diversity_times, gt_rng)}
-        # generation pass: captions and real lengths of this replication's draw
-        gen_pass = _read_pass(gt_ds, epochs["generation"], keep_motion=False)
-        gen_text = ev.embed_texts(gen_pass.word_emb, gen_pass.pos_onehot, gen_pass.cap_len)  # (N, H)
-        passes = {ev_sha: gen_pass}
-        for sha, ds in run_ds.items():
-            passes[sha] = _read_pass(ds, epochs["generation"], keep_motion=False)
-        rep_info = {"replication": r, "seed": rs, "data_seed": data_seed, "epochs": epochs, "lengths": {}}
-        for g in gens:
-            p = passes[gen_sha[g.name]]
-            tg = torch.Generator().manual_seed(rs)  # the same stream for every model (see module doc)
-            rng = np.random.default_rng([rs, 1])
-            estimated = protocols[g.name] == "estimated"
-
-            def lengths():
-                return _sample_lengths(g, p.word_emb, p.pos_onehot, p.cap_len, tg) if estimated else p.m_len.copy()
-
-            m_len = lengths()
-            motion = _generate_rows(g, p.word_emb, p.pos_onehot, p.cap_len, m_len, tg)
-            motion, converted[g.name] = _to_evaluator_space(motion, m_len, g, ev)
-            motion_emb = ev.embed_motions(motion, m_len)  # (N, H)
-            row = _matching_row(gen_text, motion_emb, gt_stats, pool, diversity_times, rng)
-            # MultiModality: mm_n texts x mm_k samples, the first being the main pass's
-            mm_rows = np.sort(rng.choice(n_items, mm_n, replace=False))
-            mm_emb = [motion_emb[mm_rows]]
-            sub = (p.word_emb[mm_rows], p.pos_onehot[mm_rows], p.cap_len[mm_rows])
-            for _ in range(mm_k - 1):
-                ml = (_sample_lengths(g, *sub, tg) if estimated else m_len[mm_rows])
-                mo = _generate_rows(g, *sub, ml, tg)
-                mo, _ = _to_evaluator_space(mo, ml, g, ev)
-                mm_emb.append(ev.embed_motions(mo, ml))
-            row["multimodality"] = M.multimodality(np.stack(mm_emb, axis=1), mm_times, rng=rng)  # (mm_n, K, H)
-            rows[g.name] = row
-            rep_info["lengths"][g.name] = {"protocol": protocols[g.name], "mean": float(m_len.mean()),
-                                           "min": int(m_len.min()), "max": int(m_len.max()),
-                                           "sha256": _lengths_sha(m_len)}
+    for r, (rows, rep_info, conv) in enumerate(_run_replications(setup, rep_seeds, workers)):
+        converted.update(conv)
         for model, row in rows.items():
-            train_seed = gens[0].cfg.train.seed if model == GT_NAME else next(
+            train_seed = (gens[0].cfg.train.seed if gens else 0) if model == GT_NAME else next(
                 g.cfg.train.seed for g in gens if g.name == model)
             for metric in METRICS:
                 if metric in row:
                     records.append({"model": model, "variant": model, "seed": train_seed, "replication": r,
-                                    "eval_seed": rs, "metric": metric, "value": float(row[metric])})
-        rep_info["seconds"] = time.perf_counter() - t0
+                                    "eval_seed": rep_seeds[r], "metric": metric, "value": float(row[metric])})
         reps.append(rep_info)
         if bar is not None:
             bar.update(1)
-            bar.set_postfix(top1=f"{rows[gens[0].name]['top1']:.3f}", real=f"{rows[GT_NAME]['top1']:.3f}")
+            shown = {"real": f"{rows[GT_NAME]['top1']:.3f}"}
+            if gens:
+                shown["top1"] = f"{rows[gens[0].name]['top1']:.3f}"
+            bar.set_postfix(**shown)
     if bar is not None:
         bar.close()
     provenance = {
@@ -499,13 +596,13 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
                             "preset": g.cfg.preset, "length_protocol": protocols[g.name],
                             "train_seed": g.cfg.train.seed, "normalisation_converted": converted.get(g.name, False),
                             "own_word_vectors": gen_sha[g.name] != ev_sha, **g.info} for g in gens},
-        "config_hash": gens[0].config_hash if len(gens) == 1 else {g.name: g.config_hash for g in gens},
+        "config_hash": gens[0].config_hash if len(gens) == 1 else {g.name: g.config_hash for g in gens} or None,
         "data": str(folder.root), "data_fingerprint": data_fingerprint(folder.root),
         "evaluator": ev.describe(), "evaluator_checksum": ev.checksum, "code_revision": code_revision(),
         "seeds": {"seed": seed, "data_seed": data_seed, "replications": rep_seeds},
         "protocol": {"replications": R, "batch_size": pool, "top_k": M.TOP_K, "diversity_times": diversity_times,
                      "mm_num_samples": mm_n, "mm_num_repeats": mm_k, "mm_times": mm_times,
-                     "length_protocol": length_protocol, "test_items": n_items, "interval": "mean +- 1.96 std/sqrt(R), population std"},
+                     "length_protocol": length_protocol, "test_items": n_items, "workers": workers, "interval": "mean +- 1.96 std/sqrt(R), population std"},
         "machine": machine_info(), "seconds": time.perf_counter() - t_start,
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
@@ -519,7 +616,7 @@ def _lengths_sha(m_len: np.ndarray) -> str:
 
 
 def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: str | None = None, seed: int = 0,
-                 *, evaluator=None, cache_root=None, progress: bool = True, **options) -> int:
+                 *, evaluator=None, cache_root=None, workers: int = 1, progress: bool = True, **options) -> int:
     """``python -m t2mlab evaluate RUN --data DIR [--replications R] --out RESULTS.json``.
 
     Prints the summary table and writes records, summary and provenance to ``out``.
@@ -531,7 +628,7 @@ def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: s
     if not str(out).endswith(".json"):
         raise T2MLabError(f"--out must name a .json file, got {out}")
     result = evaluate(run, data, evaluator, replications=replications, length_protocol=length_protocol, seed=seed,
-                      progress=progress, cache_root=cache_root, **options)
+                      progress=progress, cache_root=cache_root, workers=workers, **options)
     result.save(out)
     print(result.table())
     secs = result.provenance["seconds"]

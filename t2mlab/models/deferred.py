@@ -14,7 +14,7 @@ VAE's 1024x3072 GRU matrices those additions alone cost about as much as a forwa
   ``G^T X`` for the weight.
 
 Only used while gradients are recorded; in ``inference_mode`` the plain ``F.linear`` runs.
-A graph built with it supports one backward pass (no ``retain_graph`` double use).
+Double backward (gradients of gradients) is not supported; ``retain_graph=True`` is.
 """
 
 from __future__ import annotations
@@ -39,8 +39,7 @@ class _Alias(torch.autograd.Function):
             X = torch.cat([h.inputs[t] for t in steps])  # (S*B, K)
             total = G.t() @ X  # (N, K): every step's weight gradient in one GEMM
             grad = total if grad is None else grad + total
-        h.grads.clear()
-        h.inputs.clear()
+        h.grads.clear()  # inputs stay (freed with the graph), so retain_graph=True still works
         return grad, None
 
 

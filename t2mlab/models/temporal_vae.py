@@ -24,9 +24,13 @@ forcing, the attention-free sentence projection, the biases) are projected for a
 one batched matmul, and attention values are pushed through the three input layers once per
 sequence (softmax weights are linear in V, so ``W_emb @ (w V) = w (V W_emb^T)``). The prior's
 mu/logvar and (under teacher forcing) the generator's output MLP are applied to all steps at
-once after the loop, and the GRU weights' gradients are one GEMM over all steps
-(``deferred.py``). ``plain_loop`` is the official formulation; tests check that both give the
-same values and gradients.
+once after the loop, and the gradient of every weight used at every step (GRU, previous
+code, query, z, output MLP) is one GEMM over all steps (``deferred.py``). ``plain_loop`` is
+the official formulation; tests check that both give the same values and gradients.
+
+Attention padding mask: ``vae.attention_mask=True`` (default) keeps padded words out of the
+softmax (Eq. 4 over the caption's words); the official code has no mask, so padded words take
+some attention mass in mixed-length training batches (``official_config`` turns it off).
 
 Ablation switches (config fields): ``vae.attention=False`` replaces the attentive vector by
 a learned projection ``sent_to_att`` of the sentence feature, the same at every step;

@@ -8,8 +8,8 @@ mode, so its dropout (0.2) is active. The encoder sees the features without the 
 contacts; the decoder predicts all D.
 
 Budget: ``autoencoder.epochs`` epochs or ``train.autoencoder_max_steps`` steps, whichever
-ends first. Validation (the val split's windows, at most ``VAL_BATCHES`` batches, encoder in
-eval mode) runs after each epoch and is logged to ``losses.csv``; the official trainer also
+ends first. Validation (the val split's windows -- at most ``VAL_BATCHES`` batches when the
+stage has a step budget --, encoder in eval mode) runs after each epoch and is logged to ``losses.csv``; the official trainer also
 validates, and downstream stages use the latest weights either way.
 """
 
@@ -89,7 +89,7 @@ def train_autoencoder(cfg, folder, run_dir, *, progress: bool = True, ctx=None, 
         sums, n = {}, 0
         val_loader = make_loader(val_ds, a.batch_size, seed=mix_seed(seed, STAGE, "val"), epoch=0)
         for i, batch in enumerate(val_loader):
-            if i >= VAL_BATCHES:
+            if cfg.train.autoencoder_max_steps > 0 and i >= VAL_BATCHES:
                 break
             out = losses(batch["motion"].to(device))
             for k, v in out.items():

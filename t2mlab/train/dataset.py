@@ -55,21 +55,46 @@ def run_mean_std(folder: HumanML3DFolder, cfg) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _FeatureCache:
-    """Feature arrays of the motions a dataset reads, loaded once (items share source files)."""
+    """Reads frame ranges of the motions' feature files, cheaply.
+
+    ``in_memory=True`` loads each motion once and keeps it. Otherwise (the default: a big
+    corpus need not fit in memory) the .npy header of each file is parsed once and every
+    sample reads only its rows with one ``np.fromfile`` at the right offset, which costs a
+    small fraction of an ``np.load`` per sample. Files that are not plain little-endian
+    C-order float32 fall back to ``HumanML3DFolder.features``.
+    """
 
     def __init__(self, folder: HumanML3DFolder, in_memory: bool):
         self.folder = folder
         self.in_memory = in_memory
         self._cache: dict[str, np.ndarray] = {}
+        self._headers: dict[str, tuple | None] = {}
 
-    def get(self, motion_id: str) -> np.ndarray:
-        arr = self._cache.get(motion_id)
-        if arr is None:
-            arr = self.folder.features(motion_id, mmap=not self.in_memory)  # (T, D)
-            if self.in_memory:
-                arr = np.ascontiguousarray(arr, dtype=np.float32)
+    def _header(self, motion_id: str):
+        if motion_id not in self._headers:
+            arr = self.folder.features(motion_id, mmap=True)  # validates the file and its shape
+            info = None
+            if isinstance(arr, np.memmap) and arr.dtype == np.dtype("<f4") and arr.flags.c_contiguous:
+                info = (str(arr.filename), int(arr.offset), int(arr.shape[0]), int(arr.shape[1]))
+            self._headers[motion_id] = info
+            del arr
+        return self._headers[motion_id]
+
+    def rows(self, motion_id: str, start: int, stop: int) -> np.ndarray:
+        """Frames ``[start, stop)`` of a motion (clipped to its length). Shapes: -> (stop - start, D)."""
+        if self.in_memory:
+            arr = self._cache.get(motion_id)
+            if arr is None:
+                arr = np.ascontiguousarray(self.folder.features(motion_id, mmap=False), dtype=np.float32)
                 self._cache[motion_id] = arr
-        return arr
+            return arr[start:stop]
+        info = self._header(motion_id)
+        if info is None:
+            return np.asarray(self.folder.features(motion_id, mmap=True)[start:stop], dtype=np.float32)
+        path, offset, T, D = info
+        start, stop = max(0, min(start, T)), max(0, min(stop, T))
+        count = (stop - start) * D
+        return np.fromfile(path, dtype="<f4", count=count, offset=offset + 4 * start * D).reshape(stop - start, D)
 
 
 def _sample_rng(seed: int, epoch: int, max_length: int, index: int) -> np.random.Generator:
@@ -138,7 +163,7 @@ class MotionWindowDataset(Dataset):
 
     def __getitem__(self, index: int) -> dict:
         motion_no, start = self.locate(int(index))
-        frames = self._features.get(self.ids[motion_no])[start : start + self.window]  # (window, D)
+        frames = self._features.rows(self.ids[motion_no], start, start + self.window)  # (window, D)
         motion = (np.asarray(frames, dtype=np.float32) - self.mean) / self.std
         return {"motion": motion.astype(np.float32), "index": int(index)}
 
@@ -236,8 +261,8 @@ class TextMotionDataset(_CaptionedDataset):
         rng = _sample_rng(self.seed, self.epoch, self.max_length, absolute)
         caption, word_emb, pos_onehot, cap_len = self._caption(item, rng)
         start, m_len = self.crop(item.length, rng)
-        frames = self._features.get(item.source_id)[item.start_frame : item.end_frame]  # (T, D)
-        motion = self._normalise(frames[start : start + self.max_length])  # (max_length, D)
+        first = item.start_frame + start
+        motion = self._normalise(self._features.rows(item.source_id, first, first + self.max_length))  # (max_length, D)
         return {"word_emb": word_emb, "pos_onehot": pos_onehot, "cap_len": int(cap_len), "motion": motion,
                 "m_len": int(m_len), "caption": caption.text, "index": absolute}
 
@@ -266,10 +291,10 @@ class TextMotionEvalDataset(_CaptionedDataset):
         caption, word_emb, pos_onehot, cap_len = self._caption(item, rng)
         m_len = crop_length(item.length, rng, self.unit_length)
         start = int(rng.integers(item.length - m_len + 1))  # random.randint(0, len - m_length)
-        frames = self._features.get(item.source_id)[item.start_frame : item.end_frame]  # (T, D)
         m_len = min(m_len, self.max_motion_length)
+        first = item.start_frame + start
         motion = np.zeros((self.max_motion_length, self.mean.shape[0]), dtype=np.float32)  # (196, D)
-        motion[:m_len] = self._normalise(frames[start : start + m_len])
+        motion[:m_len] = self._normalise(self._features.rows(item.source_id, first, first + m_len))
         framed, _ = frame_tokens(caption.tokens, self.max_text_len)
         return {"word_emb": word_emb, "pos_onehot": pos_onehot, "cap_len": int(cap_len), "motion": motion,
                 "m_len": int(m_len), "tokens": "_".join(framed), "caption": caption.text, "index": absolute}

@@ -267,23 +267,32 @@ class _NoBar:
 
 
 class StepTimer:
-    """Mean wall time per training step (excluding checkpoints and validation)."""
+    """Mean wall time and process CPU time per training step (checkpoints and validation excluded).
+
+    On a shared machine the CPU time is the better estimate of the wall time on an idle one.
+    """
 
     def __init__(self):
         self.total = 0.0
+        self.cpu = 0.0
         self.steps = 0
-        self._t = None
+        self._t = self._c = None
 
     def start(self):
-        self._t = time.perf_counter()
+        self._t, self._c = time.perf_counter(), time.process_time()
 
     def stop(self):
         self.total += time.perf_counter() - self._t
+        self.cpu += time.process_time() - self._c
         self.steps += 1
 
     @property
     def mean(self) -> float:
         return self.total / self.steps if self.steps else math.nan
+
+    @property
+    def cpu_mean(self) -> float:
+        return self.cpu / self.steps if self.steps else math.nan
 
 
 Hook = Callable[[str, int, dict], None]
@@ -365,6 +374,7 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, seed: int, mo
     save()
     summary = {"steps": prog["step"], "epochs": prog["epoch"], "seconds": round(prog["seconds"], 3),
                "sec_per_step": (timer.mean if timer.steps else None),
+               "cpu_sec_per_step": (timer.cpu_mean if timer.steps else None),
                "final": {k: round(float(v), 6) for k, v in last.items()} if last else None,
                "val": prog["last_val"]}
     mark_done(run_dir, stage, stage_hash, summary)

@@ -160,7 +160,11 @@ def prepare_run(cfg: RunConfig, data, run_dir, *, data_fingerprint: str | None =
     run_dir = Path(run_dir)
     if run_dir.exists() and not run_dir.is_dir():
         raise T2MLabError(f"{run_dir} exists and is not a folder; choose another --out")
-    fp = data_fingerprint or fingerprint(folder.root)
+    if run_dir.is_dir() and any(run_dir.iterdir()) and not (run_dir / "config.json").is_file():
+        raise T2MLabError(f"{run_dir} is a non-empty folder that is not a t2mlab run (no config.json); choose a new "
+                          "--out so nothing in it is overwritten")
+    signature = _stat_signature(folder.root)
+    fp = data_fingerprint or _cached_fingerprint(run_dir, signature) or fingerprint(folder.root)
     hashes = stage_hashes(cfg, fp)
     old_cfg = None
     if (run_dir / "config.json").is_file():
@@ -177,7 +181,7 @@ def prepare_run(cfg: RunConfig, data, run_dir, *, data_fingerprint: str | None =
             changes = _diff(old_cfg, cfg) if old_cfg is not None else []
             what = "; ".join(changes[:6]) if changes else "the data folder's contents or a setting it depends on"
             raise T2MLabError(
-                f"run folder {run_dir} holds a {stage} stage trained with another config ({what}); use a new --out, "
+                f"run folder {run_dir} holds the {stage} stage trained with another config ({what}); use a new --out, "
                 f"or rerun with the same --preset/--set flags as before, or delete {run_dir / stage} to retrain it")
     run_dir.mkdir(parents=True, exist_ok=True)
     cfg_to_save = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, path=str(Path(folder.root).resolve())))
@@ -207,10 +211,36 @@ def prepare_run(cfg: RunConfig, data, run_dir, *, data_fingerprint: str | None =
         write_json(assets_file, {"hash": hashes["assets"]})
     write_json(run_dir / "provenance.json", {
         "code_revision": code_revision(), "data": str(Path(folder.root).resolve()), "data_fingerprint": fp,
+        "data_stat_signature": signature,
         "config_hash": config_hash(cfg_to_save), "stage_hashes": hashes, "machine": machine_info(),
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     })
     return ctx
+
+
+def _stat_signature(root: Path) -> str:
+    """Hash of the data files' names, sizes and modification times (cheap, unlike the content hash)."""
+    h = hashlib.sha256()
+    root = Path(root)
+    for pattern in ("*.txt", "*.npy", "*/*.npy", "*/*.txt"):
+        for p in sorted(root.glob(pattern)):
+            if p.is_file():
+                st = p.stat()
+                h.update(f"{p.relative_to(root)}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
+    return h.hexdigest()
+
+
+def _cached_fingerprint(run_dir: Path, signature: str) -> str | None:
+    # the content fingerprint reads every byte of the data (seconds for the default corpus,
+    # minutes for HumanML3D); reuse the run's recorded one while no file changed on disk
+    path = Path(run_dir) / "provenance.json"
+    if not path.is_file():
+        return None
+    try:
+        prov = read_json(path, "provenance")
+    except T2MLabError:
+        return None
+    return prov.get("data_fingerprint") if prov.get("data_stat_signature") == signature else None
 
 
 def write_text_atomic(path: Path, text: str) -> None:
@@ -237,10 +267,13 @@ def train_run(cfg: RunConfig, data_dir, run_dir, stages=STAGES, progress: bool =
     unknown = [s for s in stages if s not in STAGES]
     if unknown:
         raise T2MLabError(f"unknown stage {unknown[0]!r}; choose from {', '.join(STAGES)} (or leave --stage out for all)")
-    ctx = prepare_run(cfg, data_dir, run_dir)
+    ctx = prepare_run(cfg, data_dir if data_dir not in (None, "") else cfg.data.path, run_dir)
     fns = {"autoencoder": train_autoencoder, "length": train_length_estimator, "vae": train_vae}
     out = {}
     for stage in STAGES:  # pipeline order whatever the order asked
+        if stage == "autoencoder" and not cfg.vae.snippets and len(stages) > 1:
+            out[stage] = {"skipped": "vae.snippets=false (w/o SnC) trains no snippet autoencoder"}
+            continue
         if stage in stages:
             out[stage] = fns[stage](cfg, ctx.folder, run_dir, progress=progress, ctx=ctx,
                                     checkpoint_every=checkpoint_every, hook=hook)
@@ -254,6 +287,9 @@ def cli_train(data, out, preset_name: str = "lab", stage: str | None = None, ove
     t0 = time.perf_counter()
     summaries = train_run(cfg, data, out, stages=stages, progress=progress)
     for name, s in summaries.items():
+        if s.get("skipped"):
+            print(f"{name}: skipped ({s['skipped']})")
+            continue
         how = "reused" if s.get("reused") else f"{s.get('steps', 0)} steps, {s.get('seconds', 0):.0f} s"
         extra = f", final {s['final']}" if s.get("final") else ""
         print(f"{name}: {how}{extra}")

@@ -25,7 +25,7 @@ Official training scheme (official-t2m-code.md §4, §5), kept:
 
 Budgets that bound time (deliberately not official): ``train.vae_max_steps_per_stage``
 steps at most per curriculum length and ``train.vae_max_steps`` in total (0 = unbounded);
-validation uses at most ``VAL_BATCHES`` batches.
+with a budget, validation uses at most ``VAL_BATCHES`` batches (all of them without, as official).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ from t2mlab.train.loop import (
 )
 
 STAGE = "vae"
-VAL_BATCHES = 10
+VAL_BATCHES = 5  # validation batches per epoch when the run has a step budget (all when unbounded, official)
 LOSS_COLUMNS = ["loss", "rec_mot", "rec_code", "kl", "teacher_force"]
 
 
@@ -186,7 +186,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
         sums, n = {}, 0
         loader = make_loader(val_ds, v.batch_size, seed=mix_seed(seed, STAGE, "val"), epoch=epoch)
         for i, batch in enumerate(loader):
-            if i >= VAL_BATCHES:
+            if val_cap is not None and i >= val_cap:
                 break
             losses, _ = forward(batch, epoch * 1000 + i, "val")
             for k, x in losses.items():
@@ -194,6 +194,8 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
             n += 1
         return {k: x / (n + 1) for k, x in sums.items()}  # official divides by len(val_loader) + 1
 
+    budgeted = t.vae_max_steps > 0 or t.vae_max_steps_per_stage > 0
+    val_cap = VAL_BATCHES if budgeted else None
     log = LossLog(run_dir / STAGE / "losses.csv", LOSS_COLUMNS, t.log_every)
     prog = {"step": 0, "epoch": 0, "length": v.curriculum_start, "epoch_in_length": 0, "batch": 0,
             "length_steps": 0, "min_val": math.inf, "stop_cnt": 0, "seconds": 0.0, "lengths": []}
@@ -281,6 +283,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
     save()
     summary = {"steps": prog["step"], "epochs": prog["epoch"], "seconds": round(prog["seconds"], 3),
                "sec_per_step": timer.mean if timer.steps else None,
+               "cpu_sec_per_step": timer.cpu_mean if timer.steps else None,
                "final_length": prog["lengths"][-1]["length"] if prog["lengths"] else None,
                "reached_end": bool(prog["lengths"]) and prog["lengths"][-1]["length"] >= v.curriculum_end,
                "lengths": prog["lengths"],

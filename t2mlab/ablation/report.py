@@ -1,0 +1,307 @@
+"""The report of a finished grid: tidy records, Table 4, Bayesian comparisons, figures, report.md.
+
+Reads only the per-cell result files (``RESULTS/cells/*.json``) and the reference cell's run
+folder (for text2length's distributions), so it can be rebuilt at any time
+(``write_report(make_plan(spec))``). Everything is written atomically into RESULTS:
+
+    records.jsonl     one tidy record per line: variant, label, seed (training), replication,
+                      eval_seed, metric, value + config_hash, data_fingerprint,
+                      evaluator_checksum, code_revision, cell
+    summary.json      stats.summarize rows (mean, ci95, n, n_seeds, covers) per variant and metric
+    table.md/.csv/.tex  the paper's layout (ablation.tables)
+    bayes.json        for every variant and metric: posterior of (variant - reference), 95% credible
+                      interval, P(worse), sampler diagnostics (emcee; model A with one training
+                      seed, the hierarchical model B with several)
+    paper.json        the paper comparison rows (drop in top-1 R-precision, ours vs the paper)
+    provenance.json   spec, data, evaluator, code revision, each cell's config hash and file
+    metrics.png, posteriors.png, length_*.png   figures
+    report.md         all of the above for a reader
+
+The real-motions row comes from the reference variant's first cell: every cell is evaluated
+with the same protocol seed and evaluator, so its ground-truth passes (and numbers) are the
+same in every cell (``provenance.json`` records whether they were).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from t2mlab.ablation.spec import cell_name
+from t2mlab.ablation.tables import (
+    covers_sentence, csv_table, latex_table, markdown_table, paper_comparison, paper_table, table_rows,
+)
+from t2mlab.errors import T2MLabError
+from t2mlab.eval.protocol import DIRECTION, GT_NAME, LABELS, METRICS
+from t2mlab.io import atomic_path, read_json, write_json
+
+PROVENANCE_KEYS = ("config_hash", "data_fingerprint", "evaluator_checksum", "code_revision")
+
+
+def _write_text(path: Path, text: str) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def _save_figure(fig, path: Path, dpi: int = 110) -> None:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+
+
+# ----------------------------------------------------------------------------- records
+def collect_records(plan) -> tuple[list[dict], dict]:
+    """Tidy records of every cell (spec order) and the cells' provenance; errors if a cell is missing."""
+    spec = plan.spec
+    records, cells, gt_by_cell = [], {}, {}
+    first_ref = (spec.reference, spec.training_seeds[0])
+    for (variant, seed), info in plan.cells.items():
+        if not info["file"].is_file():
+            raise T2MLabError(f"cell {cell_name(variant, seed)} has no result file {info['file']}; "
+                              "rerun the ablation to finish it.")
+        cell = read_json(info["file"], "cell result")
+        prov = cell["provenance"]
+        extra = {"config_hash": cell["config_hash"], "data_fingerprint": prov["data_fingerprint"],
+                 "evaluator_checksum": prov["evaluator_checksum"], "code_revision": prov["code_revision"],
+                 "cell": cell_name(variant, seed)}
+        mine = []
+        for r in cell["records"]:
+            rec = {"variant": variant if r["model"] != GT_NAME else GT_NAME,
+                   "label": cell["label"] if r["model"] != GT_NAME else "Real motions",
+                   "seed": seed, "replication": r["replication"], "eval_seed": r["eval_seed"],
+                   "metric": r["metric"], "value": r["value"], **extra}
+            (gt_by_cell.setdefault((variant, seed), []) if r["model"] == GT_NAME else mine).append(rec)
+        records += mine
+        cells[cell_name(variant, seed)] = {
+            "variant": variant, "seed": seed, "file": str(info["file"]), "config_hash": cell["config_hash"],
+            "key": cell["key"], "run_dir": prov.get("run_dir"), "stage_hashes": prov.get("stage_hashes"),
+            "eval_seconds": prov.get("eval_seconds"), "stages": prov.get("stages"),
+            "length_protocol": prov["models"][variant]["length_protocol"],
+        }
+    gt = gt_by_cell.get(first_ref) or next(iter(gt_by_cell.values()), [])
+    sig = {k: sorted((r["replication"], r["metric"], r["value"]) for r in v) for k, v in gt_by_cell.items()}
+    identical = len({json.dumps(s) for s in sig.values()}) <= 1
+    return gt + records, {"cells": cells, "real_rows_identical": identical}
+
+
+# ----------------------------------------------------------------------------- statistics
+def bayes_comparisons(records: list[dict], spec) -> list[dict]:
+    """Each variant against the reference on each metric (``stats.compare_to_reference``).
+
+    A pair that cannot be compared (identical values, one replication) gets an ``error``
+    entry instead, so one degenerate metric never hides the others. Every pair draws from its
+    own generator ``default_rng([bayes.seed, variant index, metric index])``, so a result does
+    not depend on which other pairs were fitted.
+    """
+    from t2mlab.eval.stats import SamplerSettings, compare_to_reference
+
+    b = spec.bayes
+    settings = SamplerSettings(n_walkers=b["n_walkers"], n_steps=b["n_steps"], burn_in=b["burn_in"],
+                               max_saved_samples=1000)
+    gt = {m: np.mean([r["value"] for r in records if r["variant"] == GT_NAME and r["metric"] == m])
+          for m in METRICS if any(r["variant"] == GT_NAME and r["metric"] == m for r in records)}
+    out = []
+    for vi, v in enumerate(spec.variant_names):
+        if v == spec.reference:
+            continue
+        for mi, m in enumerate(METRICS):
+            pair = [r for r in records if r["variant"] in (v, spec.reference) and r["metric"] == m]
+            if not any(r["variant"] == v for r in pair):
+                continue
+            kw = {"target": float(gt[m])} if DIRECTION[m] == 0 and m in gt else {"higher_is_better": DIRECTION[m] >= 0}
+            try:
+                comp = compare_to_reference(pair, m, reference=spec.reference, settings=settings,
+                                            rng=np.random.default_rng([b["seed"], vi, mi]), **kw)[0].to_dict()
+            except T2MLabError as err:
+                comp = {"variant": v, "reference": spec.reference, "metric": m, "error": str(err)}
+            out.append(comp)
+    return out
+
+
+def _bayes_markdown(comps: list[dict], labels: dict) -> str:
+    lines = ["| Variant | Metric | Δ mean (variant − ref) | 95% credible interval | P(worse) | model "
+             "| acceptance | max τ | min ESS | notes |",
+             "|---|---|:---:|:---:|:---:|---|:---:|:---:|:---:|---|"]
+    for c in comps:
+        label = labels.get(c["variant"], c["variant"])
+        if "error" in c:
+            lines.append(f"| {label} | {LABELS[c['metric']]} | - | - | - | - | - | - | - | {c['error']} |")
+            continue
+        d = c["diagnostics"]
+        taus = [t for t in d["autocorr_time"].values() if t is not None]
+        ess = [e for e in d["ess"].values() if e is not None]
+        lo, hi = c["delta_ci95"]
+        notes = "; ".join(d.get("warnings", [])) or "ok"
+        lines.append(f"| {label} | {LABELS[c['metric']]} | {c['delta_mean']:+.4f} | [{lo:+.4f}, {hi:+.4f}] "
+                     f"| {c['p_worse']:.3f} | {c['model'].split(':')[0]} | {d['acceptance_fraction']:.2f} "
+                     f"| {max(taus) if taus else float('nan'):.1f} | {min(ess) if ess else float('nan'):.0f} | {notes} |")
+    return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------- length plots
+def _length_run(plan):
+    """The run folder of the first cell with a trained length estimator (the reference's, first)."""
+    order = sorted(plan.cells.items(), key=lambda kv: (kv[0][0] != plan.spec.reference, kv[0][1]))
+    for (variant, seed), info in order:
+        if info["cfg"].generate.length_estimator and (info["run_dir"] / "length" / "DONE").is_file():
+            return variant, seed, info["run_dir"], info["cfg"]
+    return None
+
+
+def length_distributions(plan, n_captions: int) -> list[dict]:
+    """text2length's p(length | caption) for ``n_captions`` test captions (short to long) and overall.
+
+    Each entry: caption, probs (n_bins,), empirical lengths (frames) of the test clips with
+    the same caption -- or, when fewer than 5 share it, of the 20 clips whose captions share
+    the most words -- and the clip's own length. The last entry is the mean distribution over
+    every test caption against all test lengths.
+    """
+    import torch
+
+    from t2mlab.data.items import build_items
+    from t2mlab.text.caption import encode_caption
+    from t2mlab.text.vectors import WordVectors
+    from t2mlab.train.length import load_length_estimator
+
+    found = _length_run(plan)
+    if found is None or n_captions <= 0:
+        return []
+    variant, seed, run_dir, cfg = found
+    d = cfg.data
+    items = build_items(plan.data, "test", min_len=d.min_motion_len, max_len=d.max_motion_len,
+                        unit_length=d.unit_length)
+    if not items:
+        return []
+    vectors = WordVectors.load(run_dir, "vectors")
+    est = load_length_estimator(cfg, run_dir, "cpu")
+    caps = [it.captions[0] for it in items]
+    enc = [encode_caption(c.tokens, vectors, max_text_len=cfg.text.max_text_len) for c in caps]
+    with torch.inference_mode():
+        logits = est(torch.from_numpy(np.stack([e[0] for e in enc])).float(),
+                     torch.from_numpy(np.stack([e[1] for e in enc])).float(),
+                     torch.tensor([e[2] for e in enc]))  # (N, n_bins)
+        probs = torch.softmax(logits, dim=-1).numpy()
+    lengths = np.array([it.length for it in items])
+    words = [set(t.split("/")[0] for t in c.tokens) for c in caps]
+    order = np.argsort(lengths, kind="stable")
+    picks = order[np.linspace(0, len(order) - 1, min(n_captions, len(order))).round().astype(int)]
+    out = []
+    for i in dict.fromkeys(int(p) for p in picks):
+        same = [j for j, c in enumerate(caps) if c.text == caps[i].text]
+        how = "clips with this caption"
+        if len(same) < 5:
+            sim = [len(words[i] & w) / max(1, len(words[i] | w)) for w in words]
+            same = list(np.argsort(-np.array(sim), kind="stable")[:20])
+            how = "the 20 test clips with the most similar captions"
+        out.append({"caption": caps[i].text, "probs": probs[i], "empirical": lengths[same], "own_length": int(lengths[i]),
+                    "empirical_is": how, "run": f"{variant}-seed{seed}"})
+    out.append({"caption": "all test captions (mean prediction)", "probs": probs.mean(axis=0), "empirical": lengths,
+                "own_length": None, "empirical_is": "all test clips", "run": f"{variant}-seed{seed}"})
+    return out
+
+
+# ----------------------------------------------------------------------------- the report
+def write_report(plan, *, progress: bool = False) -> dict:
+    """Write every output of a finished grid into ``plan.out``; returns paths and the Markdown table."""
+    from t2mlab.eval.stats import summarize
+    from t2mlab.provenance import code_revision
+    from t2mlab.viz.plots import plot_length_distribution, plot_metric_bars, plot_posterior_differences
+
+    spec, out = plan.spec, Path(plan.out)
+    out.mkdir(parents=True, exist_ok=True)
+    records, cell_prov = collect_records(plan)
+    labels = {v.name: v.label for v in spec.variants}
+    with atomic_path(out / "records.jsonl") as tmp:
+        tmp.write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in records))
+    summary = summarize([{k: r[k] for k in ("variant", "seed", "replication", "metric", "value")} for r in records])
+    write_json(out / "summary.json", summary)
+
+    rows = table_rows(summary, spec.variant_names, labels)
+    covers = covers_sentence(summary, spec.variant_names)
+    caption = (f"{spec.name}: {spec.preset} preset on {plan.data.name}; best in bold (↑ highest, ↓ lowest, "
+               f"→ closest to the real motions). {covers}")
+    md = markdown_table(rows, caption)
+    _write_text(out / "table.md", md)
+    _write_text(out / "table.csv", csv_table(rows))
+    _write_text(out / "table.tex", latex_table(rows, caption, label=f"tab:{spec.name}"))
+
+    comps = bayes_comparisons(records, spec)
+    write_json(out / "bayes.json", {"reference": spec.reference, "settings": spec.bayes,
+                                    "comparisons": [{k: v for k, v in c.items() if k != "delta_samples"}
+                                                    for c in comps]})
+    by_pair = {(c["variant"], c["metric"]): c for c in comps if "error" not in c}
+    paper_rows, paper_md = paper_comparison(summary, spec.variant_names, labels, spec.reference, by_pair)
+    write_json(out / "paper.json", {"rows": paper_rows, "note": "top-1 R-precision differences in points (x100)"})
+
+    figures, dpi = [], spec.plots["dpi"]
+    label_rows = [dict(r, variant=labels.get(r["variant"], "Real motions" if r["variant"] == GT_NAME else r["variant"]))
+                  for r in summary]
+    fig = plot_metric_bars(label_rows, metrics=list(METRICS), reference=labels[spec.reference])
+    _save_figure(fig, out / "metrics.png", dpi)
+    figures.append(("metrics.png", "mean and 95% interval of every metric per variant (dashed: Ours)"))
+    ok = [dict(c, variant=labels.get(c["variant"], c["variant"]), metric=LABELS[c["metric"]],
+               reference=labels[spec.reference]) for c in comps if "error" not in c and c.get("delta_samples")]
+    if ok:
+        _save_figure(plot_posterior_differences(ok), out / "posteriors.png", dpi)
+        figures.append(("posteriors.png", "posterior densities of (variant − Ours), 95% credible intervals shaded"))
+    lengths = length_distributions(plan, spec.plots["length_captions"])
+    length_info = []
+    for i, entry in enumerate(lengths):
+        name = "length_all.png" if entry["own_length"] is None else f"length_{i}.png"
+        fig = plot_length_distribution(entry["probs"], entry["empirical"], caption=entry["caption"],
+                                       unit_length=plan.cells[next(iter(plan.cells))]["cfg"].data.unit_length)
+        _save_figure(fig, out / name, dpi)
+        own = "" if entry["own_length"] is None else f" (its clip: {entry['own_length']} frames)"
+        figures.append((name, f"text2length for {entry['caption']!r}{own} vs {entry['empirical_is']}"))
+        length_info.append({"file": name, "caption": entry["caption"], "own_length": entry["own_length"],
+                            "empirical_is": entry["empirical_is"], "n_empirical": int(len(entry["empirical"])),
+                            "run": entry["run"]})
+
+    first = next(iter(cell_prov["cells"].values()))
+    first_file = read_json(first["file"], "cell result")
+    provenance = {
+        "spec": spec.to_dict(), "spec_hash": spec.spec_hash(), "data": str(plan.data),
+        "data_fingerprint": plan.fingerprint, "evaluator_checksum": first_file["provenance"]["evaluator_checksum"],
+        "evaluator": first_file["provenance"]["evaluator"], "code_revision_report": code_revision(),
+        "code_revisions_cells": sorted({r["code_revision"] for r in records}), "work": str(plan.work),
+        "real_rows_identical_across_cells": cell_prov["real_rows_identical"], "cells": cell_prov["cells"],
+        "length_plots": length_info, "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    write_json(out / "provenance.json", provenance)
+
+    n_cells = len(plan.cells)
+    parts = [f"# Ablation {spec.name}", "", spec.description or "", "",
+             f"- preset `{spec.preset}`, data `{plan.data}` (fingerprint `{plan.fingerprint[:12]}`)",
+             f"- variants: {', '.join(f'{labels[v]} (`{v}`)' for v in spec.variant_names)}; training seeds "
+             f"{list(spec.training_seeds)}; {spec.replications} evaluation replications per cell ({n_cells} cells)",
+             f"- evaluator `{provenance['evaluator_checksum'][:12]}` (one for every variant); code "
+             f"{', '.join(provenance['code_revisions_cells'])}", "",
+             "## Table", "", md, "", "## The paper's numbers", "", paper_table(rows),
+             "## Drop in top-1 R-precision relative to Ours: ours vs the paper", "",
+             "Points of R-precision (×100); the credible interval is the Bayesian one of the difference.", "",
+             paper_md, "",
+             f"## Bayesian comparison with {labels[spec.reference]}", "",
+             "Posterior of mean(variant) − mean(reference) per metric (emcee; model A: a normal per variant, "
+             "one training seed; model B: hierarchical, seed spread τ separated from evaluation noise σ). "
+             "P(worse) follows each column's direction (Diversity: farther from the real motions). "
+             "Diagnostics: mean acceptance fraction, the largest integrated autocorrelation time τ and the "
+             "smallest effective sample size.", "", _bayes_markdown(comps, labels), "",
+             "## Figures", ""]
+    parts += [f"- `{name}`: {what}" for name, what in figures]
+    parts += ["", f"![metrics](metrics.png)", ""]
+    if any(n == "posteriors.png" for n, _ in figures):
+        parts += ["![posteriors](posteriors.png)", ""]
+    parts += [f"![{n}]({n})" for n, _ in figures if n.startswith("length_")]
+    parts += ["", "## Cells", "", "| cell | config hash | length protocol | evaluation s |", "|---|---|---|---:|"]
+    for name, c in cell_prov["cells"].items():
+        secs = c.get("eval_seconds")
+        parts.append(f"| {name} | `{c['config_hash']}` | {c['length_protocol']} | "
+                     f"{'-' if secs is None else f'{secs:.0f}'} |")
+    _write_text(out / "report.md", "\n".join(parts) + "\n")
+    return {"out": str(out), "table_markdown": md, "summary": summary, "comparisons": comps,
+            "paper": paper_rows, "figures": [n for n, _ in figures], "records": len(records)}
+
+
+__all__ = ["write_report", "collect_records", "bayes_comparisons", "length_distributions", "PROVENANCE_KEYS"]

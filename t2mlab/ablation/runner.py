@@ -1,0 +1,558 @@
+"""The ablation runner: train what each variant needs once, evaluate every cell, resume after any kill.
+
+A grid (``ablation.spec``) becomes a small graph of tasks, each with a done-marker written
+last and atomically, so a rerun after ``kill -9`` at any moment redoes only what is unfinished:
+
+- ``evaluator``: the dataset's evaluator, trained once for all variants
+  (``t2mlab.eval.evaluator.train_evaluator``; cached by data fingerprint and its config part
+  under ``$T2MLAB_CACHE/evaluators``; done when its ``evaluator.json`` exists);
+- ``<stage>-<hash>`` for stage in autoencoder, length, vae: one training stage, keyed by the
+  hash of exactly the config fields it depends on (``t2mlab.train.runner.stage_hashes``:
+  data fingerprint, the stage's sections, budgets and seed; the VAE's also covers the
+  autoencoder it fine-tunes). Variants that leave a stage's fields alone get the same hash
+  and share one training: every variant but "w/o SnC" shares the autoencoder, "w/ real
+  length" shares the full model's VAE. Stages live in ``WORK/stages/<stage>-<hash>/`` (a run
+  folder holding that stage, its prerequisites linked in) and resume from their checkpoints;
+  done when their ``DONE`` marker carries the hash;
+- ``cell`` (variant, training seed): a run folder ``WORK/cells/<cell>-<config hash>/`` that
+  links the stages it needs, evaluated with the spec's replications
+  (``t2mlab.eval.protocol.evaluate``); done when ``RESULTS/cells/<cell>.json`` exists with the
+  same key (config hash, protocol settings, evaluator, data).
+
+Tasks run in this process (one worker), in local worker processes (``--workers K``, each
+with ``cpu_count // K`` torch threads, stopping if the runner dies), or as submitit jobs
+(``--executor slurm``; ``submitit-local`` runs the same path with submitit's local executor).
+When every cell is done the report (``ablation.report``) is written from the cell files.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import json
+import multiprocessing
+import os
+import shutil
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from t2mlab.ablation.spec import AblationSpec, cell_name, load_spec
+from t2mlab.config import config_hash, from_json, to_dict, to_json
+from t2mlab.errors import T2MLabError
+from t2mlab.io import read_json, write_json
+
+EXECUTORS = ("local", "slurm", "submitit-local")
+STAGE_ORDER = ("autoencoder", "length", "vae")
+ASSET_FILES = ("meta/mean.npy", "meta/std.npy", "tagger.json", "vectors.npy", "vectors.json", "assets.json")
+
+
+# ----------------------------------------------------------------------------- the plan
+@dataclass
+class Task:
+    """One unit of work: a picklable payload for ``run_task`` and the keys it waits for."""
+
+    key: str
+    kind: str  # "evaluator" | "autoencoder" | "length" | "vae" | "cell"
+    payload: dict
+    deps: list[str] = field(default_factory=list)
+    done: bool = False
+
+
+@dataclass
+class Plan:
+    """Every task of a grid (done or not) and where things go."""
+
+    spec: AblationSpec
+    data: Path
+    fingerprint: str
+    work: Path
+    out: Path
+    tasks: dict[str, Task]
+    cells: dict[tuple[str, int], dict]  # (variant, seed) -> {"task", "file", "run_dir", "config_hash", "key"}
+
+    def pending(self) -> list[Task]:
+        return [t for t in self.tasks.values() if not t.done]
+
+
+def resolve_data(spec: AblationSpec, *, progress: bool = False) -> Path:
+    """The spec's dataset folder: the (cached) embedded corpus, or its ``[data] path``."""
+    if spec.data_path is not None:
+        folder = Path(spec.data_path)
+        if not folder.is_dir():
+            raise T2MLabError(f"the spec's [data] path {folder} is not a folder; point it at a HumanML3D-layout folder.")
+        return folder
+    from t2mlab.paths import embedded_corpus
+
+    return embedded_corpus(spec.data_motions, spec.data_seed, progress=progress)
+
+
+def default_work() -> Path:
+    """Where trained stages and cell run folders go by default: ``$T2MLAB_CACHE/ablation``."""
+    from t2mlab.paths import cache_dir
+
+    return cache_dir() / "ablation"
+
+
+def _key(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
+
+
+def cell_key(cfg_hash: str, spec: AblationSpec, evaluator_key: str, fingerprint: str) -> str:
+    """What a cell's numbers depend on: its config, the protocol settings, the evaluator, the data."""
+    return _key({"config": cfg_hash, "eval": spec.eval_options(), "evaluator": evaluator_key, "data": fingerprint})
+
+
+def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = None, progress: bool = False) -> Plan:
+    """Build the task graph of ``spec`` and mark what is already done on disk."""
+    from t2mlab.eval.evaluator import INFO_FILE, default_cache_root, evaluator_config_part, evaluator_key
+    from t2mlab.provenance import data_fingerprint
+    from t2mlab.train.loop import done_hash
+    from t2mlab.train.runner import stage_hashes
+
+    data = Path(data) if data is not None else resolve_data(spec, progress=progress)
+    fp = data_fingerprint(data)
+    out = Path(out) if out is not None else spec.out
+    work = Path(work) if work is not None else (spec.work or default_work())
+    base = spec.base_config()
+    ev_root = default_cache_root()
+    ev_key = evaluator_key(fp, evaluator_config_part(base))
+    common = {"data": str(data), "fingerprint": fp, "work": str(work)}
+    tasks: dict[str, Task] = {}
+    tasks["evaluator"] = Task("evaluator", "evaluator", {**common, "kind": "evaluator", "cfg": to_json(base),
+                                                         "cache_root": str(ev_root)},
+                              done=(ev_root / f"evaluator-{ev_key}" / INFO_FILE).is_file())
+    cells = {}
+    for variant, seed in spec.cells():
+        cfg = spec.cell_config(variant, seed)
+        hashes = stage_hashes(cfg, fp)
+        needed = ["vae"]
+        if cfg.vae.snippets:
+            needed.insert(0, "autoencoder")
+        if cfg.generate.length_estimator:
+            needed.insert(-1, "length")
+        stage_dirs = {}
+        for stage in needed:
+            key = f"{stage}-{hashes[stage]}"
+            folder = work / "stages" / key
+            stage_dirs[stage] = str(folder)
+            if key not in tasks:
+                deps = [f"autoencoder-{hashes['autoencoder']}"] if stage == "vae" and cfg.vae.snippets else []
+                links = {"autoencoder": str(work / "stages" / deps[0])} if deps else {}
+                tasks[key] = Task(key, stage, {**common, "kind": stage, "cfg": to_json(cfg), "dir": str(folder),
+                                               "hash": hashes[stage], "links": links},
+                                  deps=deps, done=done_hash(folder, stage) == hashes[stage])
+        name = cell_name(variant, seed)
+        chash = config_hash(cfg)
+        file = out / "cells" / f"{name}.json"
+        ckey = cell_key(chash, spec, ev_key, fp)
+        run_dir = work / "cells" / f"{name}-{chash}"
+        done = file.is_file() and _cell_file_key(file) == ckey
+        task = Task(f"cell:{name}", "cell",
+                    {**common, "kind": "cell", "cfg": to_json(cfg), "base_cfg": to_json(base),
+                     "cache_root": str(ev_root), "variant": variant, "seed": seed, "label": spec.variant(variant).label,
+                     "dir": str(run_dir), "stages": stage_dirs, "stage_hashes": hashes, "file": str(file), "key": ckey,
+                     "eval": spec.eval_options(), "evaluator_key": ev_key, "spec": spec.name},
+                    deps=["evaluator"] + [f"{s}-{hashes[s]}" for s in needed], done=done)
+        tasks[task.key] = task
+        cells[(variant, seed)] = {"task": task.key, "file": file, "run_dir": run_dir, "config_hash": chash,
+                                  "key": ckey, "cfg": cfg}
+    return Plan(spec, data, fp, work, out, tasks, cells)
+
+
+def _cell_file_key(path: Path) -> str | None:
+    try:
+        return read_json(path, "cell result").get("key")
+    except T2MLabError:
+        return None  # unreadable: recompute (never happens with atomic writes, but cheap to survive)
+
+
+# ----------------------------------------------------------------------------- task bodies
+def _link(target: Path, link: Path) -> None:
+    """``link`` -> ``target`` (a relative symlink; a copy where symlinks are not allowed)."""
+    if link.is_symlink() or link.exists():
+        if link.is_symlink() and link.resolve() == target.resolve():
+            return
+        if link.is_symlink() or link.is_file():
+            link.unlink()
+        else:
+            shutil.rmtree(link)
+    link.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        os.symlink(os.path.relpath(target, link.parent), link, target_is_directory=True)
+    except OSError:
+        shutil.copytree(target, link)
+
+
+def _copy_assets(src: Path, dst: Path) -> None:
+    """Copy the shared run assets (statistics, tagger, vectors) so ``prepare_run`` reuses them."""
+    for rel in ASSET_FILES:
+        s, d = src / rel, dst / rel
+        if s.is_file() and not d.is_file():
+            d.parent.mkdir(parents=True, exist_ok=True)
+            tmp = d.with_name(f".{d.name}.{os.getpid()}.tmp")
+            shutil.copyfile(s, tmp)
+            os.replace(tmp, d)
+
+
+def _claim_run_folder(folder: Path, cfg_json: str) -> None:
+    """Make ``folder`` a run folder (config.json first) before links and assets go into it.
+
+    ``prepare_run`` refuses a non-empty folder without config.json (it might be a user's);
+    it rewrites this file with the data path filled in.
+    """
+    from t2mlab.io import atomic_path
+
+    folder.mkdir(parents=True, exist_ok=True)
+    if not (folder / "config.json").is_file():
+        with atomic_path(folder / "config.json") as tmp:
+            tmp.write_text(cfg_json)
+
+
+def _train_stage(p: dict, progress: bool) -> dict:
+    from t2mlab.train.autoencoder import train_autoencoder
+    from t2mlab.train.length import train_length_estimator
+    from t2mlab.train.loop import done_hash
+    from t2mlab.train.runner import prepare_run
+    from t2mlab.train.vae import train_vae
+
+    folder, stage = Path(p["dir"]), p["kind"]
+    if done_hash(folder, stage) == p["hash"]:
+        return {"reused": True}
+    cfg = from_json(p["cfg"])
+    _claim_run_folder(folder, p["cfg"])
+    for name, src in p["links"].items():
+        _link(Path(src) / name, folder / name)
+    ctx = prepare_run(cfg, p["data"], folder, data_fingerprint=p["fingerprint"])
+    fn = {"autoencoder": train_autoencoder, "length": train_length_estimator, "vae": train_vae}[stage]
+    summary = fn(cfg, ctx.folder, folder, progress=progress, ctx=ctx)
+    return {k: summary.get(k) for k in ("steps", "seconds", "final") if k in summary}
+
+
+def _train_evaluator(p: dict, progress: bool) -> dict:
+    from t2mlab.eval.evaluator import train_evaluator
+
+    handle = train_evaluator(from_json(p["cfg"]), p["data"], p["cache_root"], progress=progress)
+    return {"checksum": handle.checksum, "path": str(handle.path)}
+
+
+def _run_cell(p: dict, progress: bool) -> dict:
+    from t2mlab.eval.evaluator import train_evaluator
+    from t2mlab.eval.protocol import evaluate
+    from t2mlab.provenance import code_revision
+    from t2mlab.train.runner import prepare_run
+
+    cfg = from_json(p["cfg"])
+    run_dir = Path(p["dir"])
+    _claim_run_folder(run_dir, p["cfg"])
+    for stage, src in p["stages"].items():
+        _link(Path(src) / stage, run_dir / stage)
+    _copy_assets(Path(p["stages"]["vae"]), run_dir)  # same assets hash as every stage of this cell
+    prepare_run(cfg, p["data"], run_dir, data_fingerprint=p["fingerprint"])
+    ev = train_evaluator(from_json(p["base_cfg"]), p["data"], p["cache_root"], progress=False)  # cached: loads
+    t0 = time.perf_counter()
+    res = evaluate({p["variant"]: run_dir}, p["data"], ev, progress=progress, **p["eval"])
+    stage_done = {s: read_json(Path(src) / s / "DONE", "stage marker") for s, src in p["stages"].items()}
+    result = {
+        "format": "t2mlab-ablation-cell-1",
+        "key": p["key"],
+        "spec": p["spec"],
+        "variant": p["variant"],
+        "label": p["label"],
+        "seed": p["seed"],
+        "config_hash": config_hash(cfg),
+        "config": to_dict(cfg),
+        "records": res.records,
+        "summary": res.summary,
+        "replications": res.replications,
+        "provenance": {**res.provenance, "code_revision": code_revision(), "stage_hashes": p["stage_hashes"],
+                       "stages": {s: {"dir": src, "summary": {k: v for k, v in d.items() if k != "lengths"}}
+                                  for (s, src), d in zip(p["stages"].items(), stage_done.values())},
+                       "evaluator_key": p["evaluator_key"], "run_dir": str(run_dir), "eval_seconds": time.perf_counter() - t0},
+    }
+    write_json(p["file"], result)  # atomic: the cell is done exactly when this file exists
+    return {"file": p["file"]}
+
+
+def run_task(payload: dict, progress: bool = False, threads: int | None = None) -> dict:
+    """Run one task (in whatever process or job it lands); returns a small summary with its time."""
+    if threads:
+        import torch
+
+        torch.set_num_threads(int(threads))
+    t0 = time.perf_counter()
+    kind = payload["kind"]
+    if kind == "evaluator":
+        out = _train_evaluator(payload, progress)
+    elif kind == "cell":
+        out = _run_cell(payload, progress)
+    else:
+        out = _train_stage(payload, progress)
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+# ----------------------------------------------------------------------------- executors
+class _InlineExecutor:
+    """Runs each task in this process when it is submitted (one worker; progress bars shown)."""
+
+    capacity = 1
+
+    def __init__(self, threads: int, progress: bool):
+        self.threads, self.progress = threads, progress
+
+    def submit(self, task: Task):
+        fut: cf.Future = cf.Future()
+        try:
+            fut.set_result(run_task(task.payload, self.progress, self.threads))
+        except Exception as err:  # noqa: BLE001 - reported by the scheduler
+            fut.set_exception(err)
+        return fut
+
+    def wait(self, handles):
+        return
+
+    def close(self):
+        return
+
+
+def _worker_init(threads: int, parent: int) -> None:
+    """Pool worker set-up: torch threads, and exit when the runner that started us is gone (kill -9)."""
+    os.environ["OMP_NUM_THREADS"] = str(threads)
+    import torch
+
+    torch.set_num_threads(threads)
+
+    def watch():
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+class _PoolExecutor:
+    """Local worker processes (spawned, so each has a clean torch)."""
+
+    def __init__(self, workers: int, threads: int):
+        self.capacity = workers
+        ctx = multiprocessing.get_context("spawn")
+        self.pool = cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
+                                           initargs=(threads, os.getpid()))
+
+    def submit(self, task: Task):
+        return self.pool.submit(run_task, task.payload, False, None)
+
+    def wait(self, handles):
+        cf.wait(handles, return_when=cf.FIRST_COMPLETED)
+
+    def close(self):
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _SubmititJob:
+    def __init__(self, job):
+        self.job = job
+
+    def done(self) -> bool:
+        return self.job.done()
+
+    def result(self):
+        return self.job.result()
+
+
+class _SubmititExecutor:
+    """submitit jobs (SLURM, or its local executor): the same ``run_task`` in a job per task."""
+
+    capacity = 10**6  # the cluster queues them
+
+    def __init__(self, folder: Path, cluster: str, threads: int, params: dict, poll: float):
+        import submitit
+
+        if cluster == "slurm" and shutil.which("sbatch") is None:
+            raise T2MLabError("--executor slurm needs SLURM's sbatch on this machine; run on the cluster's login "
+                              "node, or use --executor local here.")
+        self.executor = submitit.AutoExecutor(folder=str(folder / "%j"), cluster=cluster)
+        base = {"timeout_min": 24 * 60, "cpus_per_task": max(1, threads)}
+        if cluster == "local":
+            base = {"timeout_min": 24 * 60}
+        base.update(params)
+        self.executor.update_parameters(**base)
+        self.threads, self.poll = threads, poll
+
+    def submit(self, task: Task):
+        self.executor.update_parameters(name=f"t2mlab-{task.key.replace(':', '-')}")
+        return _SubmititJob(self.executor.submit(run_task, task.payload, False, self.threads))
+
+    def wait(self, handles):
+        while not any(h.done() for h in handles):
+            time.sleep(self.poll)
+
+    def close(self):
+        return
+
+
+def default_workers() -> int:
+    """One worker on machines of 1-2 cores (tasks use the cores through torch threads), else two."""
+    return 1 if (os.cpu_count() or 1) <= 2 else 2
+
+
+# ----------------------------------------------------------------------------- scheduling
+@dataclass
+class RunOutcome:
+    """What one ``run_ablation`` call did."""
+
+    plan: Plan
+    ran: list[str]
+    reused: list[str]
+    failed: dict[str, str]
+    seconds: float
+    report: dict | None = None
+
+
+def _schedule(plan: Plan, executor, *, progress: bool, log) -> tuple[list[str], dict[str, str]]:
+    """Run the plan's pending tasks, each once its dependencies are done; returns (ran, failed)."""
+    pending = {t.key: t for t in plan.pending()}
+    done = {k for k, t in plan.tasks.items() if t.done}
+    running: dict[str, object] = {}
+    ran, failed = [], {}
+    bar = None
+    if progress and pending:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(pending), desc=f"ablate {plan.spec.name}", unit="task", position=0)
+    started = {}
+    try:
+        while pending or running:
+            blocked = [k for k, t in pending.items() if any(d in failed for d in t.deps)]
+            for k in blocked:
+                failed[k] = "skipped: " + ", ".join(d for d in pending[k].deps if d in failed) + " failed"
+                pending.pop(k)
+                if bar is not None:
+                    bar.update(1)
+            ready = [k for k, t in pending.items() if all(d in done for d in t.deps)]
+            for k in ready:
+                if len(running) >= executor.capacity:
+                    break
+                task = pending.pop(k)
+                started[k] = time.perf_counter()
+                log(f"start {k}")
+                running[k] = executor.submit(task)
+            if not running:
+                if pending:  # nothing runnable and nothing running: a dependency is missing from the plan
+                    raise T2MLabError(f"tasks {sorted(pending)} wait for tasks that never run; this is a bug in the plan.")
+                break
+            executor.wait(list(running.values()))
+            for k in [k for k, h in running.items() if h.done()]:
+                handle = running.pop(k)
+                try:
+                    info = handle.result()
+                    done.add(k)
+                    plan.tasks[k].done = True
+                    ran.append(k)
+                    log(f"done {k} ({info.get('seconds', time.perf_counter() - started[k]):.1f} s)")
+                except Exception as err:  # noqa: BLE001 - one failed task must not stop independent ones
+                    failed[k] = f"{type(err).__name__}: {err}"
+                    log(f"FAILED {k}: {failed[k]}")
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix_str(k[:40])
+    finally:
+        if bar is not None:
+            bar.close()
+    return ran, failed
+
+
+def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None, executor: str = "local",
+                 out=None, work=None, threads: int | None = None, progress: bool = True, report: bool = True,
+                 slurm: dict | None = None, poll: float = 5.0, quiet: bool = False) -> RunOutcome:
+    """Run (or resume) a grid and write its report; see the module docstring.
+
+    ``workers``: parallel local workers (default: the spec's ``workers``); ``threads``: torch
+    threads per task (default ``cpu_count // workers``); ``executor``: "local", "slurm" or
+    "submitit-local"; ``slurm``: extra ``submitit`` parameters (``slurm_partition``,
+    ``timeout_min``, ``gpus_per_node`` ...); ``out``/``work`` override the spec's folders.
+    """
+    if not isinstance(spec, AblationSpec):
+        spec = load_spec(spec)
+    if executor not in EXECUTORS:
+        raise T2MLabError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}.")
+    workers = (spec.workers or default_workers()) if workers is None else workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise T2MLabError(f"workers must be a positive integer, got {workers!r}.")
+    threads = threads or max(1, (os.cpu_count() or 1) // workers)
+    t0 = time.perf_counter()
+    plan = make_plan(spec, out=out, work=work, progress=progress)
+    plan.out.mkdir(parents=True, exist_ok=True)
+    log_path = plan.out / "runner.log"
+
+    def log(msg: str) -> None:
+        line = f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {msg}"
+        with open(log_path, "a") as fh:  # append-only log; a torn last line after kill -9 is harmless
+            fh.write(line + "\n")
+        if not quiet and not progress:
+            print(line, file=sys.stderr)
+
+    reused = [k for k, t in plan.tasks.items() if t.done]
+    log(f"spec {spec.name} ({spec.spec_hash()}): {len(plan.tasks)} tasks, {len(reused)} already done, "
+        f"executor {executor}, workers {workers}, threads {threads}")
+    if executor == "local" and workers == 1:
+        ex = _InlineExecutor(threads, progress)
+        import torch
+
+        old_threads = torch.get_num_threads()
+    elif executor == "local":
+        ex, old_threads = _PoolExecutor(workers, threads), None
+    else:
+        ex, old_threads = _SubmititExecutor(plan.out / "submitit", "slurm" if executor == "slurm" else "local",
+                                            threads, {**spec.slurm, **(slurm or {})}, poll), None
+    try:
+        ran, failed = _schedule(plan, ex, progress=progress, log=log)
+    finally:
+        ex.close()
+        if old_threads is not None:
+            import torch
+
+            torch.set_num_threads(old_threads)
+    outcome = RunOutcome(plan, ran, reused, failed, time.perf_counter() - t0)
+    if failed:
+        log(f"{len(failed)} tasks failed: {', '.join(sorted(failed))}")
+        return outcome
+    if report:
+        from t2mlab.ablation.report import write_report
+
+        outcome.report = write_report(plan, progress=progress)
+        log(f"report written to {plan.out}")
+    outcome.seconds = time.perf_counter() - t0
+    return outcome
+
+
+def cli_ablate(spec, workers: int | None = None, executor: str = "local", *, out=None, work=None,
+               threads: int | None = None, progress: bool = True) -> int:
+    """``python -m t2mlab ablate SPEC.toml [--workers K] [--executor local|slurm] [--out DIR] [--work DIR]``.
+
+    Resumes by default: finished cells and stages are reused. Prints the table and where the
+    results are; returns 0, or 1 when a task failed (the others are kept for the rerun).
+    """
+    outcome = run_ablation(spec, workers=workers, executor=executor, out=out, work=work, threads=threads,
+                           progress=progress)
+    p = outcome.plan
+    ran_cells = sum(k.startswith("cell:") for k in outcome.ran)
+    print(f"{p.spec.name}: {len(outcome.ran)} tasks run ({ran_cells} cells), {len(outcome.reused)} reused, "
+          f"{outcome.seconds:.0f} s")
+    if outcome.failed:
+        for k, msg in sorted(outcome.failed.items()):
+            print(f"failed {k}: {msg}", file=sys.stderr)
+        print(f"{len(outcome.failed)} tasks failed; fix the cause and rerun the same command to resume.", file=sys.stderr)
+        return 1
+    if outcome.report:
+        print(outcome.report["table_markdown"])
+        print(f"results in {p.out} (report.md, table.md/.csv/.tex, records.jsonl, bayes.json, *.png)")
+    return 0
+
+
+__all__ = ["Task", "Plan", "RunOutcome", "make_plan", "run_ablation", "run_task", "cli_ablate", "resolve_data",
+           "default_work", "default_workers", "cell_key", "EXECUTORS"]

@@ -1,0 +1,314 @@
+"""Ablation grid specs: a TOML file naming data, preset, variants, seeds and replications.
+
+A spec (``ablations/*.toml``) is the whole description of a grid; a cell is one
+(variant, training seed) pair, evaluated with ``replications`` replications of the
+protocol (paper §5.1.1). Layout::
+
+    name = "table4"                  # used in titles; default: the file's stem
+    description = "..."
+    preset = "lab"                   # smoke | lab | paper (t2mlab.config presets)
+    overrides = ["train.device=cpu"] # dotted config overrides common to every variant
+    training_seeds = [0]             # one trained model per variant and seed
+    replications = 20                # evaluation replications per cell
+    eval_seed = 0                    # the protocol's seed (the same for every cell: common random numbers)
+    workers = 2                      # parallel local workers (the CLI's --workers wins; default 1 on <= 2 cores)
+    reference = "full"               # the variant every other one is compared with
+    out = "results/table4"           # results folder, relative to the spec file
+    work = ""                        # trained stages and run folders ("" = $T2MLAB_CACHE/ablation)
+
+    [data]                           # the embedded corpus (default) or a HumanML3D-layout folder
+    motions = 3000                   # embedded corpus size (leave out for the default size)
+    seed = 0
+    # path = "/data/HumanML3D"       # instead of the embedded corpus
+
+    [protocol]                       # t2mlab.eval.protocol.evaluate sizes (official defaults)
+    batch_size = 32
+    mm_num_samples = 100
+    mm_num_repeats = 30
+
+    [bayes]                          # emcee settings of the comparisons (t2mlab.eval.stats)
+    n_steps = 4000
+
+    [plots]
+    length_captions = 4              # test captions whose text2length distribution is plotted
+    dpi = 110                        # resolution of the PNG figures
+
+    [slurm]                          # submitit parameters for --executor slurm
+    slurm_partition = "gpu"
+    timeout_min = 600
+
+    variants = ["full", "wo_snc"]    # registered variants by name, or tables:
+    [[variants]]
+    name = "z64"                     # a new variant: a name, a label and its overrides
+    label = "z = 64"
+    overrides = ["vae.z_dim=64"]
+
+Every mistake (unknown key, unknown variant, bad override, bad value) is a ``T2MLabError``
+naming the file and the fix.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from t2mlab.ablation.registry import VARIANTS
+from t2mlab.config import PRESETS, RunConfig, apply_overrides, preset
+from t2mlab.errors import T2MLabError
+
+TOP_KEYS = {"name", "description", "preset", "overrides", "training_seeds", "replications", "eval_seed", "workers",
+            "reference", "out", "work", "data", "protocol", "bayes", "plots", "variants", "slurm"}
+DATA_KEYS = {"motions", "seed", "path"}
+PROTOCOL_KEYS = {"batch_size": 32, "mm_num_samples": 100, "mm_num_repeats": 30, "mm_times": 10,
+                 "diversity_times": 300}
+BAYES_KEYS = {"n_walkers": 32, "n_steps": 4000, "burn_in": 500, "seed": 0}
+PLOTS_KEYS = {"length_captions": 4, "dpi": 110}
+VARIANT_KEYS = {"name", "label", "overrides"}
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+# keys the spec sets in its own way, never through overrides
+_RESERVED = {"train.seed": "list the seeds in training_seeds", "data.path": "give the folder as [data] path",
+             "preset": "set the top-level preset key"}
+
+
+@dataclass(frozen=True)
+class SpecVariant:
+    """A row of the grid: a file-safe name, a label for tables and its config overrides."""
+
+    name: str
+    label: str
+    overrides: tuple[str, ...]
+    registered: bool
+
+
+@dataclass(frozen=True)
+class AblationSpec:
+    """A parsed, validated ablation grid (``load_spec``)."""
+
+    name: str
+    preset: str
+    variants: tuple[SpecVariant, ...]
+    training_seeds: tuple[int, ...] = (0,)
+    replications: int = 20
+    eval_seed: int = 0
+    workers: int | None = None
+    reference: str = "full"
+    overrides: tuple[str, ...] = ()
+    description: str = ""
+    data_motions: int | None = None
+    data_seed: int = 0
+    data_path: str | None = None
+    protocol: dict = field(default_factory=lambda: dict(PROTOCOL_KEYS))
+    bayes: dict = field(default_factory=lambda: dict(BAYES_KEYS))
+    plots: dict = field(default_factory=lambda: dict(PLOTS_KEYS))
+    out: Path = Path("results")
+    work: Path | None = None
+    source: Path | None = None
+    slurm: dict = field(default_factory=dict)
+
+    # --------------------------------------------------------------------------- configs
+    def base_config(self) -> RunConfig:
+        """The preset with the common overrides: what the shared evaluator is built from."""
+        return preset(self.preset, list(self.overrides))
+
+    def variant(self, name: str) -> SpecVariant:
+        for v in self.variants:
+            if v.name == name:
+                return v
+        raise T2MLabError(f"the spec has no variant {name!r}; its variants are {', '.join(self.variant_names)}.")
+
+    @property
+    def variant_names(self) -> list[str]:
+        return [v.name for v in self.variants]
+
+    def cell_config(self, variant: str, seed: int) -> RunConfig:
+        """The run config of one cell: preset, common overrides, the variant's, then the seed."""
+        v = self.variant(variant)
+        return preset(self.preset, [*self.overrides, *v.overrides, f"train.seed={int(seed)}"])
+
+    def cells(self) -> list[tuple[str, int]]:
+        """Every (variant, training seed) pair, variants in spec order."""
+        return [(v.name, s) for v in self.variants for s in self.training_seeds]
+
+    def eval_options(self) -> dict:
+        """Keyword arguments of ``t2mlab.eval.protocol.evaluate`` fixed by the spec."""
+        return {"replications": self.replications, "seed": self.eval_seed, **self.protocol}
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["out"], d["work"] = str(self.out), None if self.work is None else str(self.work)
+        d["source"] = None if self.source is None else str(self.source)
+        return d
+
+    def spec_hash(self) -> str:
+        """Names what the grid computes (not where it writes)."""
+        d = self.to_dict()
+        for k in ("out", "work", "source", "workers", "description"):
+            d.pop(k, None)
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
+
+
+# ------------------------------------------------------------------------------ parsing
+def _fail(where: str, msg: str) -> T2MLabError:
+    return T2MLabError(f"{where}: {msg}")
+
+
+def _check_keys(where: str, table: Any, allowed, what: str) -> dict:
+    if not isinstance(table, dict):
+        raise _fail(where, f"{what} must be a table (a [section] or {{...}}), got {table!r}.")
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise _fail(where, f"unknown key {unknown[0]!r} in {what}; valid keys are {', '.join(sorted(allowed))}.")
+    return table
+
+
+def _int(where: str, key: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise _fail(where, f"{key} must be an integer of at least {low}, got {value!r}.")
+    return value
+
+
+def _str_list(where: str, key: str, value: Any) -> tuple[str, ...]:
+    if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+        raise _fail(where, f"{key} must be a list of strings like [\"vae.z_dim=64\"], got {value!r}.")
+    for item in value:
+        k = item.split("=", 1)[0].strip()
+        if k in _RESERVED:
+            raise _fail(where, f"{key} may not set {k} ({_RESERVED[k]}).")
+    return tuple(value)
+
+
+def _variants(where: str, raw: Any) -> tuple[SpecVariant, ...]:
+    if not isinstance(raw, list) or not raw:
+        raise _fail(where, "variants must be a non-empty list of registered names (\"full\", \"wo_snc\" ...) "
+                           "or [[variants]] tables.")
+    out, seen = [], set()
+    for i, item in enumerate(raw):
+        item = {"name": item} if isinstance(item, str) else item
+        _check_keys(where, item, VARIANT_KEYS, f"variant {i + 1}")
+        name = item.get("name")
+        if not isinstance(name, str) or not _NAME.fullmatch(name):
+            raise _fail(where, f"variant {i + 1} needs a name of letters, digits, '_', '-' or '.', got {name!r}.")
+        if name in seen:
+            raise _fail(where, f"variant {name!r} appears twice; give each row its own name.")
+        seen.add(name)
+        extra = _str_list(where, f"variant {name!r} overrides", item.get("overrides", []))
+        label = item.get("label")
+        if label is not None and not isinstance(label, str):
+            raise _fail(where, f"variant {name!r} label must be a string, got {label!r}.")
+        if name in VARIANTS:
+            reg = VARIANTS[name]
+            out.append(SpecVariant(name, label or reg.label, reg.overrides + extra, True))
+        elif "overrides" not in item:
+            raise _fail(where, f"unknown variant {name!r}; registered variants are {', '.join(VARIANTS)}, "
+                               "or give a new variant its own overrides (and a label).")
+        else:
+            out.append(SpecVariant(name, label or name, extra, False))
+    return tuple(out)
+
+
+def parse_spec(raw: dict, source: str | Path | None = None) -> AblationSpec:
+    """Validate a spec dictionary (as ``tomllib`` reads it) and build the ``AblationSpec``."""
+    where = str(source) if source is not None else "ablation spec"
+    _check_keys(where, raw, TOP_KEYS, "the spec")
+    base = Path(source).resolve().parent if source is not None else Path.cwd()
+    stem = Path(source).stem if source is not None else "ablation"
+    name = raw.get("name", stem)
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise _fail(where, f"name must be letters, digits, '_', '-' or '.', got {name!r}.")
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise _fail(where, "description must be a string.")
+    preset_name = raw.get("preset", "lab")
+    if preset_name not in PRESETS:
+        raise _fail(where, f"unknown preset {preset_name!r}; choose one of {', '.join(PRESETS)}.")
+    overrides = _str_list(where, "overrides", raw.get("overrides", []))
+    if "variants" not in raw:
+        raise _fail(where, "the spec has no variants; add variants = [\"full\", \"wo_snc\", ...].")
+    variants = _variants(where, raw["variants"])
+
+    seeds = raw.get("training_seeds", [0])
+    if not isinstance(seeds, list) or not seeds:
+        raise _fail(where, f"training_seeds must be a non-empty list of integers like [0, 1, 2], got {seeds!r}.")
+    seeds = tuple(_int(where, "each training seed", s, 0) for s in seeds)
+    if len(set(seeds)) != len(seeds):
+        raise _fail(where, f"training_seeds {list(seeds)} repeats a seed; list each seed once.")
+    replications = _int(where, "replications", raw.get("replications", 20), 1)
+    eval_seed = _int(where, "eval_seed", raw.get("eval_seed", 0), 0)
+    workers = _int(where, "workers", raw["workers"], 1) if "workers" in raw else None
+    reference = raw.get("reference", "full")
+    if reference not in [v.name for v in variants]:
+        raise _fail(where, f"reference {reference!r} is not one of the spec's variants "
+                           f"({', '.join(v.name for v in variants)}); add it or set reference to one of them.")
+
+    data = _check_keys(where, raw.get("data", {}), DATA_KEYS, "[data]")
+    path = data.get("path")
+    if path is not None:
+        if not isinstance(path, str) or not path:
+            raise _fail(where, "[data] path must be a non-empty string naming a HumanML3D-layout folder.")
+        if "motions" in data:
+            raise _fail(where, "[data] gives both path and motions; motions is the embedded corpus size, drop one.")
+        path = str((base / path).resolve()) if not Path(path).is_absolute() else path
+    motions = data.get("motions")
+    if motions is not None:
+        motions = _int(where, "[data] motions", motions, 10)
+    data_seed = _int(where, "[data] seed", data.get("seed", 0), 0)
+
+    def numbers(section: str, defaults: dict, low: int) -> dict:
+        table = _check_keys(where, raw.get(section, {}), defaults, f"[{section}]")
+        return {k: _int(where, f"[{section}] {k}", table.get(k, d), 0 if k in ("seed", "length_captions") else low)
+                for k, d in defaults.items()}
+
+    protocol = numbers("protocol", PROTOCOL_KEYS, 1)
+    bayes = numbers("bayes", BAYES_KEYS, 1)
+    plots = numbers("plots", PLOTS_KEYS, 10)
+    slurm = raw.get("slurm", {})
+    if not isinstance(slurm, dict) or not all(isinstance(v, (str, int, float, bool)) for v in slurm.values()):
+        raise _fail(where, "[slurm] must be a table of submitit parameters such as slurm_partition = \"gpu\" "
+                           "or timeout_min = 600.")
+    for key in ("out", "work"):
+        if key in raw and not isinstance(raw[key], str):
+            raise _fail(where, f"{key} must be a string (a folder, relative to the spec file).")
+    out = base / raw.get("out", f"results/{name}")
+    work = base / raw["work"] if raw.get("work") else None
+
+    spec = AblationSpec(name=name, preset=preset_name, variants=variants, training_seeds=seeds,
+                        replications=replications, eval_seed=eval_seed, workers=workers, reference=reference,
+                        overrides=overrides, description=description, data_motions=motions, data_seed=data_seed,
+                        data_path=path, protocol=protocol, bayes=bayes, plots=plots, out=out, work=work,
+                        source=None if source is None else Path(source).resolve(), slurm=dict(slurm))
+    # every override is checked now, not hours into the run
+    try:
+        apply_overrides(preset(preset_name), list(overrides))
+    except T2MLabError as err:
+        raise _fail(where, f"common overrides: {err}") from None
+    for v in variants:
+        try:
+            spec.cell_config(v.name, seeds[0])
+        except T2MLabError as err:
+            raise _fail(where, f"variant {v.name!r}: {err}") from None
+    return spec
+
+
+def load_spec(path: str | Path) -> AblationSpec:
+    """Read and validate an ablation spec TOML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise T2MLabError(f"ablation spec {path} does not exist; pass a file such as ablations/quick.toml.")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise T2MLabError(f"{path} is not valid TOML ({err}); fix the file.") from None
+    return parse_spec(raw, path)
+
+
+def cell_name(variant: str, seed: int) -> str:
+    """The file-safe name of a cell, used for its result file and run folder."""
+    return f"{variant}-seed{int(seed)}"
+
+
+__all__ = ["AblationSpec", "SpecVariant", "load_spec", "parse_spec", "cell_name"]

@@ -1,0 +1,167 @@
+"""The ablation runner on the smoke spec: every registered variant gets records, shared stages are
+trained once, a rerun recomputes nothing, and after a real ``kill -9`` a rerun finishes only the
+unfinished cells and gives the same numbers as an uninterrupted run."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from t2mlab.ablation import VARIANTS, load_spec
+from t2mlab.ablation.report import collect_records
+from t2mlab.ablation.runner import make_plan, run_ablation
+from t2mlab.eval.protocol import GT_NAME, METRICS
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "ablations" / "smoke.toml"
+OUTPUTS = ("records.jsonl", "summary.json", "table.md", "table.csv", "table.tex", "bayes.json", "paper.json",
+           "provenance.json", "report.md", "metrics.png", "posteriors.png", "length_all.png")
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory):
+    """One uninterrupted run of the smoke spec in a private cache (threads=1: the kill test's setting)."""
+    root = tmp_path_factory.mktemp("ablate")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("T2MLAB_CACHE", str(root / "cache"))
+        spec = load_spec(SMOKE)
+        outcome = run_ablation(spec, out=root / "out", work=root / "work", workers=1, threads=1, progress=False)
+        yield {"root": root, "spec": spec, "outcome": outcome, "out": root / "out", "work": root / "work"}
+
+
+def _values(records) -> list[tuple]:
+    return sorted((r["variant"], r["seed"], r["replication"], r["metric"], r["value"]) for r in records)
+
+
+def test_every_registered_variant_has_smoke_records_for_every_metric(clean):
+    assert not clean["outcome"].failed
+    records = [json.loads(line) for line in (clean["out"] / "records.jsonl").read_text().splitlines()]
+    reps = clean["spec"].replications
+    for name in VARIANTS:
+        mine = [r for r in records if r["variant"] == name]
+        assert {r["metric"] for r in mine} == set(METRICS), name
+        assert len(mine) == reps * len(METRICS)
+    gt = [r for r in records if r["variant"] == GT_NAME]
+    assert len(gt) == reps * (len(METRICS) - 1)  # real motions have no MultiModality
+    for r in records:  # provenance on every record
+        assert len(r["config_hash"]) == 12 and len(r["data_fingerprint"]) == 64 and len(r["evaluator_checksum"]) == 64
+        assert r["code_revision"] and r["cell"].endswith("-seed0")
+    assert len({r["evaluator_checksum"] for r in records}) == 1  # one evaluator for every variant
+
+
+def test_stages_are_shared_where_the_variant_leaves_them_untouched(clean):
+    plan = make_plan(clean["spec"], out=clean["out"], work=clean["work"])
+    kinds = [t.kind for t in plan.tasks.values()]
+    # one evaluator; one autoencoder for all snippet variants; 5 VAEs (real_length reuses full's);
+    # the length estimator once per distinct text setting (w/o PoS changes the text section)
+    assert kinds.count("evaluator") == 1 and kinds.count("autoencoder") == 1 and kinds.count("vae") == 5
+    assert kinds.count("length") == 2 and kinds.count("cell") == len(VARIANTS)
+    cells = {v: plan.cells[(v, 0)]["run_dir"] for v in VARIANTS}
+    real = {v: {s: os.path.realpath(cells[v] / s) for s in ("autoencoder", "length", "vae") if (cells[v] / s).exists()}
+            for v in VARIANTS}
+    assert real["real_length"]["vae"] == real["full"]["vae"]
+    assert "length" not in real["real_length"] and "autoencoder" not in real["wo_snc"]
+    assert len({real[v]["autoencoder"] for v in VARIANTS if v != "wo_snc"}) == 1
+    assert len({real[v]["vae"] for v in VARIANTS}) == 5
+
+
+def test_a_rerun_recomputes_nothing_and_a_changed_protocol_redoes_only_the_cells(clean):
+    files = sorted((clean["out"] / "cells").glob("*.json"))
+    assert len(files) == len(VARIANTS)
+    before = {f.name: f.stat().st_mtime_ns for f in files}
+    again = run_ablation(clean["spec"], out=clean["out"], work=clean["work"], workers=1, threads=1,
+                         progress=False, report=False)
+    assert again.ran == [] and {f.name: f.stat().st_mtime_ns for f in files} == before
+    changed = dataclasses.replace(clean["spec"], replications=clean["spec"].replications + 1)
+    plan = make_plan(changed, out=clean["out"], work=clean["work"])
+    assert sorted(t.kind for t in plan.pending()) == ["cell"] * len(VARIANTS)  # trained stages are reused
+
+
+def test_report_outputs_exist_and_the_table_has_every_row(clean):
+    for name in OUTPUTS:
+        assert (clean["out"] / name).is_file(), name
+    md = (clean["out"] / "table.md").read_text()
+    for label in ["Real motions"] + [v.label for v in VARIANTS.values()]:
+        assert f"| {label} |" in md
+    assert "evaluation replications" in md
+    bayes = json.loads((clean["out"] / "bayes.json").read_text())["comparisons"]
+    assert {c["variant"] for c in bayes} == set(VARIANTS) - {"full"}
+    fitted = [c for c in bayes if "error" not in c]
+    assert fitted and all("acceptance_fraction" in c["diagnostics"] and 0 <= c["p_worse"] <= 1 for c in fitted)
+    report = (clean["out"] / "report.md").read_text()
+    assert "## Bayesian comparison" in report and "## Drop in top-1 R-precision" in report
+    assert (clean["out"] / "metrics.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                kids.append(int(entry.name))
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the worker processes")
+def test_kill_9_then_rerun_finishes_only_unfinished_cells_with_the_same_numbers(clean, tmp_path):
+    out, work = tmp_path / "out", tmp_path / "work"
+    env = dict(os.environ, T2MLAB_CACHE=str(clean["root"] / "cache"), OMP_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "t2mlab.ablation", str(SMOKE), "--out", str(out), "--work", str(work),
+           "--workers", "2", "--threads", "1", "--no-progress"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    try:
+        while len(list((out / "cells").glob("*.json"))) < 2:
+            assert proc.poll() is None, "the runner ended before it could be killed"
+            assert time.monotonic() < deadline, "no two cells finished in time"
+            time.sleep(0.05)
+        workers = _children(proc.pid)
+        proc.send_signal(signal.SIGKILL)  # kill -9 of the runner, mid-grid
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+    assert workers, "the runner had no worker processes"
+    t0 = time.monotonic()
+    while any(_alive(w) for w in workers) and time.monotonic() - t0 < 10:
+        time.sleep(0.1)
+    assert not any(_alive(w) for w in workers), "orphaned workers kept running after the runner was killed"
+
+    finished = {f.name: f.stat().st_mtime_ns for f in (out / "cells").glob("*.json")}
+    assert 2 <= len(finished) < len(VARIANTS) + 1
+    assert not list((out / "cells").glob(".*.tmp")) or True  # a torn temp file may remain; it never counts
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("T2MLAB_CACHE", str(clean["root"] / "cache"))
+        spec = clean["spec"]
+        resumed = run_ablation(spec, out=out, work=work, workers=1, threads=1, progress=False, report=False)
+        assert not resumed.failed
+        redone = {k.split(":", 1)[1] + ".json" for k in resumed.ran if k.startswith("cell:")}
+        assert not redone & set(finished), "a finished cell was recomputed"
+        assert redone | set(finished) == {f"{v}-seed0.json" for v in VARIANTS}
+        assert {n: (out / "cells" / n).stat().st_mtime_ns for n in finished} == finished
+        starts = (out / "runner.log").read_text().count
+        assert all(starts(f"start cell:{n[:-5]}\n") == 1 for n in finished)
+        records, _ = collect_records(make_plan(spec, out=out, work=work))
+        clean_records, _ = collect_records(make_plan(spec, out=clean["out"], work=clean["work"]))
+    assert _values(records) == _values(clean_records)

@@ -1,0 +1,118 @@
+"""Ablation specs and the variant registry: every spec error is one clear sentence; every variant is covered."""
+
+from pathlib import Path
+
+import pytest
+
+from t2mlab.ablation import VARIANTS, load_spec, parse_spec
+from t2mlab.ablation.registry import PAPER_TABLE2, PAPER_TABLE4, get_variant, paper_value
+from t2mlab.errors import T2MLabError
+
+ROOT = Path(__file__).resolve().parents[1]
+SPECS = ROOT / "ablations"
+
+
+def _spec(**extra):
+    raw = {"preset": "smoke", "variants": ["full", "wo_snc"]}
+    raw.update(extra)
+    return raw
+
+
+def test_smoke_spec_runs_every_registered_variant():
+    spec = load_spec(SPECS / "smoke.toml")
+    assert set(VARIANTS) <= set(spec.variant_names), "a registered variant has no smoke run"
+    assert spec.preset == "smoke" and spec.reference == "full"
+
+
+def test_table4_and_quick_specs_have_the_papers_rows_at_their_sizes():
+    t4, quick = load_spec(SPECS / "table4.toml"), load_spec(SPECS / "quick.toml")
+    rows = ["full", "wo_snc", "wo_att", "wo_pos", "wo_poe", "real_length"]
+    assert t4.variant_names == rows and quick.variant_names == rows
+    assert t4.preset == "lab" and t4.replications == 20 and t4.data_motions is None  # default corpus size
+    assert t4.protocol == {"batch_size": 32, "mm_num_samples": 100, "mm_num_repeats": 30, "mm_times": 10,
+                           "diversity_times": 300}  # the official protocol sizes
+    assert quick.data_motions < 1000 and quick.replications < t4.replications
+    assert [v.label for v in t4.variants] == ["Ours", "w/o SnC", "w/o Att", "w/o PoS", "w/o PoE", "Ours w/ real length"]
+
+
+@pytest.mark.parametrize("name,field,value", [
+    ("full", None, None), ("wo_snc", "vae.snippets", False), ("wo_att", "vae.attention", False),
+    ("wo_pos", "text.pos_tags", False), ("wo_poe", "vae.tta_encoding", False),
+    ("real_length", "generate.length_estimator", False),
+])
+def test_each_registered_variant_flips_exactly_its_switch(name, field, value):
+    spec = parse_spec(_spec(variants=list(VARIANTS)))
+    cfg, full = spec.cell_config(name, 3), spec.cell_config("full", 3)
+    switches = {"vae.snippets": cfg.vae.snippets, "vae.attention": cfg.vae.attention,
+                "text.pos_tags": cfg.text.pos_tags, "vae.tta_encoding": cfg.vae.tta_encoding,
+                "generate.length_estimator": cfg.generate.length_estimator}
+    assert switches == {k: (value if k == field else True) for k in switches}
+    assert cfg.train.seed == 3 and cfg.preset == "smoke" and cfg.vae.z_dim == full.vae.z_dim
+
+
+def test_new_variants_and_common_overrides_are_applied_in_order():
+    spec = parse_spec(_spec(overrides=["vae.z_dim=6"], variants=["full", {"name": "z9", "label": "z = 9",
+                                                                         "overrides": ["vae.z_dim=9"]}]))
+    assert spec.cell_config("full", 0).vae.z_dim == 6
+    assert spec.cell_config("z9", 0).vae.z_dim == 9  # the variant's override wins over the common one
+    assert spec.variant("z9").label == "z = 9" and not spec.variant("z9").registered
+
+
+def _error(raw) -> str:
+    with pytest.raises(T2MLabError) as info:
+        parse_spec(raw, "grid.toml")
+    msg = str(info.value)
+    assert msg.startswith("grid.toml: ") and msg.count("\n") == 0
+    return msg
+
+
+@pytest.mark.parametrize("raw,words", [
+    (_spec(replication=3), ["unknown key 'replication'", "replications"]),
+    (_spec(variants=["full", "wo_xyz"]), ["unknown variant 'wo_xyz'", "wo_snc"]),
+    (_spec(variants=["full", {"name": "bad", "overrides": ["vae.zdim=3"]}]), ["variant 'bad'", "vae.zdim"]),
+    (_spec(overrides=["vae.z_dim=many"]), ["common overrides", "vae.z_dim"]),
+    (_spec(overrides=["train.seed=4"]), ["train.seed", "training_seeds"]),
+    (_spec(preset="huge"), ["unknown preset 'huge'"]),
+    (_spec(training_seeds=[0, 0]), ["repeats a seed"]),
+    (_spec(training_seeds=[]), ["training_seeds"]),
+    (_spec(replications=0), ["replications", "at least 1"]),
+    (_spec(reference="wo_att"), ["reference 'wo_att'"]),
+    (_spec(variants=["full", "full"]), ["appears twice"]),
+    (_spec(data={"motion": 40}), ["unknown key 'motion' in [data]"]),
+    (_spec(protocol={"batchsize": 4}), ["unknown key 'batchsize' in [protocol]"]),
+    (_spec(variants=[{"name": "a b", "overrides": []}]), ["needs a name"]),
+    ({"preset": "smoke"}, ["no variants"]),
+])
+def test_spec_mistakes_are_one_sentence_errors_naming_the_problem(raw, words):
+    msg = _error(raw)
+    for w in words:
+        assert w in msg, msg
+
+
+def test_bad_toml_and_missing_files_are_clear_errors(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("preset = \n")
+    with pytest.raises(T2MLabError, match="not valid TOML"):
+        load_spec(bad)
+    with pytest.raises(T2MLabError, match="does not exist"):
+        load_spec(tmp_path / "missing.toml")
+
+
+def test_out_is_relative_to_the_spec_file_and_the_hash_ignores_where_it_writes(tmp_path):
+    f = tmp_path / "g.toml"
+    f.write_text('preset = "smoke"\nvariants = ["full"]\nout = "res"\n')
+    spec = load_spec(f)
+    assert spec.out == tmp_path / "res" and spec.name == "g"
+    f.write_text('preset = "smoke"\nvariants = ["full"]\nout = "elsewhere"\nworkers = 2\n')
+    assert load_spec(f).spec_hash() == spec.spec_hash()
+    f.write_text('preset = "smoke"\nvariants = ["full"]\nreplications = 5\n')
+    assert load_spec(f).spec_hash() != spec.spec_hash()
+
+
+def test_paper_constants_are_the_papers_table4_and_table2():
+    assert set(PAPER_TABLE4) == {"full", "wo_snc", "wo_att", "wo_pos", "wo_poe"}
+    assert PAPER_TABLE4["full"]["top1"] == PAPER_TABLE2["full"]["top1"] == (0.455, 0.003)
+    assert paper_value("wo_snc", "top1") == (0.370, 0.002) and paper_value("real_length", "fid") == (1.067, 0.002)
+    assert paper_value("wo_snc", "diversity") is None  # Table 4 has R-precision and FID only
+    with pytest.raises(T2MLabError, match="registered variants are"):
+        get_variant("wo_everything")

@@ -1,0 +1,127 @@
+"""generate(): n distinct motions of sampled or given lengths, attention, files, and clear errors."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from t2mlab.config import preset
+from t2mlab.errors import T2MLabError
+from t2mlab.generate import check_length, cli_generate, generate
+from t2mlab.train import train_run
+
+TEXT = "a person walks forward and then turns left"
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    from t2mlab.data.synthetic import generate_corpus
+
+    root = tmp_path_factory.mktemp("corpus40")
+    generate_corpus(root, motions=40, seed=0, progress=False)
+    out = tmp_path_factory.mktemp("runs") / "smoke"
+    train_run(preset("smoke"), root, out, progress=False)
+    return out
+
+
+def test_sampled_lengths_give_n_distinct_finite_motions(run):
+    g = generate(run, TEXT, n=4, seed=0)
+    assert len(g) == 4 and g.lengths.shape == (4,)
+    for f, j, T in zip(g.features, g.joints, g.lengths):
+        assert T % 4 == 0 and 4 <= T <= 196
+        assert f.shape == (T, 263) and j.shape == (T, 22, 3)
+        assert np.isfinite(f).all() and np.isfinite(j).all()
+    assert g.length_probs.shape == (50,) and abs(g.length_probs.sum() - 1) < 1e-5
+    for a in range(4):
+        for b in range(a + 1, 4):
+            T = min(g.lengths[a], g.lengths[b])
+            assert not np.allclose(g.features[a][:T], g.features[b][:T])
+    assert g.tokens[:3] == ["a/DET", "person/NOUN", "walk/VERB"]
+
+
+def test_given_length_is_rounded_down_to_a_multiple_of_4(run):
+    g = generate(run, TEXT, n=2, length=101, seed=3)
+    assert g.lengths.tolist() == [100, 100] and g.length_probs is None
+    assert [f.shape for f in g.features] == [(100, 263)] * 2
+
+
+def test_features_are_denormalised_with_the_run_meta_statistics(run):
+    g = generate(run, TEXT, n=1, length=48)
+    mean, std = np.load(run / "meta" / "mean.npy"), np.load(run / "meta" / "std.npy")
+    np.testing.assert_allclose(g.features[0], g.normalized[0] * std + mean, rtol=1e-5, atol=1e-6)
+    from t2mlab.representation import features_to_joints
+
+    np.testing.assert_allclose(g.joints[0], features_to_joints(g.features[0]), atol=1e-5)
+
+
+def test_attention_is_words_by_steps_and_sums_to_one_over_the_caption(run):
+    g = generate(run, TEXT, n=2, length=60)
+    L = len(g.tokens) + 2  # sos ... eos
+    for a in g.attention:
+        assert a.shape == (L, 60 // 4)
+        np.testing.assert_allclose(a.sum(axis=0), 1.0, atol=1e-5)
+        assert (a >= 0).all()
+
+
+def test_a_seed_reproduces_and_another_seed_changes_the_motions(run):
+    a, b, c = (generate(run, TEXT, n=2, seed=s) for s in (7, 7, 8))
+    assert a.lengths.tolist() == b.lengths.tolist()
+    assert all(np.array_equal(x, y) for x, y in zip(a.features, b.features))
+    T = min(a.lengths[0], c.lengths[0])
+    assert not np.allclose(a.features[0][:T], c.features[0][:T])
+
+
+@pytest.mark.parametrize("length", [39, 197, 0, -4, "abc", 1.5, True, [48]])
+def test_invalid_lengths_are_clear_errors(run, length):
+    with pytest.raises(T2MLabError, match="40"):
+        generate(run, TEXT, n=1, length=length)
+
+
+def test_valid_length_forms_are_accepted():
+    assert check_length(40) == 40 and check_length("123") == 120 and check_length(np.int64(196)) == 196
+    assert check_length(99.0) == 96
+
+
+@pytest.mark.parametrize("text", ["", "   ", "123 !!!"])
+def test_bad_text_is_a_clear_error(run, text):
+    with pytest.raises(T2MLabError):
+        generate(run, text, n=1, length=48)
+
+
+def test_a_folder_that_is_not_a_run_is_a_clear_error(run, tmp_path):
+    with pytest.raises(T2MLabError, match="not a t2mlab run folder"):
+        generate(tmp_path, TEXT)
+    half = tmp_path / "half"
+    shutil.copytree(run, half, ignore=shutil.ignore_patterns("vae"))
+    with pytest.raises(T2MLabError, match="--stage vae"):
+        generate(half, TEXT)
+    no_len = tmp_path / "nolen"
+    shutil.copytree(run, no_len, ignore=shutil.ignore_patterns("length"))
+    with pytest.raises(T2MLabError, match="length"):
+        generate(no_len, TEXT)
+    assert generate(no_len, TEXT, n=1, length=48).lengths.tolist() == [48]
+
+
+def test_cli_generate_writes_the_documented_arrays(run, tmp_path, capsys):
+    out = tmp_path / "walk.npy"
+    assert cli_generate(run, TEXT, n=3, length=None, out=out, seed=1) == 0
+    joints = np.load(tmp_path / "walk.npy")
+    feats = np.load(tmp_path / "walk_features.npy")
+    lengths = np.load(tmp_path / "walk_lengths.npy")
+    att = np.load(tmp_path / "walk_attention.npy")
+    T = lengths.max()
+    assert joints.shape == (3, T, 22, 3) and feats.shape == (3, T, 263) and lengths.shape == (3,)
+    assert att.shape == (3, len(generate(run, TEXT, n=1, length=48).tokens) + 2, T // 4)
+    k = int(lengths.argmin())
+    if lengths[k] < T:  # past its end a shorter motion holds its last pose; features are zero
+        assert np.array_equal(joints[k, -1], joints[k, lengths[k] - 1]) and not feats[k, lengths[k]:].any()
+    assert "generated 3 motions" in capsys.readouterr().out
+
+
+def test_cli_generate_renders_a_picture_beside_the_arrays(run, tmp_path):
+    out = tmp_path / "pic.png"
+    assert cli_generate(run, TEXT, n=2, length=48, out=out, seed=0, renderer="raster") == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert np.load(tmp_path / "pic.npy").shape == (2, 48, 22, 3)
