@@ -328,7 +328,8 @@ else:
 #   blends on a timeline and solved on the SMPL-22 target skeleton; a grammar writes three
 #   tagged captions whose details (side, count, speed) match the plan.
 # * `embedded_corpus(MOTIONS)` writes base motions and their `M` mirrors in the HumanML3D layout;
-#   the smoke corpus here has 120 motions and 360 captions, lengths within HumanML3D's 40-196 frames.
+#   the smoke corpus has 120 motions and 360 captions (the default one 6000 and 18000, about 10 h
+#   of motion), lengths within HumanML3D's 40-196 frames.
 # * Mirrors are extracted from mirrored joints, so the right-leg retarget scale makes them about
 #   1% smaller than a mirror of the extracted clip: the official pipeline does the same.
 # * `check_dataset` / `python -m t2mlab data check DIR` validates any folder, real or synthetic,

@@ -159,6 +159,9 @@ assert motion_category("left") == "Loc_VIP" and motion_category("walk") == "Act_
 # 3. `PMI(w, c) = log P(w, c) - log P(w) - log P_α(c)`, with context counts raised to α = 0.75;
 #    keep the positive part;
 # 4. SVD; rows `U_k sqrt(S_k)`; rescale every row to GloVe's typical norm `0.4 sqrt(E)`.
+#
+# (The library adds a fifth step, a word-identity vector mixed into each row, explained in
+# section 4 below; `identity=0.0` turns it off, which is what we compare against here.)
 
 # %%
 toy = [
@@ -212,7 +215,7 @@ print(len(vocab), "words:", vocab)
 # deterministic and gives the unused `unk` row the mean direction; we leave `unk` out).
 
 # %%
-lib = ppmi_svd_vectors(toy, dim=E_TOY, window=WINDOW, alpha=ALPHA, cache_dir=None)
+lib = ppmi_svd_vectors(toy, dim=E_TOY, window=WINDOW, alpha=ALPHA, identity=0.0, cache_dir=None)  # pure PPMI+SVD
 
 def cosines(rows):
     unit = rows / np.linalg.norm(rows, axis=1, keepdims=True)
@@ -239,22 +242,25 @@ for w in ("walk", "kick", "slowly", "arm", "circle"):
 # **A property worth knowing: mirrored captions make "left" and "right" the same vector.** The
 # training split contains every caption twice, once as written and once mirrored (left↔right,
 # clockwise↔counterclockwise, notebook 02). Then "left" and "right" occur in exactly the same
-# contexts overall, and any method that learns only from contexts gives them the same vector.
-# The POS one-hot does not separate them either (both are `Loc_VIP`). Computed from the base
-# captions alone, they come apart:
+# contexts overall, and any method that learns only from contexts — pure PPMI + SVD
+# (`identity=0.0`) — gives them the same vector. The POS one-hot does not separate them either
+# (both are `Loc_VIP`), so a model could not tell "turn left" from "turn right". GloVe does not
+# have this problem: it learned from outside text. The library's default therefore mixes each
+# distributional vector with a word-identity vector (`identity=0.5`, drawn from a hash of the
+# word): words with identical contexts stay close (cosine ≈ 0.75) but distinct.
 
 # %%
-base_train = [c for mid in folder.split_ids("train") if not mid.startswith("M") for c in folder.captions(mid)]
-base_vectors = ppmi_svd_vectors([c.tokens for c in base_train], dim=300, seed=SEED, cache_dir=None)
-for name, vec in (("with mirrors", word_vectors), ("base captions only", base_vectors)):
-    print(f"{name:20s} cos(left, right) = {vec.similarity('left', 'right'):.3f}")
-assert word_vectors.similarity("left", "right") > 0.999 > base_vectors.similarity("left", "right")
+pure_vectors = ppmi_svd_vectors([c.tokens for c in train], dim=300, seed=SEED, identity=0.0, cache_dir=None)
+for name, vec in (("pure PPMI+SVD", pure_vectors), ("library default", word_vectors)):
+    print(f"{name:16s} cos(left, right) = {vec.similarity('left', 'right'):.3f}   "
+          f"cos(clockwise, counterclockwise) = {vec.similarity('clockwise', 'counterclockwise'):.3f}")
+assert pure_vectors.similarity("left", "right") > 0.999 > 0.9 > word_vectors.similarity("left", "right")
 
 # %%
 probe = [w for w in ("left", "right", "forward", "backward", "walk", "run", "jog", "jump", "hop", "kick",
                      "slowly", "quickly", "arm", "hand", "leg", "foot") if w in word_vectors]
 fig = Figure(figsize=(11, 4.6), layout="constrained")
-for i, (name, vec) in enumerate((("training captions (with mirrors)", word_vectors), ("base captions only", base_vectors))):
+for i, (name, vec) in enumerate((("pure PPMI+SVD (identity=0)", pure_vectors), ("library default (identity=0.5)", word_vectors))):
     ax = fig.add_subplot(1, 2, i + 1)
     rows = np.stack([vec.vector(w) for w in probe])
     im = ax.imshow(cosines(rows), cmap="RdBu_r", vmin=-1, vmax=1)
@@ -334,9 +340,9 @@ assert (cap_len_b[:-1] >= cap_len_b[1:]).all()
 #   a most-frequent-tag baseline (both accuracies printed above).
 # * Each token gets one of 15 POS slots; the five motion-word categories override the tag.
 # * The PPMI+SVD stand-in for GloVe, written in a few lines, has the same geometry as
-#   `ppmi_svd_vectors`. Because the training split includes mirrored captions, it gives "left"
-#   and "right" (and clockwise/counterclockwise) identical vectors: no context-only method can
-#   tell them apart there.
+#   `ppmi_svd_vectors(identity=0)`. Because the training split includes mirrored captions, pure
+#   PPMI+SVD gives "left" and "right" (and clockwise/counterclockwise) identical vectors; the
+#   library's default mixes in a word-identity vector so they stay close but distinct.
 # * A caption tensor is `word_emb (22, 300)`, `pos_onehot (22, 15)` and `cap_len`; padding is
 #   `unk` and unknown words map to `unk` / OTHER.
 #
@@ -348,8 +354,8 @@ assert (cap_len_b[:-1] >= cap_len_b[1:]).all()
 #    "walk" improve? (Levy et al. found α = 0.75 helps rare contexts.)
 # 3. Set `pos_tags=False` in `encode_caption` (the "w/o PoS" ablation, `text.pos_tags=false`):
 #    what does `pos_onehot` hold then, and why does the text encoder still run?
-# 4. Propose a fix for the left/right problem of section 4 (for example vectors from the base
-#    captions only) and check it with `similarity('left', 'right')` and
-#    `similarity('clockwise', 'counterclockwise')`.
+# 4. Another fix for the left/right problem: vectors from the base captions only (ids without
+#    the `M` prefix) with `identity=0.0`. Compare `similarity('left', 'right')` with the library
+#    default; which fix would you trust on real HumanML3D, and why?
 # 5. Add "zigzag" to the Act_VIP list in your own copy of `my_pos_slot`: which slot does it take
 #    in a caption where it is unknown to the vectors, and why?

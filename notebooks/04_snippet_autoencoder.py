@@ -5,7 +5,7 @@
 # %% [markdown]
 # T2M does not generate poses frame by frame. A pre-trained autoencoder (paper Sec. 3.1, Eq. 1-2;
 # official `MovementConvEncoder` / `MovementConvDecoder`) turns every 4 frames into one
-# **snippet code**, and the temporal VAE (notebook 06) generates codes instead
+# **snippet code**, and the temporal VAE ([06 temporal VAE](06_temporal_vae.ipynb)) generates codes instead
 # of poses. The encoder sees the pose features **without** the 4 foot contacts; the decoder
 # predicts all 263, contacts included, to fight foot sliding.
 
@@ -200,21 +200,26 @@ assert last < first
 # Encode one whole validation motion (not a window): T frames give T // 4 codes.
 
 # %%
+def encode_decode(motion_id):
+    """Features (T, D) of a motion cut to whole snippets, its codes (S, C) and its reconstruction (T, D)."""
+    raw = folder.features(motion_id, mmap=False)            # (T, D) un-normalised
+    T = len(raw) // 4 * 4                                   # whole snippets only
+    motion = torch.from_numpy((raw[:T] - mean) / std)[None].float()   # (1, T, D)
+    with torch.no_grad():
+        codes = enc(drop_contacts(motion))                  # (1, S, C)
+        recon = dec(codes)                                  # (1, T, D)
+    return raw[:T], codes[0].numpy(), recon[0].numpy() * std + mean
+
 val_id = max(folder.split_ids("val"), key=folder.num_frames)
-raw = folder.features(val_id, mmap=False)                   # (T, D) un-normalised
-T_val = len(raw) // 4 * 4                                   # whole snippets only
-motion_val = torch.from_numpy((raw[:T_val] - mean) / std)[None].float()   # (1, T, D)
-with torch.no_grad():
-    codes_val = enc(drop_contacts(motion_val))              # (1, S, C)
-    recon_val = dec(codes_val)                              # (1, T, D)
-c = codes_val[0].numpy()                                    # (S, C)
+raw, c, recon_raw = encode_decode(val_id)
+T_val = len(raw)
 step_change = np.abs(np.diff(c, axis=0)).mean()
 rng = np.random.default_rng(0)
 random_change = np.abs(c[rng.permutation(len(c))] - c).mean()
-print(f"motion {val_id}: {T_val} frames -> codes {tuple(codes_val.shape)}")
+print(f"motion {val_id}: {T_val} frames -> codes {c.shape}")
 print(f"mean |c| = {np.abs(c).mean():.3f}; mean |c[t+1] - c[t]| = {step_change:.3f} vs {random_change:.3f} "
       "between codes in random order")
-assert codes_val.shape == (1, T_val // 4, C) and step_change < random_change
+assert c.shape == (T_val // 4, C) and step_change < random_change
 
 # %%
 fig = Figure(figsize=(10, 3.4), layout="constrained")
@@ -238,29 +243,33 @@ fig
 #
 # ## 6. Reconstructions
 #
-# Decode, undo the normalisation, and compare one feature channel and the recovered joints.
+# Decode, undo the normalisation, and compare two feature channels and the recovered joints.
+# We take the validation motion whose root moves up and down most (a jump or a squat), so the
+# curves have some shape.
 
 # %%
 lay = feature_layout("t2m")
-recon_raw = recon_val[0].numpy() * std + mean               # (T, D)
+val_id = max(folder.split_ids("val"), key=lambda i: float(folder.features(i)[:, lay.root_y.start].std()))
+raw, _, recon_raw = encode_decode(val_id)
+T_val = len(raw)
 channel = lay.root_y.start                                  # the root height
 fig = Figure(figsize=(9, 3), layout="constrained")
 ax = fig.add_subplot(1, 2, 1)
-ax.plot(raw[:T_val, channel], label="original")
+ax.plot(raw[:, channel], label="original")
 ax.plot(recon_raw[:, channel], "--", label="reconstructed")
 ax.set_title("root height (feature 3)")
 ax.set_xlabel("frame")
 ax.legend(fontsize=8)
 ax = fig.add_subplot(1, 2, 2)
 k = lay.contacts.start                                      # left ankle contact
-ax.plot(raw[:T_val, k], label="original")
+ax.plot(raw[:, k], label="original")
 ax.plot(recon_raw[:, k], "--", label="reconstructed")
 ax.set_title("left-ankle contact (feature 259)")
 ax.set_xlabel("frame")
 fig
 
 # %%
-joints_true = features_to_joints(raw[:T_val])
+joints_true = features_to_joints(raw)
 joints_recon = features_to_joints(recon_raw)
 mpjpe = np.linalg.norm(joints_true - joints_recon, axis=-1).mean()
 local = np.linalg.norm((joints_true - joints_true[:, :1]) - (joints_recon - joints_recon[:, :1]), axis=-1).mean()

@@ -37,7 +37,7 @@ SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code,
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: 1-2 minutes)
 # smoke: 100 steps, hidden 32, a 30x larger step size so something is learned in seconds (official lr 1e-4);
-# lab: the preset (hidden 128, 800 steps), about 1-2 minutes on a 2-core CPU
+# lab: the preset (hidden 128, 800 steps), about 2-3 minutes on a 2-core CPU
 OVERRIDES = ["train.length_max_steps=100", "length.batch_size=32", "length.lr=3e-3", "length.hidden=32",
              "length.epochs=100"] if SMOKE else []
 
@@ -125,7 +125,7 @@ print("same logits as MotionLenEstimatorBiGRU;", sum(p.numel() for p in model.pa
 #
 # `train_length_estimator`: cross entropy on `m_len // 4`, Adam, gradient norm clipped at 0.5
 # (official). It writes `RUN/length/{checkpoint.pt, losses.csv, DONE}` and reuses a finished
-# stage. Smoke mode: seconds; `lab` preset: about 1-2 minutes.
+# stage. Smoke mode: seconds; `lab` preset: about 2-3 minutes.
 
 # %%
 summary = train_length_estimator(cfg, DATA, RUN, ctx=ctx, progress=not SMOKE)
@@ -152,8 +152,10 @@ assert loss < uniform
 # whose captions look like it: short captions (at most 8 words) for one action, long ones (at
 # least 18 words) for several; short captions (at most 10 words) containing "slowly" or
 # "quickly" for the speeds.
-# (In smoke mode the model has trained for seconds, so expect blurry distributions; the `lab`
-# preset separates them clearly.)
+# (In smoke mode the model has trained for seconds, so expect blurry distributions. With the
+# `lab` preset, one reference run predicted a mean of 85 frames for one action against 138 for
+# four, close to the data's 83 and 162; the adverb alone moved it by only a frame or two, while
+# the data differ by 30: a weaker signal that takes longer training to pick up.)
 
 # %%
 queries = {

@@ -200,8 +200,12 @@ def _preset_overrides(name: str) -> list[str]:
             "vae.max_sub_epoch=3", "vae.patience=1",
             "evaluator.text_hidden=128", "evaluator.motion_hidden=256", "evaluator.coemb=128",
             "evaluator.epochs=30",
-            "train.autoencoder_max_steps=1500", "train.length_max_steps=800",
-            "train.vae_max_steps_per_stage=40", "train.vae_max_steps=1500",
+            # budgets measured on the default corpus (1 CPU thread, idle-machine CPU time per
+            # step: autoencoder 0.055 s, length 0.048 s, VAE 0.075 + 0.011 L s at L snippets):
+            # about 10 minutes in all, and the curriculum reaches L = 48 (the corpus has no
+            # motion of 196 frames, so L = 49 is empty): 38 lengths x 30 + 15 <= 1200 steps
+            "train.autoencoder_max_steps=1000", "train.length_max_steps=600",
+            "train.vae_max_steps_per_stage=30", "train.vae_max_steps=1200",
             "train.evaluator_max_steps=800",
         ]
     if name == "smoke":

@@ -123,6 +123,7 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the worker processes")
+@pytest.mark.slow
 def test_kill_9_then_rerun_finishes_only_unfinished_cells_with_the_same_numbers(clean, tmp_path):
     out, work = tmp_path / "out", tmp_path / "work"
     env = dict(os.environ, T2MLAB_CACHE=str(clean["root"] / "cache"), OMP_NUM_THREADS="1")

@@ -116,3 +116,13 @@ def test_paper_constants_are_the_papers_table4_and_table2():
     assert paper_value("wo_snc", "diversity") is None  # Table 4 has R-precision and FID only
     with pytest.raises(T2MLabError, match="registered variants are"):
         get_variant("wo_everything")
+
+
+def test_the_command_line_reports_a_bad_spec_in_one_line_with_status_2(tmp_path, capsys):
+    from t2mlab.ablation.__main__ import main
+
+    bad = tmp_path / "grid.toml"
+    bad.write_text('preset = "smoke"\nvariants = ["full", "wo_typo"]\n')
+    assert main([str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "unknown variant 'wo_typo'" in err

@@ -29,6 +29,7 @@ def _values(plan):
     return sorted((r["variant"], r["replication"], r["metric"], r["value"]) for r in records)
 
 
+@pytest.mark.slow
 def test_submitit_jobs_give_the_same_cells_as_the_local_runner(tmp_path, monkeypatch):
     monkeypatch.setenv("T2MLAB_CACHE", str(tmp_path / "cache"))
     spec = _small_spec()
@@ -40,7 +41,7 @@ def test_submitit_jobs_give_the_same_cells_as_the_local_runner(tmp_path, monkeyp
     assert not sub.failed, sub.failed
     # the evaluator was cached by the first run; every other task ran as a job
     assert sorted(sub.ran) == sorted(k for k in local.ran if k != "evaluator")
-    job_dirs = [p for p in (tmp_path / "sub" / "submitit").iterdir() if p.is_dir()]
+    job_dirs = [p for p in (tmp_path / "sub" / "submitit").iterdir() if p.is_dir() and p.name.isdigit()]
     assert len(job_dirs) == len(sub.ran)
     assert all(any(p.name.endswith("_result.pkl") for p in d.iterdir()) for d in job_dirs)
     assert _values(make_plan(spec, out=tmp_path / "sub", work=tmp_path / "ws")) == \

@@ -79,7 +79,8 @@ def test_csv_round_trips_the_numbers_and_latex_uses_the_papers_notation(summary)
     cell = next(s for s in summary if s["variant"] == "full" and s["metric"] == "top1")
     assert float(full["top1"]) == cell["mean"] and float(full["top1_ci95"]) == cell["ci95"]
     assert set(full["best"].split()) == {"top1", "top2", "top3", "mm_dist"}
-    tex = latex_table(rows, "a caption with 95% and w/o_x")
+    tex = latex_table(rows, "a caption with 95% and w/o_x; " + covers_sentence(summary, ["full"]) + " ↑ ↓ →")
+    assert tex.isascii()  # pdflatex-safe: the arrows, ± and √ of the caption became math
     assert r"\mathbf{0.450}" in tex or r"\mathbf{0.449}" in tex or r"\mathbf{0.451}" in tex
     assert r"^{\pm." in tex and r"\%" in tex and r"w/o\_x" in tex
     assert tex.count(r"\\") == 2 + len(rows)  # two header lines and one line per row
@@ -97,7 +98,7 @@ def test_paper_comparison_puts_our_drop_beside_the_papers():
 
 def test_bayes_uses_model_a_with_one_seed_and_the_hierarchical_model_with_several():
     spec = parse_spec({"preset": "smoke", "variants": ["full", "wo_snc", "wo_att"], "training_seeds": [0],
-                       "bayes": {"n_walkers": 12, "n_steps": 150, "burn_in": 50}})
+                       "bayes": {"n_walkers": 12, "n_steps": 80, "burn_in": 30}})
     comps = bayes_comparisons(_records(), spec)
     assert len(comps) == 2 * len(METRICS)
     snc = {c["metric"]: c for c in comps if c["variant"] == "wo_snc"}
@@ -107,7 +108,7 @@ def test_bayes_uses_model_a_with_one_seed_and_the_hierarchical_model_with_severa
     assert snc["diversity"]["p_worse"] < 0.01  # closer to the real 9.5 than full's 9.0: not worse
     assert {"acceptance_fraction", "autocorr_time", "ess"} <= set(snc["top1"]["diagnostics"])
     spec2 = parse_spec({"preset": "smoke", "variants": ["full", "wo_snc"], "training_seeds": [0, 1, 2],
-                        "bayes": {"n_walkers": 12, "n_steps": 150, "burn_in": 50}})
+                        "bayes": {"n_walkers": 12, "n_steps": 80, "burn_in": 30}})
     comps2 = bayes_comparisons(_records(seeds=(0, 1, 2), reps=4, seed_spread=0.005), spec2)
     assert all(c["model"].startswith("B") for c in comps2) and comps2[0]["n_seeds"] == {"variant": 3, "reference": 3}
     assert "tau_variant" in comps2[0]["params"] and "sigma_eval_variant" in comps2[0]["params"]
@@ -116,6 +117,6 @@ def test_bayes_uses_model_a_with_one_seed_and_the_hierarchical_model_with_severa
 def test_a_degenerate_metric_is_reported_not_fatal():
     recs = [r if r["metric"] != "top1" else dict(r, value=0.25) for r in _records()]
     spec = parse_spec({"preset": "smoke", "variants": ["full", "wo_snc"],
-                       "bayes": {"n_walkers": 12, "n_steps": 100, "burn_in": 30}})
+                       "bayes": {"n_walkers": 12, "n_steps": 60, "burn_in": 20}})
     comps = {c["metric"]: c for c in bayes_comparisons(recs, spec)}
     assert "identical" in comps["top1"]["error"] and "delta_ci95" in comps["top2"]

@@ -230,3 +230,15 @@ def test_load_vectors_dispatches_on_the_source(tmp_path, our_vab_folder):
         load_vectors("ppmi_svd")
     with pytest.raises(T2MLabError, match="neither"):
         load_vectors(tmp_path / "nothing_here")
+
+
+def test_words_with_identical_contexts_stay_distinguishable_but_close():
+    # a mirrored corpus: every caption with "left" has a twin with "right" -> identical PPMI rows
+    base = [["a", "man", "wave", "his", side, "hand"] for side in ("left", "right")]
+    base += [["someone", "kick", "with", "the", side, "leg", "slowly"] for side in ("left", "right")]
+    base += [["a", "person", "walk", "forward", "quickly"], ["the", "woman", "jump", "up", "high"]]
+    pure = ppmi_svd_vectors(base * 5, dim=16, identity=0.0, cache_dir=None)
+    mixed = ppmi_svd_vectors(base * 5, dim=16, cache_dir=None)
+    assert pure.similarity("left", "right") > 0.999  # the failure mode the identity part removes
+    assert 0.6 < mixed.similarity("left", "right") < 0.9
+    assert mixed.similarity("left", "right") > mixed.similarity("left", "jump") + 0.3

@@ -314,7 +314,7 @@ class _InlineExecutor:
     def wait(self, handles):
         return
 
-    def close(self):
+    def close(self, abort: bool = False):
         return
 
 
@@ -349,8 +349,11 @@ class _PoolExecutor:
     def wait(self, handles):
         cf.wait(handles, return_when=cf.FIRST_COMPLETED)
 
-    def close(self):
-        self.pool.shutdown(wait=True, cancel_futures=True)
+    def close(self, abort: bool = False):
+        if abort:  # Ctrl-C: stop our workers now (their stages resume from checkpoints on the rerun)
+            for proc in list(getattr(self.pool, "_processes", {}).values()):
+                proc.terminate()
+        self.pool.shutdown(wait=not abort, cancel_futures=True)
 
 
 class _SubmititJob:
@@ -377,11 +380,10 @@ class _SubmititExecutor:
                               "node, or use --executor local here.")
         self.executor = submitit.AutoExecutor(folder=str(folder / "%j"), cluster=cluster)
         base = {"timeout_min": 24 * 60, "cpus_per_task": max(1, threads)}
-        if cluster == "local":
-            base = {"timeout_min": 24 * 60}
-        base.update(params)
+        base.update(params)  # the spec's [slurm] table wins
         self.executor.update_parameters(**base)
-        self.threads, self.poll = threads, poll
+        # torch in a job uses the cores the job was given
+        self.threads, self.poll = int(base["cpus_per_task"]), poll
 
     def submit(self, task: Task):
         self.executor.update_parameters(name=f"t2mlab-{task.key.replace(':', '-')}")
@@ -391,8 +393,8 @@ class _SubmititExecutor:
         while not any(h.done() for h in handles):
             time.sleep(self.poll)
 
-    def close(self):
-        return
+    def close(self, abort: bool = False):
+        return  # submitted jobs keep running; a rerun finds their results
 
 
 def default_workers() -> int:
@@ -483,7 +485,9 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
     workers = (spec.workers or default_workers()) if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise T2MLabError(f"workers must be a positive integer, got {workers!r}.")
-    threads = threads or max(1, (os.cpu_count() or 1) // workers)
+    if threads is None:
+        # local: share this machine's cores; a cluster job gets its own (the [slurm] cpus_per_task)
+        threads = max(1, (os.cpu_count() or 1) // workers) if executor == "local" else 1
     t0 = time.perf_counter()
     plan = make_plan(spec, out=out, work=work, progress=progress)
     plan.out.mkdir(parents=True, exist_ok=True)
@@ -493,8 +497,14 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
         line = f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {msg}"
         with open(log_path, "a") as fh:  # append-only log; a torn last line after kill -9 is harmless
             fh.write(line + "\n")
-        if not quiet and not progress:
+        if quiet:
+            return
+        if not progress:
             print(line, file=sys.stderr)
+        elif msg.startswith(("done", "FAILED")):
+            from tqdm.auto import tqdm
+
+            tqdm.write(line, file=sys.stderr)
 
     reused = [k for k, t in plan.tasks.items() if t.done]
     log(f"spec {spec.name} ({spec.spec_hash()}): {len(plan.tasks)} tasks, {len(reused)} already done, "
@@ -511,8 +521,12 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
                                             threads, {**spec.slurm, **(slurm or {})}, poll), None
     try:
         ran, failed = _schedule(plan, ex, progress=progress, log=log)
-    finally:
+    except BaseException:
+        ex.close(abort=True)
+        raise
+    else:
         ex.close()
+    finally:
         if old_threads is not None:
             import torch
 
@@ -554,5 +568,24 @@ def cli_ablate(spec, workers: int | None = None, executor: str = "local", *, out
     return 0
 
 
-__all__ = ["Task", "Plan", "RunOutcome", "make_plan", "run_ablation", "run_task", "cli_ablate", "resolve_data",
+def add_cli_arguments(parser) -> None:
+    """Add the ``ablate`` options to an argparse (sub)parser; ``cli_ablate_args`` runs them."""
+    parser.add_argument("spec", help="the grid spec, e.g. ablations/quick.toml")
+    parser.add_argument("--workers", type=int, default=None, help="parallel local workers (default: the spec's)")
+    parser.add_argument("--executor", choices=EXECUTORS, default="local",
+                        help="local worker processes, SLURM through submitit, or submitit's local executor")
+    parser.add_argument("--out", default=None, help="results folder (default: the spec's out)")
+    parser.add_argument("--work", default=None,
+                        help="trained stages and run folders (default: $T2MLAB_CACHE/ablation)")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads per task (default: cores // workers)")
+    parser.add_argument("--no-progress", action="store_true", help="log lines instead of progress bars")
+
+
+def cli_ablate_args(args) -> int:
+    """``cli_ablate`` from the namespace of a parser set up by ``add_cli_arguments``."""
+    return cli_ablate(args.spec, args.workers, args.executor, out=args.out, work=args.work, threads=args.threads,
+                      progress=not args.no_progress)
+
+
+__all__ = ["add_cli_arguments", "cli_ablate_args", "Task", "Plan", "RunOutcome", "make_plan", "run_ablation", "run_task", "cli_ablate", "resolve_data",
            "default_work", "default_workers", "cell_key", "EXECUTORS"]

@@ -132,9 +132,16 @@ def csv_table(rows: Sequence[dict]) -> str:
     return buf.getvalue()
 
 
+_TEX_UNICODE = (("√n", r"$\sqrt{n}$"), ("↑", r"$\uparrow$"), ("↓", r"$\downarrow$"), ("→", r"$\rightarrow$"),
+                 ("±", r"$\pm$"), ("·", r"$\cdot$"), ("−", "-"), ("×", r"$\times$"), ("Δ", r"$\Delta$"))
+
+
 def _tex_escape(text: str) -> str:
+    """LaTeX-safe text: special characters escaped, the report's symbols as math (pdflatex has no Unicode)."""
     for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"), ("#", r"\#"),
                  ("$", r"\$"), ("{", r"\{"), ("}", r"\}")):
+        text = text.replace(a, b)
+    for a, b in _TEX_UNICODE:
         text = text.replace(a, b)
     return text
 

@@ -495,6 +495,9 @@ def train_evaluator(cfg: RunConfig, folder, cache_root=None, *, movement_encoder
 
     cache_root.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".evaluator-{key}.", dir=cache_root))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(work, 0o777 & ~umask)  # mkdtemp makes it private; a cache entry is an ordinary folder
     try:
         t0 = time.perf_counter()
         ae_seconds = 0.0

@@ -6,7 +6,8 @@ of 32. A training step here is exactly what the trainer does per batch: frozen m
 encoder, text encoder + VAE loop (autoregressive, the 60% case of scheduled sampling), movement
 decoder, Eq. 6 losses, backward, per-network gradient clipping and the Adam steps.
 Inputs are random (timing does not depend on values); the best of ``repeats`` is reported,
-because a shared machine only ever adds time.
+because a shared machine only ever adds time. ``vae_step_functions`` gives the two units of
+work as callables, for ``t2mlab.bench`` (medians, FLOP counts, same-run baselines).
 """
 
 from __future__ import annotations
@@ -21,13 +22,17 @@ from t2mlab.models import (build_movement_autoencoder, build_temporal_vae, drop_
 OFFICIAL_SECONDS = {"train_step": 4.2, "generate_batch": 0.97}
 
 
-def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_len: int = 22,
-                           repeats: int = 3, teacher_force: bool = False, seed: int = 0,
-                           plain: bool = False) -> dict:
-    """Seconds per training step and per generated batch at ``cfg`` sizes (best of repeats).
+def vae_step_functions(cfg, batch_size: int = 32, steps: int = 49, caption_len: int = 22,
+                       teacher_force: bool = False, seed: int = 0, plain: bool = False):
+    """``(train_step, generate)``: zero-argument callables doing one unit of work each.
 
-    ``plain=True`` times ``TemporalVAE.plain_loop`` instead: the official per-step
-    formulation (keys/values projected every step), a same-machine baseline.
+    ``train_step`` is one optimisation step of the VAE stage (the trainer's ``train_step``:
+    frozen encoder, VAE pass, decoder, Eq. 6, backward, per-network clip, Adam); ``generate``
+    is one batch of ``vae.generate`` from the prior plus the movement decoder, in inference
+    mode. ``plain=True`` uses ``TemporalVAE.plain_loop`` (the official per-step formulation).
+    The modules are in train mode for ``train_step`` and eval mode for ``generate``.
+
+    Shapes: the random inputs are word_emb (B, L, E), motion (B, 4S, D), m_lens (B,) = 4S.
     """
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
@@ -35,16 +40,18 @@ def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_l
     D, E, P = cfg.data.dim_pose, cfg.text.word_dim, cfg.text.pos_dim
     vae = build_temporal_vae(cfg)
     unit = vae.unit
-    motion = torch.randn(B, unit * S, D, generator=g)
-    word_emb = torch.randn(B, L, E, generator=g)
-    pos = torch.zeros(B, L, P)
+    motion = torch.randn(B, unit * S, D, generator=g)  # (B, 4S, D)
+    word_emb = torch.randn(B, L, E, generator=g)  # (B, L, E)
+    pos = torch.zeros(B, L, P)  # (B, L, P)
     pos[..., 0] = 1
-    cap_len = torch.randint(L // 2, L + 1, (B,), generator=g)
+    cap_len = torch.randint(max(1, L // 2), L + 1, (B,), generator=g)
     cap_len[0] = L
     m_lens = torch.full((B,), unit * S)
     if cfg.vae.snippets:
         enc, dec = build_movement_autoencoder(cfg)
         enc.eval()
+        for p in enc.parameters():
+            p.requires_grad_(False)  # frozen, as in the trainer
         vae.set_start_code(start_code(enc))
         nets = [vae.text_encoder, vae.attention, vae.sent_to_att, vae.prior, vae.posterior,
                 vae.generator, dec]
@@ -56,6 +63,9 @@ def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_l
     opts = [torch.optim.Adam(n.parameters(), lr=cfg.vae.lr) for n in nets]
 
     def train_step():
+        vae.train()
+        if dec is not None:
+            dec.train()
         if enc is not None:
             with torch.no_grad():
                 codes = enc(drop_contacts(motion))  # (B, S, C)
@@ -65,7 +75,7 @@ def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_l
             out = vae.plain_loop(word_emb, pos, cap_len, m_lens, codes, teacher_force, generator=g)
         else:
             out = vae(word_emb, pos, cap_len, codes, m_lens, teacher_force, generator=g)
-        fake = dec(out.codes) if dec is not None else None
+        fake = dec(out.codes) if dec is not None else None  # (B, 4S, D)
         losses = vae_losses(out, codes, fake, motion if dec is not None else None, cfg.vae.lambda_kld)
         for o in opts:
             o.zero_grad(set_to_none=True)
@@ -76,13 +86,30 @@ def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_l
             o.step()
 
     def generate():
+        vae.eval()
+        if dec is not None:
+            dec.eval()
         with torch.inference_mode():
             if plain:
                 out = vae.plain_loop(word_emb, pos, cap_len, m_lens, generator=g)
             else:
                 out = vae.generate(word_emb, pos, cap_len, m_lens, generator=g)
             if dec is not None:
-                dec(out.codes)
+                dec(out.codes)  # (B, 4S, D)
+
+    return train_step, generate
+
+
+def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_len: int = 22,
+                           repeats: int = 3, teacher_force: bool = False, seed: int = 0,
+                           plain: bool = False) -> dict:
+    """Seconds per training step and per generated batch at ``cfg`` sizes (best of repeats).
+
+    ``plain=True`` times ``TemporalVAE.plain_loop`` instead: the official per-step
+    formulation (keys/values projected every step), a same-machine baseline.
+    """
+    train_step, generate = vae_step_functions(cfg, batch_size, steps, caption_len, teacher_force,
+                                              seed, plain)
 
     def best(fn):
         fn()  # warm-up (allocator, MKL)
@@ -93,11 +120,9 @@ def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_l
             times.append(time.perf_counter() - t0)
         return min(times)
 
-    vae.train()
     train_s = best(train_step)
-    vae.eval()
     gen_s = best(generate)
-    return {"train_step_s": train_s, "generate_batch_s": gen_s, "batch_size": B, "steps": S,
+    return {"train_step_s": train_s, "generate_batch_s": gen_s, "batch_size": batch_size, "steps": steps,
             "threads": torch.get_num_threads(), "teacher_force": teacher_force, "plain": plain,
             "speedup_train_vs_official": OFFICIAL_SECONDS["train_step"] / train_s,
             "speedup_generate_vs_official": OFFICIAL_SECONDS["generate_batch"] / gen_s}

@@ -354,9 +354,18 @@ def ppmi_svd_vectors(
     seed: int = 0,
     min_count: int = 1,
     alpha: float = 0.75,
+    identity: float = 0.5,
     cache_dir: str | Path | None = "auto",
 ) -> WordVectors:
     """Stand-in for GloVe: vectors from the training captions by PPMI co-occurrence + truncated SVD.
+
+    Each row mixes a distributional part (PPMI + SVD, unit length) with a word-identity part
+    (a unit vector drawn from a hash of the word and ``seed``): ``sqrt(1 - identity²)·dist +
+    identity·ident``. Why: in a corpus with mirrored copies, "left" and "right" (and
+    clockwise/counterclockwise) occur in exactly the same contexts, so their distributional
+    vectors are identical and a model could not tell them apart, whereas GloVe, trained on
+    outside text, keeps them distinct. With ``identity=0.5`` two words with identical contexts
+    still have cosine ≈ 0.75, unrelated words ≈ 0; ``identity=0`` gives pure PPMI + SVD.
 
     Steps: frame each caption as ``sos w1 ... wn eos`` (so sos and eos get vectors); words
     seen fewer than ``min_count`` times become ``unk``; count co-occurrences within
@@ -378,8 +387,10 @@ def ppmi_svd_vectors(
     captions = [c for c in captions if c]
     if not captions:
         raise T2MLabError("no tokens to compute word vectors from; pass the training captions' token lists")
-    params = {"method": "ppmi_svd", "version": 1, "dim": dim, "window": window, "seed": seed,
-              "min_count": min_count, "alpha": alpha}
+    if not 0.0 <= identity <= 1.0:
+        raise T2MLabError(f"identity must lie in [0, 1] (got {identity}); 0 gives pure PPMI + SVD vectors")
+    params = {"method": "ppmi_svd", "version": 2, "dim": dim, "window": window, "seed": seed,
+              "min_count": min_count, "alpha": alpha, "identity": identity}
     digest = hashlib.sha256(json.dumps(params, sort_keys=True).encode())
     for c in captions:
         digest.update((" ".join(c) + "\n").encode("utf-8"))
@@ -465,11 +476,24 @@ def _compute_ppmi_svd(captions: list[list[str]], params: dict) -> WordVectors:
     mean_dir = unit.mean(axis=0)
     emb[empty] = mean_dir / max(float(np.linalg.norm(mean_dir)), 1e-12)
     norms[empty] = 1.0
-    emb = emb / np.linalg.norm(emb, axis=1, keepdims=True) * (GLOVE_ENTRY_RMS * np.sqrt(dim))
-    matrix = np.zeros((V, dim), dtype=np.float32)  # (V, E)
-    matrix[:, :k] = emb
+    dist = np.zeros((V, dim))  # (V, E)
+    dist[:, :k] = emb / np.linalg.norm(emb, axis=1, keepdims=True)
+    beta = float(params.get("identity", 0.0))
+    mixed = np.sqrt(1.0 - beta**2) * dist + beta * _identity_vectors(words, dim, params["seed"])
+    mixed /= np.linalg.norm(mixed, axis=1, keepdims=True)
+    matrix = (mixed * (GLOVE_ENTRY_RMS * np.sqrt(dim))).astype(np.float32)  # (V, E)
     meta = dict(params, svd_rank=int(k), captions=len(captions), tokens=int(sum(len(c) for c in captions)))
     return WordVectors(words, matrix, source="ppmi_svd (a stand-in for GloVe computed from the training captions)", meta=meta)
+
+
+def _identity_vectors(words: Sequence[str], dim: int, seed: int) -> np.ndarray:
+    """One unit vector per word, drawn from a hash of (seed, word): independent of the vocabulary order."""
+    rows = np.empty((len(words), dim))
+    for i, w in enumerate(words):
+        word_seed = int.from_bytes(hashlib.sha256(f"{seed}\0{w}".encode()).digest()[:8], "little")
+        v = np.random.default_rng(word_seed).standard_normal(dim)
+        rows[i] = v / np.linalg.norm(v)
+    return rows  # (V, E)
 
 
 def load_vectors(

@@ -284,7 +284,9 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
     summary = {"steps": prog["step"], "epochs": prog["epoch"], "seconds": round(prog["seconds"], 3),
                "sec_per_step": timer.mean if timer.steps else None,
                "cpu_sec_per_step": timer.cpu_mean if timer.steps else None,
-               "final_length": prog["lengths"][-1]["length"] if prog["lengths"] else None,
+               # the longest length actually trained (a length with fewer items than a batch is skipped)
+               "final_length": max((x["length"] for x in prog["lengths"] if x["steps"] > 0), default=None),
+               # every length up to curriculum_end was visited (no total-budget cut)
                "reached_end": bool(prog["lengths"]) and prog["lengths"][-1]["length"] >= v.curriculum_end,
                "lengths": prog["lengths"],
                "final": {k: round(float(x), 6) for k, x in last.items()} if last else None}

@@ -1,0 +1,627 @@
+"""``python -m t2mlab bench``: the measured speed of every stage, with same-run baselines.
+
+Each record is the MEDIAN wall-clock seconds of one unit of work after warm-up runs (a shared
+machine only adds time, so ``min_seconds`` is kept too):
+
+    features           one 171-frame clip through ``joints_to_features`` (263-d)
+    corpus             one base motion (and its mirror) of the embedded corpus (``make_item``)
+    train_autoencoder  one step of stage 1 (batch 32 windows of ``autoencoder.window`` frames)
+    train_length       one step of stage 2 (batch 32 captions of 22 tokens)
+    train_vae          one step of stage 3 (batch 32, 49 snippets, autoregressive case)
+    generate           one batch from the prior + decoder (batch 1 and 32, 49 snippets)
+    evaluate           one replication of the evaluation protocol (lab, untrained weights)
+    render             one 640x480 frame of the PyVista scene (raster renderer if no OpenGL)
+
+Every training step is built from the models exactly as the trainers in ``t2mlab.train`` do
+it per batch (forward, losses, ``zero_grad``, backward, per-network ``clip_grad_norm_``,
+Adam) on random inputs of the real shapes -- timing does not depend on values, and no data
+loading is included. The VAE step and generation come from
+``models.benchmark.vae_step_functions``; their same-run baseline is ``plain_loop``, the
+official per-step formulation (``baseline_seconds``; ``speedup`` = baseline / seconds).
+Quoted official figures (issue 9 / the model issue: 4.2 s per VAE step and 0.97 s per
+generated batch of 32 at paper size, 17.5 ms per 171-frame feature clip, all on this
+project's 2-core CPU) are kept as ``official_seconds`` and ``speedup_vs_official``; they
+were NOT measured in this run.
+
+The machine record has cores, threads, the torch build (MKL, oneDNN, OpenMP, CPU
+capability), the load average, and the measured float32 matrix-multiply peak
+(``matmul_peak``), against which the VAE step's achieved GFLOP/s (FLOPs counted with
+``torch.utils.flop_counter.FlopCounterMode``, forward + backward) is reported.
+``compare_reports`` gives per-record ratios new/old (< 1 is faster).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from t2mlab.errors import T2MLabError
+
+#: record names in table order
+NAMES = ("features", "corpus", "train_autoencoder", "train_length", "train_vae", "generate",
+         "evaluate", "render")
+#: quoted figures of the official implementation (NOT measured here), keyed (name, preset, batch)
+OFFICIAL_SECONDS = {("features", None, 1): 17.5e-3, ("train_vae", "paper", 32): 4.2,
+                    ("generate", "paper", 32): 0.97}
+BATCH = 32  # every training-step record: batch 32 (issue 9)
+SNIPPETS = 49  # the VAE's full curriculum length (196 frames)
+CAPTION_LEN = 22  # max_text_len 20 + sos/eos
+SCHEMA = "t2mlab-bench/1"
+
+
+# ----------------------------------------------------------------------------- timing
+
+
+class Times(list):
+    """Wall seconds of each timed call (a list), with the process CPU seconds in ``cpu``.
+
+    CPU seconds are what the process itself computed: on a machine shared with other jobs
+    they move much less than wall time (with one thread they are nearly load-independent;
+    with several, OpenMP spin-waiting is counted too).
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.cpu: list[float] = []
+
+    def call(self, fn: Callable[[], object]) -> None:
+        c0, t0 = time.process_time(), time.perf_counter()
+        fn()
+        self.append(time.perf_counter() - t0)
+        self.cpu.append(time.process_time() - c0)
+
+
+def time_calls(fn: Callable[[], object], repeats: int = 3, warmup: int = 1) -> Times:
+    """Wall (and CPU) seconds of ``repeats`` calls of ``fn`` after ``warmup`` untimed calls."""
+    if repeats < 1 or warmup < 0:
+        raise T2MLabError(f"repeats must be >= 1 and warmup >= 0, got {repeats} and {warmup}; fix the bench settings.")
+    for _ in range(warmup):
+        fn()
+    times = Times()
+    for _ in range(repeats):
+        times.call(fn)
+    return times
+
+
+def time_interleaved(fn: Callable[[], object], base: Callable[[], object], repeats: int = 3,
+                     warmup: int = 1) -> tuple[Times, Times]:
+    """Times of ``fn`` and of its baseline ``base``, called alternately (fn, base, fn, base...).
+
+    Alternating puts both under the same load drift on a shared machine, so their ratio is
+    fairer than that of two back-to-back series.
+    """
+    if repeats < 1 or warmup < 0:
+        raise T2MLabError(f"repeats must be >= 1 and warmup >= 0, got {repeats} and {warmup}; fix the bench settings.")
+    for _ in range(warmup):
+        fn()
+        base()
+    a, b = Times(), Times()
+    for _ in range(repeats):
+        a.call(fn)
+        b.call(base)
+    return a, b
+
+
+def _record(name: str, preset: str | None, batch: int, times: list[float], **extra) -> dict:
+    rec = {"name": name, "preset": preset, "batch": int(batch), "seconds": float(statistics.median(times)),
+           "min_seconds": float(min(times)), "repeats": len(times)}
+    if getattr(times, "cpu", None):
+        rec["cpu_seconds"] = float(statistics.median(times.cpu))
+    rec.update(extra)
+    official = OFFICIAL_SECONDS.get((name, preset, batch))
+    if official is not None:
+        rec["official_seconds"] = official
+        rec["speedup_vs_official"] = official / rec["seconds"]
+    return rec
+
+
+def _with_baseline(rec: dict, base_times: list[float], what: str) -> dict:
+    rec["baseline"] = what
+    rec["baseline_seconds"] = float(statistics.median(base_times))
+    rec["baseline_min_seconds"] = float(min(base_times))
+    rec["speedup"] = rec["baseline_seconds"] / rec["seconds"]
+    if getattr(base_times, "cpu", None) and rec.get("cpu_seconds"):
+        rec["baseline_cpu_seconds"] = float(statistics.median(base_times.cpu))
+        rec["cpu_speedup"] = rec["baseline_cpu_seconds"] / rec["cpu_seconds"]
+    return rec
+
+
+# ----------------------------------------------------------------------------- FLOPs and peak
+
+
+def matmul_flops(m: int, k: int, n: int) -> int:
+    """FLOPs of an (m, k) @ (k, n) matrix product: one multiply and one add per term."""
+    return 2 * int(m) * int(k) * int(n)
+
+
+def gflops(flops: float, seconds: float) -> float:
+    """Achieved GFLOP/s of ``flops`` floating-point operations done in ``seconds``."""
+    if seconds <= 0:
+        raise T2MLabError(f"seconds must be positive to compute GFLOP/s, got {seconds}.")
+    return float(flops) / seconds / 1e9
+
+
+def matmul_peak(n: int = 2048, repeats: int = 5, dtype: torch.dtype = torch.float32) -> dict:
+    """The machine's measured matrix-multiply rate: best of ``repeats`` (n, n) @ (n, n) products.
+
+    Uses the current ``torch.get_num_threads()`` threads; the best time is the least disturbed.
+    """
+    g = torch.Generator().manual_seed(0)
+    a = torch.randn(n, n, generator=g).to(dtype)
+    b = torch.randn(n, n, generator=g).to(dtype)
+    out = torch.empty(n, n, dtype=dtype)
+    times = time_calls(lambda: torch.mm(a, b, out=out), repeats=repeats, warmup=1)
+    best = min(times)
+    return {"n": n, "dtype": str(dtype).replace("torch.", ""), "seconds": best,
+            "gflops": gflops(matmul_flops(n, n, n), best), "threads": torch.get_num_threads()}
+
+
+def count_flops(fn: Callable[[], object]) -> int:
+    """Total FLOPs (matmuls, convolutions, forward and backward) of one call of ``fn``."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        fn()
+    return int(counter.get_total_flops())
+
+
+# ----------------------------------------------------------------------------- machine
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine() -> dict:
+    """Cores, threads, torch build and current load of this machine (``provenance.machine_info`` +)."""
+    from t2mlab.provenance import machine_info
+
+    info = machine_info()
+    try:
+        load = list(os.getloadavg())
+    except OSError:
+        load = None
+    info.update({
+        "cpu_model": _cpu_model(),
+        "cores_available": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "torch_interop_threads": torch.get_num_interop_threads(),
+        "omp_num_threads_env": os.environ.get("OMP_NUM_THREADS"),
+        "mkl": torch.backends.mkl.is_available(),
+        "onednn": torch.backends.mkldnn.is_available(),
+        "openmp": torch.backends.openmp.is_available(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "load_average": load,
+    })
+    return info
+
+
+# ----------------------------------------------------------------------------- stages
+
+
+def _fixture_clip() -> tuple[np.ndarray, str]:
+    """The 171-frame fixture clip (joints), or a 171-frame clip of the embedded generator."""
+    root = Path(__file__).resolve().parents[1]
+    path = root.parent / "shared" / "fixtures" / "humanml3d" / "process_input_012314.npy"
+    if path.is_file():
+        return np.load(path, allow_pickle=False), "fixture process_input_012314.npy"
+    from t2mlab.data.synthetic.corpus import make_item
+
+    for index in range(200):  # the first generated motion with at least 171 frames, cut to 171
+        joints = make_item(index, 0).joints
+        if len(joints) >= 171:
+            return np.asarray(joints[:171], dtype=np.float64), f"embedded corpus motion {index:06d} (fixture absent)"
+    raise T2MLabError("no 171-frame clip found for the features bench; restore ../shared/fixtures/humanml3d.")
+
+
+def bench_features(repeats: int, warmup: int) -> dict:
+    """One 171-frame clip -> (170, 263) features; baseline: the quoted official 17.5 ms."""
+    from t2mlab.representation import joints_to_features
+
+    clip, source = _fixture_clip()
+    times = time_calls(lambda: joints_to_features(clip), repeats=repeats, warmup=warmup)
+    return _record("features", None, 1, times, frames=int(len(clip)), source=source,
+                   note="official figure quoted, not measured in this run")
+
+
+def bench_corpus(repeats: int, warmup: int) -> dict:
+    """One base motion of the embedded corpus (synthesis, captions, features of it and its mirror)."""
+    from t2mlab.data.synthetic.corpus import make_item
+
+    counter = iter(range(10**6))  # a new motion per call: lengths and primitives vary
+    times = time_calls(lambda: make_item(next(counter), 0), repeats=repeats, warmup=warmup)
+    return _record("corpus", None, 1, times, seed=0)
+
+
+def autoencoder_step(cfg, batch_size: int = BATCH, seed: int = 0) -> Callable[[], None]:
+    """Stage 1's step (``train.autoencoder``): Eq. 2 on a batch of windows, backward, Adam x2."""
+    from t2mlab.models import autoencoder_loss, build_movement_autoencoder, drop_contacts
+
+    torch.manual_seed(seed)
+    a = cfg.autoencoder
+    enc, dec = build_movement_autoencoder(cfg)
+    enc.train()
+    dec.train()
+    opts = [torch.optim.Adam(enc.parameters(), lr=a.lr), torch.optim.Adam(dec.parameters(), lr=a.lr)]
+    motion = torch.randn(batch_size, a.window, cfg.data.dim_pose, generator=torch.Generator().manual_seed(seed))  # (B, W, D)
+
+    def step():
+        codes = enc(drop_contacts(motion))  # (B, W/4, C)
+        out = autoencoder_loss(dec(codes), motion, codes, a.lambda_sparsity, a.lambda_smooth)
+        for o in opts:
+            o.zero_grad(set_to_none=True)
+        out["loss"].backward()
+        for o in opts:
+            o.step()
+
+    return step
+
+
+def length_step(cfg, batch_size: int = BATCH, seed: int = 0) -> Callable[[], None]:
+    """Stage 2's step (``train.length``): cross entropy over the bins, backward, clip, Adam."""
+    import torch.nn.functional as F
+
+    from t2mlab.models import build_length_estimator
+
+    torch.manual_seed(seed)
+    c = cfg.length
+    g = torch.Generator().manual_seed(seed)
+    est = build_length_estimator(cfg)
+    est.train()
+    opt = torch.optim.Adam(est.parameters(), lr=c.lr)
+    L = CAPTION_LEN
+    word_emb = torch.randn(batch_size, L, cfg.text.word_dim, generator=g)  # (B, L, E)
+    pos = torch.zeros(batch_size, L, cfg.text.pos_dim)  # (B, L, P)
+    pos[..., 0] = 1
+    cap_len = torch.randint(L // 2, L + 1, (batch_size,), generator=g)
+    cap_len[0] = L
+    target = torch.randint(0, c.n_bins, (batch_size,), generator=g)
+
+    def step():
+        loss = F.cross_entropy(est(word_emb, pos, cap_len), target)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(est.parameters(), c.clip)
+        opt.step()
+
+    return step
+
+
+def bench_train_vae(cfg, name: str, repeats: int, warmup: int, baseline: bool, flops: bool,
+                    peak: dict | None) -> dict:
+    from t2mlab.models.benchmark import vae_step_functions
+
+    step, _ = vae_step_functions(cfg, BATCH, SNIPPETS, CAPTION_LEN)
+    if baseline:
+        plain, _ = vae_step_functions(cfg, BATCH, SNIPPETS, CAPTION_LEN, plain=True)
+        times, base = time_interleaved(step, plain, repeats, warmup)
+    else:
+        times = time_calls(step, repeats=repeats, warmup=warmup)
+    rec = _record("train_vae", name, BATCH, times, snippets=SNIPPETS, teacher_force=False)
+    if baseline:
+        _with_baseline(rec, base, "plain_loop (official per-step formulation), interleaved")
+    if flops:
+        rec["flops"] = count_flops(step)
+        rec["gflops"] = gflops(rec["flops"], rec["min_seconds"])
+        if peak:
+            rec["fraction_of_peak"] = rec["gflops"] / peak["gflops"]
+    return rec
+
+
+def bench_generate(cfg, name: str, batch: int, repeats: int, warmup: int, baseline: bool) -> dict:
+    from t2mlab.models.benchmark import vae_step_functions
+
+    _, gen = vae_step_functions(cfg, batch, SNIPPETS, CAPTION_LEN)
+    if baseline:
+        _, plain = vae_step_functions(cfg, batch, SNIPPETS, CAPTION_LEN, plain=True)
+        times, base = time_interleaved(gen, plain, repeats, warmup)
+    else:
+        times = time_calls(gen, repeats=repeats, warmup=warmup)
+    rec = _record("generate", name, batch, times, snippets=SNIPPETS,
+                  includes="text encoder, VAE loop from the prior, movement decoder; inference mode")
+    if baseline:
+        _with_baseline(rec, base, "plain_loop (official per-step formulation), interleaved")
+    return rec
+
+
+def _untrained_generator_and_evaluator(cfg, folder):
+    """A ``MotionGenerator`` and an ``EvaluatorHandle`` with untrained weights at ``cfg`` sizes.
+
+    Timing does not depend on the weights, so the bench needs no trained run.
+    """
+    from t2mlab.eval.evaluator import EvaluatorHandle, evaluator_vectors
+    from t2mlab.eval.protocol import MotionGenerator
+    from t2mlab.models import (build_evaluator, build_length_estimator, build_movement_autoencoder,
+                               build_temporal_vae, start_code)
+    from t2mlab.train.dataset import run_mean_std
+
+    torch.manual_seed(0)
+    vectors = evaluator_vectors(folder, cfg)
+    mean, std = run_mean_std(folder, cfg)
+    enc, dec = build_movement_autoencoder(cfg)
+    vae = build_temporal_vae(cfg)
+    vae.set_start_code(start_code(enc.eval()))
+    est = build_length_estimator(cfg)
+    for m in (vae, dec, est):
+        m.eval()
+    gen = MotionGenerator("bench", cfg, vae, dec, est, vectors, mean, std)
+    text, motion = build_evaluator(cfg)
+    ev_enc, _ = build_movement_autoencoder(cfg)
+    ev = EvaluatorHandle(text, motion, ev_enc, checksum="untrained-bench", source="bench",
+                         vectors=vectors, mean=mean, std=std, unit_length=cfg.data.unit_length,
+                         max_motion_length=cfg.data.max_motion_length)
+    return gen, ev
+
+
+def bench_evaluate(motions: int | None, repeats: int, mm_num_samples: int = 100, mm_num_repeats: int = 30) -> dict:
+    """One replication of the protocol at lab size on the embedded corpus (``motions`` base motions).
+
+    The seconds are the protocol's own per-replication time (ground-truth passes, generation
+    pass with estimated lengths, MultiModality set, metrics), not the one-off set-up
+    (datasets, fingerprint); each timed replication is a separate ``evaluate(replications=1)``
+    call with its own seed.
+    """
+    from t2mlab.config import preset
+    from t2mlab.data.humanml3d import HumanML3DFolder
+    from t2mlab.eval.protocol import evaluate
+    from t2mlab.paths import embedded_corpus
+
+    cfg = preset("lab")
+    t0 = time.perf_counter()
+    folder = HumanML3DFolder(embedded_corpus(motions))
+    corpus_s = time.perf_counter() - t0
+    gen, ev = _untrained_generator_and_evaluator(cfg, folder)
+    times, info = [], {}
+    for r in range(repeats + 1):  # the first is the warm-up
+        res = evaluate(gen, folder, ev, replications=1, seed=r, progress=False,
+                       mm_num_samples=mm_num_samples, mm_num_repeats=mm_num_repeats)
+        if r > 0:
+            times.append(float(res.replications[0]["seconds"]))
+        info = res.provenance["protocol"]
+    return _record("evaluate", "lab", info.get("batch_size", 32), times, corpus_motions=motions,
+                   test_items=info.get("test_items"), mm_num_samples=mm_num_samples,
+                   mm_num_repeats=mm_num_repeats, corpus_ready_seconds=corpus_s,
+                   note="untrained lab-size weights; estimated lengths; one process")
+
+
+def bench_render(frames: int, warmup: int) -> dict:
+    """Seconds per 640x480 frame of one ``SkeletonScene`` (one plotter reused for all frames)."""
+    joints, _ = _fixture_clip()  # (T, J, 3) joint positions, y up
+    try:
+        from t2mlab.viz.render3d import SkeletonScene, opengl_status
+
+        ok, why = opengl_status()
+    except ImportError as err:  # pyvista missing
+        ok, why = False, str(err)
+    if ok:
+        with SkeletonScene([joints], ["a person serves a tennis ball"], window_size=(640, 480)) as scene:
+            idx = iter(range(10**6))
+            times = time_calls(lambda: (scene.show_frame(next(idx) % scene.num_frames), scene.screenshot()),
+                               repeats=frames, warmup=warmup)
+        return _record("render", None, 1, times, renderer="pyvista", window=[640, 480])
+    from t2mlab.viz.raster import render_frames_raster
+
+    idx = iter(range(10**6))
+    times = time_calls(lambda: render_frames_raster(joints, size=(480, 640), frames=[next(idx) % len(joints)]),
+                       repeats=frames, warmup=warmup)
+    return _record("render", None, 1, times, renderer="raster", window=[640, 480], note=f"no OpenGL: {why}")
+
+
+# ----------------------------------------------------------------------------- the run
+
+
+@dataclass(frozen=True)
+class BenchPlan:
+    """What one bench run measures and how often (``quick_plan`` / ``full_plan``)."""
+
+    names: tuple[str, ...] = NAMES
+    presets: tuple[str, ...] = ("smoke", "lab", "paper")
+    generate_presets: tuple[str, ...] = ("lab", "paper")
+    generate_batches: tuple[int, ...] = (1, 32)
+    repeats: int = 5
+    warmup: int = 1
+    heavy_repeats: int = 3  # paper-size VAE steps and their baselines
+    cheap_repeats: int = 20  # features, corpus, render frames
+    baselines: bool = True
+    flops: bool = True
+    eval_motions: int | None = None  # None = the default embedded corpus (3000 motions)
+    eval_repeats: int = 2
+    eval_mm: tuple[int, int] = (100, 30)
+    quick: bool = False
+
+
+def quick_plan() -> BenchPlan:
+    """About 2 minutes on an idle 2-core CPU: fewer repeats, a 400-motion corpus for evaluate."""
+    return BenchPlan(repeats=3, warmup=1, heavy_repeats=2, cheap_repeats=7, eval_motions=400, eval_repeats=1,
+                     eval_mm=(30, 10), quick=True)
+
+
+def full_plan() -> BenchPlan:
+    return BenchPlan()
+
+
+def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | None = print) -> dict:
+    """Measure every record of ``plan``; returns the BENCH.json object (``records`` + ``machine``)."""
+    plan = plan or full_plan()
+    unknown = [n for n in plan.names if n not in NAMES]
+    if unknown:
+        raise T2MLabError(f"unknown bench records {unknown}; choose from {', '.join(NAMES)}.")
+    from t2mlab.config import PRESETS, preset
+
+    bad = [p for p in plan.presets + plan.generate_presets if p not in PRESETS]
+    if bad:
+        raise T2MLabError(f"unknown presets {bad} in the bench plan; choose from {', '.join(PRESETS)}.")
+    say = log or (lambda _msg: None)
+    t_start = time.perf_counter()
+    info = machine()
+    peak = matmul_peak(repeats=3 if plan.quick else 5)
+    info["matmul_peak"] = peak
+    say(f"matmul peak: {peak['gflops']:.1f} GFLOP/s float32 ({peak['threads']} threads); "
+        f"load average {info['load_average']}")
+    records: list[dict] = []
+
+    def add(rec: dict) -> None:
+        records.append(rec)
+        say(format_record(rec))
+
+    r, w = plan.repeats, plan.warmup
+    if "features" in plan.names:
+        add(bench_features(plan.cheap_repeats, w + 1))
+    if "corpus" in plan.names:
+        add(bench_corpus(plan.cheap_repeats, w))
+    for name in plan.presets:
+        cfg = preset(name)
+        heavy = name == "paper"
+        rr = plan.heavy_repeats if heavy else r
+        if "train_autoencoder" in plan.names:
+            add(_record("train_autoencoder", name, BATCH, time_calls(autoencoder_step(cfg), rr, w),
+                        window=cfg.autoencoder.window))
+        if "train_length" in plan.names:
+            add(_record("train_length", name, BATCH, time_calls(length_step(cfg), rr, w), caption_len=CAPTION_LEN))
+        if "train_vae" in plan.names:
+            add(bench_train_vae(cfg, name, rr, w, plan.baselines, plan.flops, peak))
+    if "generate" in plan.names:
+        for name in plan.generate_presets:
+            cfg = preset(name)
+            for b in plan.generate_batches:
+                rr = plan.heavy_repeats if (name == "paper" and b > 1) else r
+                add(bench_generate(cfg, name, b, rr, w, plan.baselines))
+    if "evaluate" in plan.names:
+        add(bench_evaluate(plan.eval_motions, plan.eval_repeats, *plan.eval_mm))
+    if "render" in plan.names:
+        add(bench_render(plan.cheap_repeats, w + 1))
+    try:
+        info["load_average_end"] = list(os.getloadavg())
+    except OSError:
+        pass
+    return {"schema": SCHEMA, "quick": plan.quick, "records": records, "machine": info,
+            "total_seconds": time.perf_counter() - t_start, "written": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def _key(rec: dict) -> tuple:
+    return rec["name"], rec.get("preset"), int(rec.get("batch", 1))
+
+
+def _fmt_s(s: float | None) -> str:
+    if s is None:
+        return "-"
+    return f"{s * 1e3:.2f} ms" if s < 1 else f"{s:.2f} s"
+
+
+def format_record(rec: dict) -> str:
+    """One table row: name, preset, batch, median, and the speedups when present."""
+    parts = [f"{rec['name']:<18}{rec.get('preset') or '-':<7}{rec['batch']:>4}  {_fmt_s(rec['seconds']):>11}"]
+    if "baseline_seconds" in rec:
+        cpu = f", cpu x{rec['cpu_speedup']:.2f}" if "cpu_speedup" in rec else ""
+        parts.append(f"plain {_fmt_s(rec['baseline_seconds'])} (x{rec['speedup']:.2f}{cpu})")
+    if "official_seconds" in rec:
+        parts.append(f"vs quoted official {_fmt_s(rec['official_seconds'])}: x{rec['speedup_vs_official']:.2f}")
+    if "gflops" in rec:
+        frac = f", {100 * rec['fraction_of_peak']:.1f}% of peak" if "fraction_of_peak" in rec else ""
+        parts.append(f"{rec['gflops']:.1f} GFLOP/s{frac}")
+    if rec.get("renderer"):
+        parts.append(rec["renderer"])
+    return "  ".join(parts)
+
+
+def format_table(report: dict) -> str:
+    """The whole report as a text table (one record per row, the machine on top)."""
+    m = report.get("machine", {})
+    peak = m.get("matmul_peak", {})
+    head = [f"machine: {m.get('cpu_model', '?')}, {m.get('cores_available', '?')} cores, "
+            f"{m.get('torch_threads', '?')} threads, torch {m.get('torch', '?')} "
+            f"(MKL {m.get('mkl')}, oneDNN {m.get('onednn')}, {m.get('cpu_capability')}), "
+            f"load {m.get('load_average')}",
+            f"matmul peak {peak.get('gflops', float('nan')):.1f} GFLOP/s float32",
+            f"{'record':<18}{'preset':<7}{'B':>4}  {'median':>11}"]
+    return "\n".join(head + [format_record(r) for r in report["records"]])
+
+
+def compare_reports(new: dict, old: dict) -> list[dict]:
+    """Per-record ratios new/old of the median seconds (< 1: the new run is faster).
+
+    Records are matched by (name, preset, batch); records present in only one report are
+    listed with ratio None. ``baseline_ratio`` compares the same-run baselines too.
+    """
+    for rep, what in ((new, "new"), (old, "old")):
+        if not isinstance(rep, dict) or not isinstance(rep.get("records"), list):
+            raise T2MLabError(f"the {what} bench report has no 'records' list; pass a BENCH.json written by t2mlab bench.")
+    old_by = {_key(r): r for r in old["records"]}
+    new_by = {_key(r): r for r in new["records"]}
+    rows = []
+    for key in list(new_by) + [k for k in old_by if k not in new_by]:
+        n, o = new_by.get(key), old_by.get(key)
+        row = {"name": key[0], "preset": key[1], "batch": key[2],
+               "new_seconds": None if n is None else n["seconds"], "old_seconds": None if o is None else o["seconds"],
+               "ratio": None}
+        if n is not None and o is not None and o["seconds"] > 0:
+            row["ratio"] = n["seconds"] / o["seconds"]
+            if "baseline_seconds" in n and o.get("baseline_seconds"):
+                row["baseline_ratio"] = n["baseline_seconds"] / o["baseline_seconds"]
+        rows.append(row)
+    return rows
+
+
+def format_comparison(rows: list[dict]) -> str:
+    lines = [f"{'record':<18}{'preset':<7}{'B':>4}  {'new':>11}  {'old':>11}  new/old"]
+    for r in rows:
+        ratio = "-" if r["ratio"] is None else f"{r['ratio']:.3f}"
+        if r.get("baseline_ratio") is not None:
+            ratio += f"  (baselines {r['baseline_ratio']:.3f})"
+        lines.append(f"{r['name']:<18}{r['preset'] or '-':<7}{r['batch']:>4}  {_fmt_s(r['new_seconds']):>11}  "
+                     f"{_fmt_s(r['old_seconds']):>11}  {ratio}")
+    return "\n".join(lines)
+
+
+def load_report(path) -> dict:
+    from t2mlab.io import read_json
+
+    report = read_json(path, "bench report")
+    if not isinstance(report, dict) or not isinstance(report.get("records"), list):
+        raise T2MLabError(f"{path} is not a bench report (no 'records' list); pass a BENCH.json written by t2mlab bench.")
+    return report
+
+
+def cli_bench(out, quick: bool = False, compare=None) -> int:
+    """``python -m t2mlab bench [--quick] --out BENCH.json [--compare OLD.json]``.
+
+    Prints the table (and the comparison with ``compare``), writes ``out`` atomically.
+    """
+    if out is None or str(out) == "":
+        raise T2MLabError("bench needs --out BENCH.json to write the records to")
+    if not str(out).endswith(".json"):
+        raise T2MLabError(f"--out must name a .json file, got {out}")
+    old = load_report(compare) if compare is not None else None  # fail before the long run
+    report = run_bench(quick_plan() if quick else full_plan())
+    from t2mlab.io import write_json
+
+    write_json(out, report)
+    print()
+    print(format_table(report))
+    if old is not None:
+        print()
+        print(f"compared with {compare}:")
+        print(format_comparison(compare_reports(report, old)))
+    print(f"bench took {report['total_seconds']:.0f} s; records in {out}")
+    return 0
+
+
+__all__ = ["NAMES", "OFFICIAL_SECONDS", "BenchPlan", "quick_plan", "full_plan", "run_bench", "time_calls",
+           "Times", "time_interleaved", "matmul_flops", "gflops", "matmul_peak", "count_flops", "machine", "compare_reports",
+           "format_table", "format_comparison", "load_report", "cli_bench", "autoencoder_step", "length_step"]

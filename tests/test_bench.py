@@ -1,0 +1,119 @@
+"""The bench's record schema, its comparison ratios and its FLOP arithmetic (speed is never asserted)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from t2mlab import bench
+from t2mlab.errors import T2MLabError
+
+TINY = bench.BenchPlan(names=("features", "corpus", "train_autoencoder", "train_length", "train_vae"),
+                       presets=("smoke",), repeats=1, warmup=0, heavy_repeats=1, cheap_repeats=2,
+                       baselines=True, flops=True, quick=True)
+
+
+@pytest.fixture(scope="module")
+def tiny_report():
+    torch.set_num_threads(1)
+    return bench.run_bench(TINY, log=None)
+
+
+def test_tiny_run_has_one_record_per_requested_unit_with_the_schema_fields(tiny_report):
+    recs = tiny_report["records"]
+    assert [r["name"] for r in recs] == list(TINY.names)
+    for r in recs:
+        assert set(r) >= {"name", "preset", "batch", "seconds"}
+        assert r["seconds"] > 0 and r["min_seconds"] <= r["seconds"]
+        assert r["name"] in bench.NAMES
+        json.dumps(r)  # plain JSON values only
+    by = {r["name"]: r for r in recs}
+    assert by["features"]["preset"] is None and by["features"]["batch"] == 1
+    assert by["features"]["frames"] == 171
+    assert {by[n]["preset"] for n in ("train_autoencoder", "train_length", "train_vae")} == {"smoke"}
+    assert {by[n]["batch"] for n in ("train_autoencoder", "train_length", "train_vae")} == {32}
+    assert by["features"]["official_seconds"] == pytest.approx(17.5e-3)
+
+
+def test_vae_record_carries_its_same_run_baseline_and_flop_rate(tiny_report):
+    vae = next(r for r in tiny_report["records"] if r["name"] == "train_vae")
+    assert vae["speedup"] == pytest.approx(vae["baseline_seconds"] / vae["seconds"])
+    assert vae["flops"] > 0
+    assert vae["gflops"] == pytest.approx(vae["flops"] / vae["min_seconds"] / 1e9)
+    peak = tiny_report["machine"]["matmul_peak"]
+    assert vae["fraction_of_peak"] == pytest.approx(vae["gflops"] / peak["gflops"])
+    assert "official_seconds" not in vae  # the quoted figure is for the paper size only
+
+
+def test_machine_record_names_cores_threads_and_torch_build(tiny_report):
+    m = tiny_report["machine"]
+    for key in ("cpu_count", "torch_threads", "torch", "mkl", "onednn", "cpu_capability", "load_average"):
+        assert key in m
+    assert m["matmul_peak"]["gflops"] > 0
+
+
+def test_matmul_flop_count_and_rate_of_a_known_size():
+    assert bench.matmul_flops(2, 3, 4) == 48
+    assert bench.gflops(3e9, 1.5) == pytest.approx(2.0)
+    a, b = torch.ones(8, 16), torch.ones(16, 4)
+    assert bench.count_flops(lambda: a @ b) == 2 * 8 * 16 * 4
+    # forward + backward of y = x W^T: one product forward, two backward (x has grad too)
+    x = torch.ones(8, 16, requires_grad=True)
+    w = torch.ones(4, 16, requires_grad=True)
+    assert bench.count_flops(lambda: (x @ w.t()).sum().backward()) == 3 * 2 * 8 * 16 * 4
+    peak = bench.matmul_peak(n=64, repeats=2)
+    assert peak["gflops"] == pytest.approx(2 * 64**3 / peak["seconds"] / 1e9)
+    with pytest.raises(T2MLabError):
+        bench.gflops(1.0, 0.0)
+
+
+def _report(*records):
+    return {"records": [dict(zip(("name", "preset", "batch", "seconds"), r[:4]), **(r[4] if len(r) > 4 else {}))
+                        for r in records], "machine": {}}
+
+
+def test_compare_gives_new_over_old_per_record_and_lists_unmatched(tmp_path):
+    old = _report(("features", None, 1, 0.002), ("train_vae", "paper", 32, 2.0, {"baseline_seconds": 4.0}),
+                  ("render", None, 1, 0.01))
+    new = _report(("features", None, 1, 0.001), ("train_vae", "paper", 32, 2.5, {"baseline_seconds": 5.0}),
+                  ("generate", "lab", 1, 0.03))
+    rows = {(r["name"], r["preset"], r["batch"]): r for r in bench.compare_reports(new, old)}
+    assert rows[("features", None, 1)]["ratio"] == pytest.approx(0.5)
+    assert rows[("train_vae", "paper", 32)]["ratio"] == pytest.approx(1.25)
+    assert rows[("train_vae", "paper", 32)]["baseline_ratio"] == pytest.approx(1.25)
+    assert rows[("generate", "lab", 1)]["ratio"] is None and rows[("generate", "lab", 1)]["old_seconds"] is None
+    assert rows[("render", None, 1)]["ratio"] is None and rows[("render", None, 1)]["new_seconds"] is None
+    text = bench.format_comparison(list(rows.values()))
+    assert "0.500" in text and "1.250" in text
+    # the same through files
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    assert bench.load_report(tmp_path / "old.json")["records"][0]["name"] == "features"
+
+
+def test_bad_reports_and_paths_raise_one_clear_error(tmp_path):
+    with pytest.raises(T2MLabError, match="records"):
+        bench.compare_reports({"records": []}, {"machine": {}})
+    (tmp_path / "x.json").write_text("[1, 2]")
+    with pytest.raises(T2MLabError, match="not a bench report"):
+        bench.load_report(tmp_path / "x.json")
+    with pytest.raises(T2MLabError, match="does not exist"):
+        bench.load_report(tmp_path / "missing.json")
+    with pytest.raises(T2MLabError, match=".json"):
+        bench.cli_bench(tmp_path / "bench.txt")
+    with pytest.raises(T2MLabError, match="unknown bench records"):
+        bench.run_bench(bench.BenchPlan(names=("nope",)), log=None)
+
+
+def test_cli_writes_the_report_and_prints_the_comparison(tmp_path, monkeypatch, capsys):
+    tiny = bench.BenchPlan(names=("features", "corpus"), presets=(), repeats=1, warmup=0, cheap_repeats=1,
+                           flops=False, quick=True)
+    monkeypatch.setattr(bench, "quick_plan", lambda: tiny)
+    old = _report(("features", None, 1, 1.0), ("corpus", None, 1, 1.0))
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    assert bench.cli_bench(tmp_path / "b.json", quick=True, compare=tmp_path / "old.json") == 0
+    written = json.loads((tmp_path / "b.json").read_text())
+    assert [r["name"] for r in written["records"]] == ["features", "corpus"]
+    out = capsys.readouterr().out
+    assert "new/old" in out and "features" in out
