@@ -28,6 +28,13 @@ capability), the load average, and the measured float32 matrix-multiply peak
 (``matmul_peak``), against which the VAE step's achieved GFLOP/s (FLOPs counted with
 ``torch.utils.flop_counter.FlopCounterMode``, forward + backward) is reported.
 ``compare_reports`` gives per-record ratios new/old (< 1 is faster).
+
+Paper-size VAE records also time the opt-in bf16 autocast variant
+(``models.benchmark.precision_context("bf16")``: bf16 matmuls, float32 weights and
+element-wise maths; it changes numerics and is never the default) as ``bf16_seconds``.
+All variants of one unit of work are called in turn (fn, baseline, bf16, fn, ...) so that
+their ratios see the same load; ``cpu_seconds`` (process CPU time) is recorded beside the
+wall time because on a shared machine it moves much less.
 """
 
 from __future__ import annotations
@@ -91,22 +98,28 @@ def time_calls(fn: Callable[[], object], repeats: int = 3, warmup: int = 1) -> T
     return times
 
 
-def time_interleaved(fn: Callable[[], object], base: Callable[[], object], repeats: int = 3,
-                     warmup: int = 1) -> tuple[Times, Times]:
-    """Times of ``fn`` and of its baseline ``base``, called alternately (fn, base, fn, base...).
+def time_alternating(fns: list[Callable[[], object]], repeats: int = 3, warmup: int = 1) -> list[Times]:
+    """Times of several variants of one unit of work, called in turn (a, b, c, a, b, c...).
 
-    Alternating puts both under the same load drift on a shared machine, so their ratio is
-    fairer than that of two back-to-back series.
+    Alternating puts every variant under the same load drift on a shared machine, so their
+    ratios are fairer than those of back-to-back series.
     """
     if repeats < 1 or warmup < 0:
         raise T2MLabError(f"repeats must be >= 1 and warmup >= 0, got {repeats} and {warmup}; fix the bench settings.")
     for _ in range(warmup):
-        fn()
-        base()
-    a, b = Times(), Times()
+        for f in fns:
+            f()
+    out = [Times() for _ in fns]
     for _ in range(repeats):
-        a.call(fn)
-        b.call(base)
+        for f, times in zip(fns, out):
+            times.call(f)
+    return out
+
+
+def time_interleaved(fn: Callable[[], object], base: Callable[[], object], repeats: int = 3,
+                     warmup: int = 1) -> tuple[Times, Times]:
+    """``time_alternating([fn, base])``: a unit of work and its baseline, called in turn."""
+    a, b = time_alternating([fn, base], repeats, warmup)
     return a, b
 
 
@@ -152,7 +165,8 @@ def gflops(flops: float, seconds: float) -> float:
 def matmul_peak(n: int = 2048, repeats: int = 5, dtype: torch.dtype = torch.float32) -> dict:
     """The machine's measured matrix-multiply rate: best of ``repeats`` (n, n) @ (n, n) products.
 
-    Uses the current ``torch.get_num_threads()`` threads; the best time is the least disturbed.
+    Uses the current ``torch.get_num_threads()`` threads; the best time is the least disturbed
+    (``run_bench`` measures it at the start and at the end and keeps the better).
     """
     g = torch.Generator().manual_seed(0)
     a = torch.randn(n, n, generator=g).to(dtype)
@@ -161,7 +175,9 @@ def matmul_peak(n: int = 2048, repeats: int = 5, dtype: torch.dtype = torch.floa
     times = time_calls(lambda: torch.mm(a, b, out=out), repeats=repeats, warmup=1)
     best = min(times)
     return {"n": n, "dtype": str(dtype).replace("torch.", ""), "seconds": best,
-            "gflops": gflops(matmul_flops(n, n, n), best), "threads": torch.get_num_threads()}
+            "gflops": gflops(matmul_flops(n, n, n), best), "threads": torch.get_num_threads(),
+            # per CPU-second of all threads: the per-core rate, much less disturbed by load
+            "gflops_per_cpu_second": gflops(matmul_flops(n, n, n), max(min(times.cpu), 1e-9))}
 
 
 def count_flops(fn: Callable[[], object]) -> int:
@@ -186,6 +202,16 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def _cpu_flags() -> set[str]:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("flags"):
+                return set(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return set()
+
+
 def machine() -> dict:
     """Cores, threads, torch build and current load of this machine (``provenance.machine_info`` +)."""
     from t2mlab.provenance import machine_info
@@ -205,6 +231,7 @@ def machine() -> dict:
         "openmp": torch.backends.openmp.is_available(),
         "cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "load_average": load,
+        "bf16_units": sorted(_cpu_flags() & {"avx512_bf16", "amx_bf16", "amx_tile"}),
     })
     return info
 
@@ -300,41 +327,63 @@ def length_step(cfg, batch_size: int = BATCH, seed: int = 0) -> Callable[[], Non
     return step
 
 
-def bench_train_vae(cfg, name: str, repeats: int, warmup: int, baseline: bool, flops: bool,
-                    peak: dict | None) -> dict:
+_PLAIN = "plain_loop (official per-step formulation), interleaved"
+
+
+def _vae_variants(cfg, batch: int, which: int, baseline: bool, bf16: bool):
+    """The float32 unit of work (``which`` 0 = train step, 1 = generate) and its variants."""
     from t2mlab.models.benchmark import vae_step_functions
 
-    step, _ = vae_step_functions(cfg, BATCH, SNIPPETS, CAPTION_LEN)
+    fns = {"float32": vae_step_functions(cfg, batch, SNIPPETS, CAPTION_LEN)[which]}
     if baseline:
-        plain, _ = vae_step_functions(cfg, BATCH, SNIPPETS, CAPTION_LEN, plain=True)
-        times, base = time_interleaved(step, plain, repeats, warmup)
-    else:
-        times = time_calls(step, repeats=repeats, warmup=warmup)
-    rec = _record("train_vae", name, BATCH, times, snippets=SNIPPETS, teacher_force=False)
-    if baseline:
-        _with_baseline(rec, base, "plain_loop (official per-step formulation), interleaved")
+        fns["plain"] = vae_step_functions(cfg, batch, SNIPPETS, CAPTION_LEN, plain=True)[which]
+    if bf16:
+        fns["bf16"] = vae_step_functions(cfg, batch, SNIPPETS, CAPTION_LEN, precision="bf16")[which]
+    return fns
+
+
+def _add_variants(rec: dict, times: dict) -> dict:
+    if "plain" in times:
+        _with_baseline(rec, times["plain"], _PLAIN)
+    if "bf16" in times:
+        t = times["bf16"]
+        rec["bf16_seconds"] = float(statistics.median(t))
+        rec["bf16_speedup"] = rec["seconds"] / rec["bf16_seconds"]  # over float32, same run
+        if t.cpu and rec.get("cpu_seconds"):
+            rec["bf16_cpu_seconds"] = float(statistics.median(t.cpu))
+            rec["bf16_cpu_speedup"] = rec["cpu_seconds"] / rec["bf16_cpu_seconds"]
+        if "baseline_seconds" in rec:
+            rec["bf16_speedup_vs_baseline"] = rec["baseline_seconds"] / rec["bf16_seconds"]
+        if "official_seconds" in rec:
+            rec["bf16_speedup_vs_official"] = rec["official_seconds"] / rec["bf16_seconds"]
+    return rec
+
+
+def bench_train_vae(cfg, name: str, repeats: int, warmup: int, baseline: bool, flops: bool,
+                    peak: dict | None, bf16: bool = False) -> dict:
+    """One VAE training step (float32), with the plain-loop baseline and the opt-in bf16 variant."""
+    fns = _vae_variants(cfg, BATCH, 0, baseline, bf16)
+    times = dict(zip(fns, time_alternating(list(fns.values()), repeats, warmup)))
+    rec = _record("train_vae", name, BATCH, times["float32"], snippets=SNIPPETS, teacher_force=False)
+    _add_variants(rec, times)
     if flops:
-        rec["flops"] = count_flops(step)
+        rec["flops"] = count_flops(fns["float32"])
         rec["gflops"] = gflops(rec["flops"], rec["min_seconds"])
+        rec["gflops_per_cpu_second"] = gflops(rec["flops"], max(min(times["float32"].cpu), 1e-9))
         if peak:
             rec["fraction_of_peak"] = rec["gflops"] / peak["gflops"]
+            rec["cpu_fraction_of_peak"] = rec["gflops_per_cpu_second"] / peak["gflops_per_cpu_second"]
     return rec
 
 
-def bench_generate(cfg, name: str, batch: int, repeats: int, warmup: int, baseline: bool) -> dict:
-    from t2mlab.models.benchmark import vae_step_functions
-
-    _, gen = vae_step_functions(cfg, batch, SNIPPETS, CAPTION_LEN)
-    if baseline:
-        _, plain = vae_step_functions(cfg, batch, SNIPPETS, CAPTION_LEN, plain=True)
-        times, base = time_interleaved(gen, plain, repeats, warmup)
-    else:
-        times = time_calls(gen, repeats=repeats, warmup=warmup)
-    rec = _record("generate", name, batch, times, snippets=SNIPPETS,
+def bench_generate(cfg, name: str, batch: int, repeats: int, warmup: int, baseline: bool,
+                   bf16: bool = False) -> dict:
+    """One generated batch (text encoder, VAE loop from the prior, decoder; inference mode)."""
+    fns = _vae_variants(cfg, batch, 1, baseline, bf16)
+    times = dict(zip(fns, time_alternating(list(fns.values()), repeats, warmup)))
+    rec = _record("generate", name, batch, times["float32"], snippets=SNIPPETS,
                   includes="text encoder, VAE loop from the prior, movement decoder; inference mode")
-    if baseline:
-        _with_baseline(rec, base, "plain_loop (official per-step formulation), interleaved")
-    return rec
+    return _add_variants(rec, times)
 
 
 def _untrained_generator_and_evaluator(cfg, folder):
@@ -366,7 +415,8 @@ def _untrained_generator_and_evaluator(cfg, folder):
     return gen, ev
 
 
-def bench_evaluate(motions: int | None, repeats: int, mm_num_samples: int = 100, mm_num_repeats: int = 30) -> dict:
+def bench_evaluate(motions: int | None, repeats: int, mm_num_samples: int = 100, mm_num_repeats: int = 30,
+                   diversity_times: int = 300) -> dict:
     """One replication of the protocol at lab size on the embedded corpus (``motions`` base motions).
 
     The seconds are the protocol's own per-replication time (ground-truth passes, generation
@@ -386,14 +436,14 @@ def bench_evaluate(motions: int | None, repeats: int, mm_num_samples: int = 100,
     gen, ev = _untrained_generator_and_evaluator(cfg, folder)
     times, info = [], {}
     for r in range(repeats + 1):  # the first is the warm-up
-        res = evaluate(gen, folder, ev, replications=1, seed=r, progress=False,
-                       mm_num_samples=mm_num_samples, mm_num_repeats=mm_num_repeats)
+        res = evaluate(gen, folder, ev, replications=1, seed=r, progress=False, mm_num_samples=mm_num_samples,
+                       mm_num_repeats=mm_num_repeats, diversity_times=diversity_times)
         if r > 0:
             times.append(float(res.replications[0]["seconds"]))
         info = res.provenance["protocol"]
     return _record("evaluate", "lab", info.get("batch_size", 32), times, corpus_motions=motions,
                    test_items=info.get("test_items"), mm_num_samples=mm_num_samples,
-                   mm_num_repeats=mm_num_repeats, corpus_ready_seconds=corpus_s,
+                   mm_num_repeats=mm_num_repeats, diversity_times=diversity_times, corpus_ready_seconds=corpus_s,
                    note="untrained lab-size weights; estimated lengths; one process")
 
 
@@ -437,16 +487,18 @@ class BenchPlan:
     cheap_repeats: int = 20  # features, corpus, render frames
     baselines: bool = True
     flops: bool = True
+    bf16: bool = True  # the opt-in bf16 variant of the paper-size VAE records
+    threads: int | None = None  # torch.set_num_threads for the run; None = leave as is
     eval_motions: int | None = None  # None = the default embedded corpus (3000 motions)
     eval_repeats: int = 2
-    eval_mm: tuple[int, int] = (100, 30)
+    eval_mm: tuple[int, int, int] = (100, 30, 300)  # mm_num_samples, mm_num_repeats, diversity_times
     quick: bool = False
 
 
 def quick_plan() -> BenchPlan:
     """About 2 minutes on an idle 2-core CPU: fewer repeats, a 400-motion corpus for evaluate."""
     return BenchPlan(repeats=3, warmup=1, heavy_repeats=2, cheap_repeats=7, eval_motions=400, eval_repeats=1,
-                     eval_mm=(30, 10), quick=True)
+                     eval_mm=(30, 12, 60), quick=True)
 
 
 def full_plan() -> BenchPlan:
@@ -465,6 +517,10 @@ def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | Non
     if bad:
         raise T2MLabError(f"unknown presets {bad} in the bench plan; choose from {', '.join(PRESETS)}.")
     say = log or (lambda _msg: None)
+    if plan.threads is not None:
+        if plan.threads < 1:
+            raise T2MLabError(f"threads must be at least 1, got {plan.threads}; pass --threads 1 or more.")
+        torch.set_num_threads(int(plan.threads))
     t_start = time.perf_counter()
     info = machine()
     peak = matmul_peak(repeats=3 if plan.quick else 5)
@@ -492,17 +548,25 @@ def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | Non
         if "train_length" in plan.names:
             add(_record("train_length", name, BATCH, time_calls(length_step(cfg), rr, w), caption_len=CAPTION_LEN))
         if "train_vae" in plan.names:
-            add(bench_train_vae(cfg, name, rr, w, plan.baselines, plan.flops, peak))
+            add(bench_train_vae(cfg, name, rr, w, plan.baselines, plan.flops, peak, plan.bf16 and heavy))
     if "generate" in plan.names:
         for name in plan.generate_presets:
             cfg = preset(name)
             for b in plan.generate_batches:
                 rr = plan.heavy_repeats if (name == "paper" and b > 1) else r
-                add(bench_generate(cfg, name, b, rr, w, plan.baselines))
+                add(bench_generate(cfg, name, b, rr, w, plan.baselines, plan.bf16 and name == "paper"))
     if "evaluate" in plan.names:
         add(bench_evaluate(plan.eval_motions, plan.eval_repeats, *plan.eval_mm))
     if "render" in plan.names:
         add(bench_render(plan.cheap_repeats, w + 1))
+    # the peak again at the end: on a shared machine the better of the two is the less disturbed
+    again = matmul_peak(repeats=3 if plan.quick else 5)
+    for key in ("gflops", "gflops_per_cpu_second"):
+        peak[key] = max(peak[key], again[key])
+    for rec in records:
+        if "gflops" in rec:
+            rec["fraction_of_peak"] = rec["gflops"] / peak["gflops"]
+            rec["cpu_fraction_of_peak"] = rec["gflops_per_cpu_second"] / peak["gflops_per_cpu_second"]
     try:
         info["load_average_end"] = list(os.getloadavg())
     except OSError:
@@ -533,8 +597,13 @@ def format_record(rec: dict) -> str:
     if "official_seconds" in rec:
         parts.append(f"vs quoted official {_fmt_s(rec['official_seconds'])}: x{rec['speedup_vs_official']:.2f}")
     if "gflops" in rec:
-        frac = f", {100 * rec['fraction_of_peak']:.1f}% of peak" if "fraction_of_peak" in rec else ""
-        parts.append(f"{rec['gflops']:.1f} GFLOP/s{frac}")
+        frac = f", {100 * rec['fraction_of_peak']:.0f}% of peak" if "fraction_of_peak" in rec else ""
+        if "cpu_fraction_of_peak" in rec:
+            frac += f"; {100 * rec['cpu_fraction_of_peak']:.0f}% per CPU-second"
+        parts.append(f"{rec['flops'] / 1e9:.0f} GFLOP at {rec['gflops']:.1f} GFLOP/s{frac}")
+    if "bf16_seconds" in rec:
+        vs = f", x{rec['bf16_speedup_vs_official']:.2f} vs official" if "bf16_speedup_vs_official" in rec else ""
+        parts.append(f"[opt-in bf16 {_fmt_s(rec['bf16_seconds'])}: x{rec['bf16_speedup']:.2f} over float32{vs}]")
     if rec.get("renderer"):
         parts.append(rec["renderer"])
     return "  ".join(parts)
@@ -548,7 +617,8 @@ def format_table(report: dict) -> str:
             f"{m.get('torch_threads', '?')} threads, torch {m.get('torch', '?')} "
             f"(MKL {m.get('mkl')}, oneDNN {m.get('onednn')}, {m.get('cpu_capability')}), "
             f"load {m.get('load_average')}",
-            f"matmul peak {peak.get('gflops', float('nan')):.1f} GFLOP/s float32",
+            f"matmul peak {peak.get('gflops', float('nan')):.1f} GFLOP/s float32 wall "
+            f"({peak.get('gflops_per_cpu_second', float('nan')):.1f} per CPU-second)",
             f"{'record':<18}{'preset':<7}{'B':>4}  {'median':>11}"]
     return "\n".join(head + [format_record(r) for r in report["records"]])
 
@@ -598,17 +668,23 @@ def load_report(path) -> dict:
     return report
 
 
-def cli_bench(out, quick: bool = False, compare=None) -> int:
-    """``python -m t2mlab bench [--quick] --out BENCH.json [--compare OLD.json]``.
+def cli_bench(out, quick: bool = False, compare=None, threads: int | None = None) -> int:
+    """``python -m t2mlab bench [--quick] --out BENCH.json [--compare OLD.json] [--threads N]``.
 
     Prints the table (and the comparison with ``compare``), writes ``out`` atomically.
+    ``threads`` sets ``torch.set_num_threads`` for the run (default: torch's own choice).
     """
     if out is None or str(out) == "":
         raise T2MLabError("bench needs --out BENCH.json to write the records to")
     if not str(out).endswith(".json"):
         raise T2MLabError(f"--out must name a .json file, got {out}")
     old = load_report(compare) if compare is not None else None  # fail before the long run
-    report = run_bench(quick_plan() if quick else full_plan())
+    plan = quick_plan() if quick else full_plan()
+    if threads is not None:
+        from dataclasses import replace
+
+        plan = replace(plan, threads=int(threads))
+    report = run_bench(plan)
     from t2mlab.io import write_json
 
     write_json(out, report)
@@ -623,5 +699,5 @@ def cli_bench(out, quick: bool = False, compare=None) -> int:
 
 
 __all__ = ["NAMES", "OFFICIAL_SECONDS", "BenchPlan", "quick_plan", "full_plan", "run_bench", "time_calls",
-           "Times", "time_interleaved", "matmul_flops", "gflops", "matmul_peak", "count_flops", "machine", "compare_reports",
+           "Times", "time_alternating", "time_interleaved", "matmul_flops", "gflops", "matmul_peak", "count_flops", "machine", "compare_reports",
            "format_table", "format_comparison", "load_report", "cli_bench", "autoencoder_step", "length_step"]

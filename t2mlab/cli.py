@@ -51,6 +51,51 @@ def _cmd_joints(args) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- the model
+def _cmd_train(args) -> int:
+    from t2mlab.train.runner import cli_train
+
+    return cli_train(args.data, args.out, args.preset, args.stage, args.set, progress=not args.no_progress)
+
+
+def _cmd_generate(args) -> int:
+    from t2mlab.generate import cli_generate
+
+    return cli_generate(args.run, args.text, n=args.n, length=args.length, out=args.out, seed=args.seed,
+                        renderer=args.renderer)
+
+
+def _cmd_evaluate(args) -> int:
+    from t2mlab.eval.protocol import cli_evaluate
+
+    return cli_evaluate(args.run, args.data, replications=args.replications, out=args.out,
+                        length_protocol=args.length_protocol, seed=args.seed, evaluator=args.evaluator,
+                        progress=not args.no_progress)
+
+
+def _cmd_ablate(args) -> int:
+    from t2mlab.ablation.runner import cli_ablate_args
+
+    return cli_ablate_args(args)
+
+
+def _cmd_bench(args) -> int:
+    from t2mlab.bench import cli_bench
+
+    return cli_bench(args.out, quick=args.quick, compare=args.compare, threads=args.threads)
+
+
+def _cmd_demo(args) -> int:
+    from t2mlab.ablation.runner import cli_ablate
+
+    spec = Path(__file__).resolve().parents[1] / "ablations" / "quick.toml"
+    if not spec.is_file():
+        raise T2MLabError(f"the demo spec {spec} is missing; run `make demo` from a t2mlab checkout.")
+    print(f"t2mlab demo: the quick ablation grid ({spec.name}) on the embedded corpus -- "
+          "trains every Table 4 variant, evaluates them, writes tables and plots")
+    return cli_ablate(spec, None, "local", progress=not args.no_progress)
+
+
 # --------------------------------------------------------------------------- pictures
 def _cmd_render(args) -> int:
     from t2mlab.viz.render3d import cli_render
@@ -96,6 +141,56 @@ def build_parser() -> argparse.ArgumentParser:
     joints.add_argument("--out", required=True, type=Path, help="output .npy of joint positions")
     joints.add_argument("--skeleton", default="t2m", choices=["t2m", "kit"])
     joints.set_defaults(handler=_cmd_joints)
+
+    train = sub.add_parser("train", help="train all stages (or one) of a T2M run")
+    train.add_argument("--data", required=True, type=Path, help="dataset folder in the HumanML3D layout")
+    train.add_argument("--out", required=True, type=Path, help="run folder (created; an interrupted run resumes)")
+    train.add_argument("--preset", default="lab", choices=["smoke", "lab", "paper"])
+    train.add_argument("--stage", default=None, choices=["autoencoder", "length", "vae", "all"],
+                       help="train only this stage (default: all)")
+    train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="dotted config override, e.g. --set vae.attention=false (repeatable)")
+    train.add_argument("--no-progress", action="store_true", help="log lines instead of progress bars")
+    train.set_defaults(handler=_cmd_train)
+
+    gen = sub.add_parser("generate", help="generate motions from free text with a trained run")
+    gen.add_argument("run", type=Path, help="a run folder made by `train`")
+    gen.add_argument("text", help='the caption, e.g. "a person walks forward and waves"')
+    gen.add_argument("-n", type=int, default=3, help="how many motions (default 3)")
+    gen.add_argument("--length", default=None, help="frames (40-196; rounded down to a multiple of 4); default: sampled by text2length")
+    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--out", required=True, type=Path, help="OUT.npy, or OUT.png/.gif/.mp4 (arrays saved beside it)")
+    gen.add_argument("--renderer", default="raster", choices=["pyvista", "raster"])
+    gen.set_defaults(handler=_cmd_generate)
+
+    ev = sub.add_parser("evaluate", help="the paper's evaluation protocol with replications and 95%% intervals")
+    ev.add_argument("run", type=Path, help="a run folder made by `train`")
+    ev.add_argument("--data", required=True, type=Path, help="dataset folder (its test split is used)")
+    ev.add_argument("--replications", type=int, default=20)
+    ev.add_argument("--out", required=True, type=Path, help="RESULTS.json")
+    ev.add_argument("--length-protocol", default=None, choices=["estimated", "real"],
+                    help="text2length samples (the paper's 'Ours') or ground-truth lengths; default: the run's config")
+    ev.add_argument("--evaluator", default=None, help="an evaluator cache folder or the official text_mot_match finest.tar")
+    ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--no-progress", action="store_true")
+    ev.set_defaults(handler=_cmd_evaluate)
+
+    ablate = sub.add_parser("ablate", help="run (or resume) an ablation grid and write Table 4")
+    from t2mlab.ablation.runner import add_cli_arguments
+
+    add_cli_arguments(ablate)
+    ablate.set_defaults(handler=_cmd_ablate)
+
+    bench = sub.add_parser("bench", help="measure the speed of every stage against same-run baselines")
+    bench.add_argument("--quick", action="store_true", help="fewer sizes and repeats (about two minutes)")
+    bench.add_argument("--out", required=True, type=Path, help="BENCH.json")
+    bench.add_argument("--compare", type=Path, default=None, help="an earlier BENCH.json: print ratios against it")
+    bench.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    bench.set_defaults(handler=_cmd_bench)
+
+    demo = sub.add_parser("demo", help="the main job on the embedded data (`make demo`): the quick ablation grid")
+    demo.add_argument("--no-progress", action="store_true")
+    demo.set_defaults(handler=_cmd_demo)
 
     render = sub.add_parser("render", help="render a motion to PNG/GIF/MP4 (or export BVH)")
     render.add_argument("motion", type=Path, help=".npy of joints (T, 22, 3) or de-normalised features (T, 263)")

@@ -200,12 +200,12 @@ def _preset_overrides(name: str) -> list[str]:
             "vae.max_sub_epoch=3", "vae.patience=1",
             "evaluator.text_hidden=128", "evaluator.motion_hidden=256", "evaluator.coemb=128",
             "evaluator.epochs=30",
-            # budgets measured on the default corpus (1 CPU thread, idle-machine CPU time per
-            # step: autoencoder 0.055 s, length 0.048 s, VAE 0.075 + 0.011 L s at L snippets):
-            # about 10 minutes in all, and the curriculum reaches L = 48 (the corpus has no
-            # motion of 196 frames, so L = 49 is empty): 38 lengths x 30 + 15 <= 1200 steps
+            # budgets measured on the default corpus with 1 CPU thread (process CPU time per
+            # step: autoencoder 0.059 s, length 0.054 s, VAE 0.46 s averaged over L = 10..48):
+            # about 10 CPU-minutes for all stages, and the curriculum reaches L = 48 (the corpus
+            # has no motion of 196 frames, so L = 49 is empty): 38 lengths x 25 + 15 <= 1000
             "train.autoencoder_max_steps=1000", "train.length_max_steps=600",
-            "train.vae_max_steps_per_stage=30", "train.vae_max_steps=1200",
+            "train.vae_max_steps_per_stage=25", "train.vae_max_steps=1000",
             "train.evaluator_max_steps=800",
         ]
     if name == "smoke":

@@ -151,7 +151,6 @@ def test_kill_9_then_rerun_finishes_only_unfinished_cells_with_the_same_numbers(
 
     finished = {f.name: f.stat().st_mtime_ns for f in (out / "cells").glob("*.json")}
     assert 2 <= len(finished) < len(VARIANTS) + 1
-    assert not list((out / "cells").glob(".*.tmp")) or True  # a torn temp file may remain; it never counts
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("T2MLAB_CACHE", str(clean["root"] / "cache"))
         spec = clean["spec"]
@@ -166,3 +165,25 @@ def test_kill_9_then_rerun_finishes_only_unfinished_cells_with_the_same_numbers(
         records, _ = collect_records(make_plan(spec, out=out, work=work))
         clean_records, _ = collect_records(make_plan(spec, out=clean["out"], work=clean["work"]))
     assert _values(records) == _values(clean_records)
+
+
+def test_several_training_seeds_reuse_the_stored_stages_and_switch_to_the_hierarchical_model(clean, tmp_path):
+    spec = dataclasses.replace(clean["spec"], variants=tuple(v for v in clean["spec"].variants
+                                                            if v.name in ("full", "real_length")),
+                               training_seeds=(0, 1), replications=2)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("T2MLAB_CACHE", str(clean["root"] / "cache"))
+        outcome = run_ablation(spec, out=tmp_path / "out", work=clean["work"], workers=1, threads=1, progress=False)
+    assert not outcome.failed
+    # seed 0's stages come from the first grid's store; only seed 1 trains (autoencoder, length, one VAE)
+    assert sorted(k.split("-")[0] for k in outcome.ran if not k.startswith("cell:")) == ["autoencoder", "length", "vae"]
+    assert sum(k.startswith("cell:") for k in outcome.ran) == 4
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert {r["covers"] for r in summary if r["variant"] != GT_NAME} == {"both"}
+    assert "training seeds and their replications" in (tmp_path / "out" / "table.md").read_text()
+    bayes = json.loads((tmp_path / "out" / "bayes.json").read_text())["comparisons"]
+    fitted = [c for c in bayes if "error" not in c]
+    assert fitted and all(c["model"].startswith("B") and c["n_seeds"] == {"variant": 2, "reference": 2}
+                          for c in fitted)
+    prov = json.loads((tmp_path / "out" / "provenance.json").read_text())
+    assert prov["real_rows_identical_across_cells"]  # common random numbers: one real-motions row

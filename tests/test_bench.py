@@ -12,13 +12,16 @@ from t2mlab.errors import T2MLabError
 
 TINY = bench.BenchPlan(names=("features", "corpus", "train_autoencoder", "train_length", "train_vae"),
                        presets=("smoke",), repeats=1, warmup=0, heavy_repeats=1, cheap_repeats=2,
-                       baselines=True, flops=True, quick=True)
+                       baselines=True, flops=True, threads=1, quick=True)
 
 
 @pytest.fixture(scope="module")
 def tiny_report():
-    torch.set_num_threads(1)
-    return bench.run_bench(TINY, log=None)
+    threads = torch.get_num_threads()
+    try:
+        return bench.run_bench(TINY, log=None)
+    finally:
+        torch.set_num_threads(threads)
 
 
 def test_tiny_run_has_one_record_per_requested_unit_with_the_schema_fields(tiny_report):
@@ -117,3 +120,51 @@ def test_cli_writes_the_report_and_prints_the_comparison(tmp_path, monkeypatch, 
     assert [r["name"] for r in written["records"]] == ["features", "corpus"]
     out = capsys.readouterr().out
     assert "new/old" in out and "features" in out
+
+
+def test_variants_are_timed_in_turn_so_they_share_the_load():
+    calls = []
+    a, b, c = (lambda: calls.append("a")), (lambda: calls.append("b")), (lambda: calls.append("c"))
+    ta, tb, tc = bench.time_alternating([a, b, c], repeats=2, warmup=1)
+    assert calls == ["a", "b", "c"] * 3
+    assert len(ta) == len(tb) == len(tc) == 2 and len(ta.cpu) == 2
+
+
+def test_bf16_precision_is_opt_in_and_unknown_precisions_are_refused():
+    from t2mlab.models.benchmark import precision_context
+
+    with precision_context("float32"):
+        assert not torch.is_autocast_enabled("cpu")
+    with precision_context("bf16"):
+        assert torch.is_autocast_enabled("cpu") and torch.get_autocast_dtype("cpu") == torch.bfloat16
+    with pytest.raises(T2MLabError, match="precision"):
+        precision_context("fp8")
+
+
+def test_bf16_vae_pass_stays_close_to_float32_and_returns_float32_gradients():
+    from t2mlab.config import preset
+    from t2mlab.models import build_temporal_vae
+    from t2mlab.models.benchmark import precision_context
+
+    cfg = preset("lab")
+    torch.manual_seed(0)
+    vae = build_temporal_vae(cfg)
+    g = torch.Generator().manual_seed(1)
+    B, S, L = 4, 6, 9
+    we, pos = torch.randn(B, L, 300, generator=g), torch.zeros(B, L, 15)
+    pos[..., 0] = 1
+    cap, ml = torch.tensor([9, 5, 7, 9]), torch.full((B,), 4 * S)
+    codes = torch.randn(B, S, cfg.autoencoder.latent, generator=g)
+    out = {}
+    for prec in ("float32", "bf16"):
+        vae.zero_grad()
+        with precision_context(prec):
+            o = vae(we, pos, cap, codes, ml, False, generator=torch.Generator().manual_seed(2))
+            loss = (o.codes.float() - codes).square().mean() + o.mu_pri.float().square().mean()
+        loss.backward()
+        grads = [p.grad for p in vae.parameters() if p.grad is not None]
+        assert all(gr.dtype == torch.float32 for gr in grads)
+        out[prec] = (float(loss.detach()), torch.cat([gr.flatten() for gr in grads]))
+    assert out["bf16"][0] == pytest.approx(out["float32"][0], rel=2e-2)
+    g32, g16 = out["float32"][1], out["bf16"][1]
+    assert float((g16 - g32).norm() / g32.norm()) < 5e-2

@@ -144,6 +144,31 @@ def test_generated_motions_are_zero_past_their_length(setup):
         assert np.all(motion[b, n:] == 0) and np.any(motion[b, :n] != 0)
 
 
+def test_batched_decoding_equals_decoding_each_item_alone(setup, monkeypatch):
+    import types
+
+    import torch
+
+    gen = P.MotionGenerator.from_run(setup["run"])
+    C = gen.cfg.autoencoder.latent
+    codes = torch.randn(4, 49, C, generator=torch.Generator().manual_seed(0))  # fixed "generated" codes
+
+    def fake_generate(word_emb, pos_onehot, cap_len, m_lens, generator=None):
+        S = int(torch.as_tensor(m_lens).max()) // 4
+        rows = [int(b) for b in word_emb[:, 0, 0]]  # the row number travels in the first feature
+        return types.SimpleNamespace(codes=codes[rows, :S])
+
+    monkeypatch.setattr(gen.vae, "generate", fake_generate)
+    E, Pd = gen.cfg.text.word_dim, gen.cfg.text.pos_dim
+    word_emb = torch.zeros(4, 22, E)
+    word_emb[:, 0, 0] = torch.arange(4.0)
+    m_len = np.array([196, 40, 120, 64])
+    args = (word_emb, torch.zeros(4, 22, Pd), torch.full((4,), 5))
+    batch = gen.generate(*args, m_len, None)
+    alone = np.concatenate([gen.generate(*(a[b:b + 1] for a in args), m_len[b:b + 1], None) for b in range(4)])
+    np.testing.assert_array_equal(batch, alone)
+
+
 def test_bad_protocol_arguments_are_clear_errors(setup):
     with pytest.raises(T2MLabError, match="length_protocol"):
         P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=1, length_protocol="oracle", **SMALL)

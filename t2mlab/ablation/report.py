@@ -38,9 +38,6 @@ from t2mlab.errors import T2MLabError
 from t2mlab.eval.protocol import DIRECTION, GT_NAME, LABELS, METRICS
 from t2mlab.io import atomic_path, read_json, write_json
 
-PROVENANCE_KEYS = ("config_hash", "data_fingerprint", "evaluator_checksum", "code_revision")
-
-
 def _write_text(path: Path, text: str) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
@@ -304,4 +301,4 @@ def write_report(plan, *, progress: bool = False) -> dict:
             "paper": paper_rows, "figures": [n for n, _ in figures], "records": len(records)}
 
 
-__all__ = ["write_report", "collect_records", "bayes_comparisons", "length_distributions", "PROVENANCE_KEYS"]
+__all__ = ["write_report", "collect_records", "bayes_comparisons", "length_distributions"]

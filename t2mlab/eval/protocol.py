@@ -28,7 +28,7 @@ Deliberate differences, none of which changes what is measured:
   composition only matters through attention over padded words: with ``vae.attention_mask``
   on (t2mlab's default) padded words get zero weight; with it off (the official model) the
   batches are grouped by caption length, so every item sees exactly the words it would see
-  alone. Past an item's own length, its snippet codes are zeroed before decoding, as if it
+  alone. The decoder runs once per distinct length on exactly that item's codes, as if it
   had been decoded alone. Items are batched by length to save steps.
 - Embeddings are computed for the whole pass at once (per-item results do not depend on the
   batch: the encoders pack their inputs) and cut into shuffled pools afterwards, which is
@@ -156,8 +156,10 @@ class MotionGenerator:
         """Motions for encoded captions and lengths, normalised, zero-padded to 196 frames.
 
         One batch: the caller groups items (by caption length when the attention has no
-        padding mask). Frames past each item's length are zero, and its codes past its own
-        length are zeroed before decoding, as if decoded alone.
+        padding mask). Frames past each item's length are zero. The decoder runs once per
+        distinct length on exactly that many codes, as when an item is decoded alone (its
+        transposed convolutions would otherwise see the codes generated past the item's end
+        at its last frames).
 
         Shapes: word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,), m_lens (B,) frames
         -> (B, T, D) with T = data.max_motion_length.
@@ -171,14 +173,14 @@ class MotionGenerator:
                                     torch.as_tensor(cap_len), torch.from_numpy(m_lens), generator=generator)
             codes = out.codes  # (B, S, C); with w/o SnC the "codes" are frames (B, T', D)
             unit = self.vae.unit
-            steps = torch.from_numpy(m_lens // unit).to(codes.device)  # (B,)
-            valid = torch.arange(codes.shape[1], device=codes.device)[None, :] < steps[:, None]  # (B, S)
-            codes = codes * valid[..., None]  # as if each item ran alone: no code past its length
-            frames = self.decoder(codes) if self.decoder is not None else codes  # (B, unit * S, D)
-            frames = frames.float().cpu().numpy()
-        motion = np.zeros((frames.shape[0], T, frames.shape[2]), dtype=np.float32)  # (B, T, D)
-        for b, n in enumerate(np.minimum((m_lens // unit) * unit, T)):
-            motion[b, :n] = frames[b, :n]  # official: generated frames, then zero padding to 196
+            steps = m_lens // unit  # (B,)
+            motion = np.zeros((codes.shape[0], T, d.dim_pose), dtype=np.float32)  # (B, T, D)
+            for s in np.unique(steps):
+                rows = np.nonzero(steps == s)[0]
+                own = codes[torch.from_numpy(rows).to(codes.device), :s]  # (b, s, C): only its own steps
+                frames = self.decoder(own) if self.decoder is not None else own  # (b, unit * s, D)
+                n = min(int(s) * unit, T)
+                motion[rows, :n] = frames[:, :n].float().cpu().numpy()  # official: then zero padding to 196
         return motion
 
 
@@ -491,8 +493,9 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     cached under ``cache_root``). ``length_protocol``: ``"estimated"`` (text2length, the
     paper's "Ours"), ``"real"`` (ground-truth lengths) or None for each run's
     ``generate.length_estimator`` setting. The defaults are the official constants.
-    ``workers`` > 1 runs replications in that many processes (same results, about
-    ``workers`` times faster on as many cores).
+    ``workers`` > 1 runs replications in that many spawned processes (same results, about
+    ``workers`` times faster on as many cores; ``python -m t2mlab`` and notebooks are fine,
+    a plain script must call this under ``if __name__ == "__main__":``, as always with spawn).
     """
     gens = [] if run_or_generator is None else _as_generators(run_or_generator)
     if not gens and run_or_generator is not None:

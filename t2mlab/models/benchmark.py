@@ -12,6 +12,7 @@ work as callables, for ``t2mlab.bench`` (medians, FLOP counts, same-run baseline
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import torch
@@ -20,20 +21,42 @@ from t2mlab.models import (build_movement_autoencoder, build_temporal_vae, drop_
                            start_code, vae_losses)
 
 OFFICIAL_SECONDS = {"train_step": 4.2, "generate_batch": 0.97}
+PRECISIONS = ("float32", "bf16")
+
+
+def precision_context(precision: str = "float32"):
+    """The autocast region of an opt-in precision: ``"float32"`` (default, exact) or ``"bf16"``.
+
+    ``"bf16"`` runs the matmuls of the forward pass (and, through autocast's recorded casts
+    and ``deferred.py``, of the backward pass) in bfloat16 with float32 accumulation, while
+    element-wise maths (gates, LayerNorm, losses) and the weights stay float32. It CHANGES
+    NUMERICS (about 3 significant digits per product) and is never the default; it pays off
+    on CPUs with bf16 matrix units (AMX, AVX512-BF16).
+    """
+    if precision == "float32":
+        return contextlib.nullcontext()
+    if precision == "bf16":
+        return torch.autocast("cpu", dtype=torch.bfloat16)
+    from t2mlab.errors import T2MLabError
+
+    raise T2MLabError(f"unknown precision {precision!r}; choose 'float32' (default) or 'bf16'.")
 
 
 def vae_step_functions(cfg, batch_size: int = 32, steps: int = 49, caption_len: int = 22,
-                       teacher_force: bool = False, seed: int = 0, plain: bool = False):
+                       teacher_force: bool = False, seed: int = 0, plain: bool = False,
+                       precision: str = "float32"):
     """``(train_step, generate)``: zero-argument callables doing one unit of work each.
 
     ``train_step`` is one optimisation step of the VAE stage (the trainer's ``train_step``:
     frozen encoder, VAE pass, decoder, Eq. 6, backward, per-network clip, Adam); ``generate``
     is one batch of ``vae.generate`` from the prior plus the movement decoder, in inference
     mode. ``plain=True`` uses ``TemporalVAE.plain_loop`` (the official per-step formulation).
+    ``precision="bf16"`` runs the forward passes under ``precision_context("bf16")``.
     The modules are in train mode for ``train_step`` and eval mode for ``generate``.
 
     Shapes: the random inputs are word_emb (B, L, E), motion (B, 4S, D), m_lens (B,) = 4S.
     """
+    precision_context(precision)  # checks the name before anything is built
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
     B, S, L = batch_size, steps, caption_len
@@ -66,17 +89,18 @@ def vae_step_functions(cfg, batch_size: int = 32, steps: int = 49, caption_len: 
         vae.train()
         if dec is not None:
             dec.train()
-        if enc is not None:
-            with torch.no_grad():
-                codes = enc(drop_contacts(motion))  # (B, S, C)
-        else:
-            codes = motion
-        if plain:
-            out = vae.plain_loop(word_emb, pos, cap_len, m_lens, codes, teacher_force, generator=g)
-        else:
-            out = vae(word_emb, pos, cap_len, codes, m_lens, teacher_force, generator=g)
-        fake = dec(out.codes) if dec is not None else None  # (B, 4S, D)
-        losses = vae_losses(out, codes, fake, motion if dec is not None else None, cfg.vae.lambda_kld)
+        with precision_context(precision):
+            if enc is not None:
+                with torch.no_grad():
+                    codes = enc(drop_contacts(motion)).float()  # (B, S, C)
+            else:
+                codes = motion
+            if plain:
+                out = vae.plain_loop(word_emb, pos, cap_len, m_lens, codes, teacher_force, generator=g)
+            else:
+                out = vae(word_emb, pos, cap_len, codes, m_lens, teacher_force, generator=g)
+            fake = dec(out.codes) if dec is not None else None  # (B, 4S, D)
+            losses = vae_losses(out, codes, fake, motion if dec is not None else None, cfg.vae.lambda_kld)
         for o in opts:
             o.zero_grad(set_to_none=True)
         losses["loss"].backward()
@@ -89,7 +113,7 @@ def vae_step_functions(cfg, batch_size: int = 32, steps: int = 49, caption_len: 
         vae.eval()
         if dec is not None:
             dec.eval()
-        with torch.inference_mode():
+        with torch.inference_mode(), precision_context(precision):
             if plain:
                 out = vae.plain_loop(word_emb, pos, cap_len, m_lens, generator=g)
             else:

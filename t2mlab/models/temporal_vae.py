@@ -27,6 +27,9 @@ mu/logvar and (under teacher forcing) the generator's output MLP are applied to 
 once after the loop, and the gradient of every weight used at every step (GRU, previous
 code, query, z, output MLP) is one GEMM over all steps (``deferred.py``). ``plain_loop`` is
 the official formulation; tests check that both give the same values and gradients.
+Opt-in bfloat16 (changes numerics; float32 is the default): call ``forward``/``generate``
+inside ``torch.autocast("cpu", dtype=torch.bfloat16)`` (``models.benchmark.precision_context``);
+every loop weight is then cast once per sequence, not at every step (``deferred.py``).
 
 Attention padding mask: ``vae.attention_mask=True`` (default) keeps padded words out of the
 softmax (Eq. 4 over the caption's words); the official code has no mask, so padded words take
@@ -52,7 +55,7 @@ from torch import nn
 from t2mlab.errors import T2MLabError
 from t2mlab.models.attention import AttLayer, padding_mask
 from t2mlab.models.common import init_weight, linear_ln_lrelu
-from t2mlab.models.deferred import DeferredWeight, gru_cell
+from t2mlab.models.deferred import DeferredWeight, autocast_dtype, gru_cell
 from t2mlab.models.text_encoder import TextEncoderBiGRU
 
 
@@ -97,8 +100,12 @@ class _RecurrentCell(nn.Module):
         return None if self.positional_encoder is None else self.positional_encoder(tta)
 
     def deferred_gru_weights(self) -> list[tuple[DeferredWeight, DeferredWeight]] | None:
-        """Per-layer (W_ih, W_hh) with one-GEMM weight gradients for a training loop."""
-        if not torch.is_grad_enabled():
+        """Per-layer (W_ih, W_hh) with one-GEMM weight gradients for a training loop.
+
+        None in plain float32 inference (``nn.GRUCell`` runs); under bf16 autocast the
+        weights are returned too, so that they are cast once per sequence, not per step.
+        """
+        if not torch.is_grad_enabled() and autocast_dtype(self.z2init.weight.device.type) is None:
             return None
         return [(DeferredWeight(layer.weight_ih), DeferredWeight(layer.weight_hh)) for layer in self.gru]
 

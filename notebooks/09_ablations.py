@@ -1,0 +1,233 @@
+# %% [markdown]
+# # 09 Ablations: a small grid, Table 4 with intervals, the Bayesian comparison and the paper
+# We run a small ablation grid with the runner's Python API, rebuild its Table 4 intervals by hand from the tidy records, read the Bayesian comparison of each variant with the full model, and set the result beside the paper's Table 4.
+
+# %% [markdown]
+# The paper's Table 4 removes one component at a time: the snippet codes (w/o SnC), the word
+# attention (w/o Att), the POS tags (w/o PoS), the time-to-arrival encoding (w/o PoE), and
+# evaluates "Ours" with the real lengths. In t2mlab each row is a **variant**: a name, the
+# paper's label and config overrides (the switches of `t2mlab.config`, seen in
+# [06](06_temporal_vae.ipynb)). A **grid spec** (`ablations/*.toml`) names the variants, the
+# preset, training seeds and evaluation replications; the runner trains what each variant
+# needs once, evaluates every cell with the protocol of [08](08_evaluation.ipynb), and writes a
+# report.
+
+# %%
+import json
+from pathlib import Path
+
+import numpy as np
+from IPython.core.pylabtools import select_figure_formats
+from IPython.display import Markdown, display
+
+from t2mlab.ablation import VARIANTS, load_spec, make_plan, parse_spec, run_ablation
+from t2mlab.ablation.registry import PAPER_TABLE4
+from t2mlab.ablation.tables import markdown_table, paper_comparison, paper_table, table_rows
+from t2mlab.eval.stats import ci95, summarize
+from t2mlab.paths import cache_dir
+from t2mlab.viz.plots import plot_metric_bars, plot_posterior_differences
+
+select_figure_formats(get_ipython(), {"png"})  # show matplotlib Figures inline (no pyplot, any backend)
+
+# %%
+import os
+SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
+PRESET = "smoke" if SMOKE else "lab"
+MOTIONS = 60 if SMOKE else None                 # None = the default corpus size
+# smoke: a 4-row grid at smoke size, 3 replications (about 30 s here); without the switch the notebook
+# reads the committed reference results of ablations/table4.toml if they exist, else it runs
+# ablations/quick.toml (the six rows at demo size: under 10 minutes on a 2-core CPU).
+# The evaluator settings are those of 08_evaluation, so both notebooks share one trained evaluator.
+EVAL_OVERRIDES = ["train.evaluator_max_steps=80", "evaluator.lr=1e-3", "evaluator.batch_size=16", "evaluator.epochs=100"]
+REFERENCE_RESULTS = Path("../ablations/results/table4")
+
+# %% [markdown]
+# ## 1. The variants
+
+# %%
+display(Markdown("| name | label | overrides | meaning |\n|---|---|---|---|\n" + "\n".join(
+    f"| `{v.name}` | {v.label} | `{', '.join(v.overrides) or '-'}` | {v.meaning} |" for v in VARIANTS.values())))
+assert VARIANTS["full"].overrides == () and set(PAPER_TABLE4) <= set(VARIANTS)
+
+# %% [markdown]
+# ## 2. A small grid
+#
+# A spec can be a TOML file or the same dictionary in Python (`parse_spec`). Smoke mode: four
+# rows at the `smoke` preset on the 60-motion corpus, 3 replications, protocol pools of 8
+# (the test split has 18 clips), a short emcee chain. The results go to a cache folder, never
+# into the repository.
+
+# %%
+if SMOKE:
+    spec = parse_spec({
+        "name": "notebook09", "description": "09_ablations smoke grid (numbers mean nothing at this size)",
+        "preset": "smoke", "overrides": ["train.device=cpu"] + EVAL_OVERRIDES,
+        "training_seeds": [0], "replications": 3, "eval_seed": 0, "workers": 1, "reference": "full",
+        "variants": ["full", "wo_att", "wo_poe", "real_length"],
+        "data": {"motions": MOTIONS, "seed": 0},
+        "protocol": {"batch_size": 8, "mm_num_samples": 8, "mm_num_repeats": 6, "mm_times": 3, "diversity_times": 15},
+        "bayes": {"n_walkers": 12, "n_steps": 300, "burn_in": 100, "seed": 0},
+        "plots": {"length_captions": 1, "dpi": 40},
+    })
+    OUT = cache_dir() / "ablation_results" / f"notebook09-{spec.spec_hash()}"
+elif (REFERENCE_RESULTS / "summary.json").is_file():
+    spec, OUT = load_spec("../ablations/table4.toml"), REFERENCE_RESULTS      # committed results: nothing to run
+else:
+    spec = load_spec("../ablations/quick.toml")
+    OUT = cache_dir() / "ablation_results" / "quick"
+print(f"spec {spec.name}: preset {spec.preset}, variants {spec.variant_names}, seeds {list(spec.training_seeds)}, "
+      f"{spec.replications} replications")
+
+# %% [markdown]
+# **The plan.** Each training stage is keyed by a hash of exactly the config fields it
+# depends on, so variants that leave a stage alone share it: every row here shares one
+# snippet autoencoder and one text2length, and "w/ real length" reuses the full model's VAE
+# (it only changes the evaluation).
+
+# %%
+plan = make_plan(spec, out=OUT)
+kinds = {}
+for task in plan.tasks.values():
+    kinds.setdefault(task.kind, []).append(task.key)
+for kind, keys in kinds.items():
+    print(f"{kind:12s} {len(keys)}: {', '.join(k[:22] for k in keys)}")
+if SMOKE:
+    assert len(kinds["vae"]) == 3 and len(kinds["autoencoder"]) == 1 and len(kinds["cell"]) == 4
+
+# %% [markdown]
+# **Run it.** `run_ablation` resumes by default: a finished stage or cell (marked by a file
+# written last, atomically) is never redone, so a second run of this cell takes seconds.
+# `threads=1` keeps torch on one thread: on a shared 2-core machine two threads per task can
+# be several times *slower*.
+
+# %%
+if OUT == REFERENCE_RESULTS:
+    summary = json.loads((OUT / "summary.json").read_text())
+    records = [json.loads(line) for line in (OUT / "records.jsonl").read_text().splitlines() if line]
+    comparisons = json.loads((OUT / "bayes.json").read_text())["comparisons"]
+    print("loaded the committed reference results of", OUT)
+else:
+    outcome = run_ablation(spec, out=OUT, threads=1, progress=not SMOKE, quiet=SMOKE)
+    assert not outcome.failed, outcome.failed
+    summary, comparisons = outcome.report["summary"], outcome.report["comparisons"]
+    records = [json.loads(line) for line in (OUT / "records.jsonl").read_text().splitlines() if line]
+    print(f"{len(outcome.ran)} tasks run, {len(outcome.reused)} reused, {outcome.seconds:.0f} s; report in {OUT}")
+
+# %% [markdown]
+# ## 3. Table 4 with intervals
+#
+# `records.jsonl` has one tidy record per (variant, training seed, replication, metric).
+# The paper's "±" is `1.96 · std / sqrt(R)` with the **population** std (the official
+# `final_evaluations.py`). By hand, for one cell:
+
+# %%
+values = np.array([r["value"] for r in records if r["variant"] == "full" and r["metric"] == "top1"])
+mean = values.mean()
+half = 1.96 * np.sqrt(((values - mean) ** 2).mean()) / np.sqrt(len(values))   # ddof = 0
+row = next(r for r in summary if r["variant"] == "full" and r["metric"] == "top1")
+np.testing.assert_allclose([mean, half], [row["mean"], row["ci95"]], rtol=1e-9)
+np.testing.assert_allclose(ci95(values), (mean, half))
+print(f"Ours, top-1 R-precision over {len(values)} replications: {mean:.3f} ± {half:.3f}")
+
+# %%
+labels = {v.name: v.label for v in spec.variants}
+rows = table_rows(summary, spec.variant_names, labels)
+display(Markdown(markdown_table(rows, f"{spec.name} ({spec.preset} preset): mean ± 95% interval over "
+                                      f"{spec.replications} replications; best in bold.")))
+
+# %%
+plot_metric_bars([dict(r, variant=labels.get(r["variant"], r["variant"])) for r in summary],
+                 metrics=["top1", "top3", "fid", "diversity"], reference="Ours")
+
+# %% [markdown]
+# With one trained model per variant, these intervals cover **evaluation noise only**
+# (replications of the protocol on the same weights), not the spread between training runs;
+# `training_seeds = [0, 1, 2]` adds that (and the comparison below switches to a
+# hierarchical model).
+#
+# ## 4. The Bayesian comparison
+#
+# "Is w/o Att worse than Ours?" Intervals that overlap do not answer it. For each variant and
+# metric the report samples (emcee) the posterior of `mean(variant) − mean(Ours)` under a
+# normal model per variant with weakly informative priors, and reports its 95% credible
+# interval and P(worse). A closed-form cross-check: with flat priors, each mean's posterior
+# is a scaled Student t, `ybar + s/sqrt(n) · t(n−1)`; sample both and subtract.
+
+# %%
+def t_posterior_difference(variant, metric, reference="full", n=40000, seed=0):
+    rng = np.random.default_rng(seed)
+    draws = []
+    for v in (variant, reference):
+        y = np.array([r["value"] for r in records if r["variant"] == v and r["metric"] == metric])
+        draws.append(y.mean() + y.std(ddof=1) / np.sqrt(len(y)) * rng.standard_t(len(y) - 1, n))
+    delta = draws[0] - draws[1]
+    return np.percentile(delta, [2.5, 50, 97.5])
+
+
+ok = [c for c in comparisons if "error" not in c]
+print(f"{'variant':12s} {'metric':9s} {'emcee 95% CrI':>22s}  {'P(worse)':>8s}  {'flat-prior t 95%':>22s}")
+for c in ok:
+    if c["metric"] not in ("top1", "fid"):
+        continue
+    lo, med, hi = t_posterior_difference(c["variant"], c["metric"])
+    print(f"{c['variant']:12s} {c['metric']:9s} [{c['delta_ci95'][0]:+8.3f}, {c['delta_ci95'][1]:+8.3f}]  "
+          f"{c['p_worse']:8.2f}  [{lo:+8.3f}, {hi:+8.3f}]")
+    assert c["delta_ci95"][0] <= hi and lo <= c["delta_ci95"][1]      # the two intervals overlap
+
+# %% [markdown]
+# With 3 replications the flat-prior t interval is very wide (t with 2 degrees of freedom has
+# heavy tails); the weakly informative priors of the emcee model keep it finite. The
+# posterior densities of every difference (shaded: 95% credible interval; zero marked):
+
+# %%
+with_samples = [dict(c, variant=labels.get(c["variant"], c["variant"]), reference="Ours")
+                for c in ok if c.get("delta_samples") and c["metric"] == "top1"]
+if with_samples:
+    display(plot_posterior_differences(with_samples, metric="top1", reference="Ours"))
+else:
+    print("the stored comparisons keep no posterior samples; see posteriors.png in", OUT)
+
+# %% [markdown]
+# ## 5. The paper's Table 4
+#
+# Our numbers are not the paper's: the embedded corpus is not HumanML3D and, in smoke mode,
+# the models train for seconds. What can be compared is the **direction and size of each
+# drop** relative to "Ours", in points of top-1 R-precision:
+
+# %%
+display(Markdown(paper_table(rows)))
+by_pair = {(c["variant"], c["metric"]): c for c in ok}
+paper_rows, paper_md = paper_comparison(summary, spec.variant_names, labels, spec.reference, by_pair)
+display(Markdown(paper_md))
+assert all(r["paper_delta"] is None or r["paper_delta"] < 0 for r in paper_rows if r["variant"] in PAPER_TABLE4)
+
+# %% [markdown]
+# In the paper every ablation lowers top-1 (w/o SnC the most, −8.5 points; w/o Att −5.9; PoS
+# and PoE about −1); a smoke grid cannot show that, and its credible intervals say so. How
+# long the real thing takes on a 2-core CPU (ablations/README.md): `ablations/quick.toml`
+# (six rows at demo size, 5 replications) under 10 minutes; `ablations/table4.toml` (`lab`
+# size, default corpus, 20 replications, official protocol sizes) about 1.5–2 hours, with
+# `python -m t2mlab ablate ablations/table4.toml --workers 2`; a GPU or a Slurm cluster
+# (`--executor slurm`) shortens it.
+#
+# ## Summary
+#
+# * A variant is a label plus config overrides; a grid spec (TOML or dict) names variants,
+#   seeds and replications; `run_ablation` trains shared stages once, evaluates every cell
+#   and writes `table.md`, `summary.json`, `bayes.json`, `report.md` and figures.
+# * The "±" of Table 4 is 1.96 · population std / sqrt(R), rebuilt here from `records.jsonl`.
+# * The Bayesian comparison gives a credible interval and P(worse) for each difference; a
+#   closed-form t posterior overlaps it.
+# * The paper comparison sets our drops in top-1 beside the paper's.
+#
+# ## Exercises
+#
+# 1. Add `"wo_snc"` and `"wo_pos"` to the smoke spec's variants: which stages does the plan
+#    add, and which are shared?
+# 2. Set `"training_seeds": [0, 1]`: how do the intervals change, and which Bayesian model
+#    does the report use now?
+# 3. Add a variant of your own: `{"name": "z2", "label": "z = 2", "overrides": ["vae.z_dim=2"]}`.
+# 4. Raise `replications` to 10: how much narrower do the intervals get (expect about
+#    sqrt(10/3))?
+# 5. Run `ablations/quick.toml` (`python -m t2mlab ablate ablations/quick.toml`, under 10 minutes)
+#    and compare its drops with the paper's.
