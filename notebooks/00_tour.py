@@ -50,11 +50,11 @@ PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # smoke: a tiny model trained for seconds (the same settings as 07, 08 and 10, so they reuse it);
 # lab: the preset, about 10 minutes of training and 3 for the evaluator on a 2-core CPU
-OVERRIDES = (["train.autoencoder_max_steps=100", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
-              "train.length_max_steps=60", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
-              "length.epochs=100", "train.vae_max_steps=90", "train.vae_max_steps_per_stage=30",
+OVERRIDES = (["train.autoencoder_max_steps=60", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
+              "train.length_max_steps=40", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
+              "length.epochs=100", "train.vae_max_steps=60", "train.vae_max_steps_per_stage=20",
               "vae.max_sub_epoch=10", "vae.lr=1e-3", "train.log_every=5"] if SMOKE else [])
-EVAL_OVERRIDES = (["train.evaluator_max_steps=80", "evaluator.lr=1e-3", "evaluator.batch_size=16",
+EVAL_OVERRIDES = (["train.evaluator_max_steps=50", "evaluator.lr=1e-3", "evaluator.batch_size=16",
                    "evaluator.epochs=100"] if SMOKE else [])
 TEXT = "a person jumps forward and then waves with both hands"
 
@@ -111,7 +111,8 @@ assert all(j.shape == (T, 22, 3) for j, T in zip(gen.joints, gen.lengths))
 # ## 4. Render
 #
 # Keyframes as a filmstrip (pure numpy, always available), and a 3D frame off-screen with
-# PyVista when OpenGL is there (`render_motion` also writes GIF and MP4).
+# PyVista when OpenGL is there (smoke mode uses the faster numpy raster renderer;
+# `render_motion` also writes GIF and MP4).
 
 # %%
 strip = filmstrip(gen.joints, n_keyframes=5, captions=[f"{T} frames" for T in gen.lengths])
@@ -125,7 +126,7 @@ fig
 # %%
 gl_ok, _ = opengl_status()
 out = Path(tempfile.mkdtemp(prefix="t2mlab-00-")) / "sample.png"
-info = render_motion(gen.joints[0], out, caption="sample 0", renderer="pyvista" if gl_ok else "raster",
+info = render_motion(gen.joints[0], out, caption="sample 0", renderer="pyvista" if gl_ok and not SMOKE else "raster",
                      window_size=(480, 360))
 display(Image(filename=info["path"]))
 

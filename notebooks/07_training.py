@@ -40,12 +40,12 @@ import os
 SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
-# smoke: larger steps and a few dozen steps per stage so the curves move (about 10-20 s of training);
+# smoke: larger steps and a few dozen steps per stage so the curves move (about 10 s of training);
 # lab: the preset's step budgets for the three stages, about 10 minutes in all on a 2-core CPU.
 # 10_generate_and_render and 00_tour use the same settings, so they reuse this run folder.
-OVERRIDES = (["train.autoencoder_max_steps=100", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
-              "train.length_max_steps=60", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
-              "length.epochs=100", "train.vae_max_steps=90", "train.vae_max_steps_per_stage=30",
+OVERRIDES = (["train.autoencoder_max_steps=60", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
+              "train.length_max_steps=40", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
+              "length.epochs=100", "train.vae_max_steps=60", "train.vae_max_steps_per_stage=20",
               "vae.max_sub_epoch=10", "vae.lr=1e-3", "train.log_every=5"] if SMOKE else [])
 
 # %%
@@ -256,8 +256,8 @@ fig
 # Step 1 is the same in both posterior passes (the start code, the same seeded z). After it,
 # a well-trained model shows the textbook picture: teacher forcing keeps the error low and
 # flat, the free-running passes drift, most of all past the longest curriculum length trained
-# (dotted line), which is what the growing L is for. **In smoke mode** the VAE has had about
-# a hundred steps: the three curves lie on top of each other and the error mostly reflects the
+# (dotted line), which is what the growing L is for. **In smoke mode** the VAE has had a few
+# dozen steps: the three curves lie on top of each other and the error mostly reflects the
 # targets (run without `T2MLAB_SMOKE`, about 10 minutes, to see them separate). Generation's
 # "error" also contains genuine diversity: the prior's z is not the posterior's, so a
 # different but plausible motion counts as error here; [08](08_evaluation.ipynb) measures

@@ -33,13 +33,13 @@ import os
 SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
-# the evaluator: smoke trains it for 80 steps at a 10x step size (seconds); lab uses the preset (800 steps,
+# the evaluator: smoke trains it for 50 steps at a 10x step size (seconds); lab uses the preset (800 steps,
 # about 3 minutes; cached afterwards). The generator is the run of 07_training (same settings: reused).
-EVAL_OVERRIDES = (["train.evaluator_max_steps=80", "evaluator.lr=1e-3", "evaluator.batch_size=16",
+EVAL_OVERRIDES = (["train.evaluator_max_steps=50", "evaluator.lr=1e-3", "evaluator.batch_size=16",
                    "evaluator.epochs=100"] if SMOKE else [])
-RUN_OVERRIDES = (["train.autoencoder_max_steps=100", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
-                  "train.length_max_steps=60", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
-                  "length.epochs=100", "train.vae_max_steps=90", "train.vae_max_steps_per_stage=30",
+RUN_OVERRIDES = (["train.autoencoder_max_steps=60", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
+                  "train.length_max_steps=40", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
+                  "length.epochs=100", "train.vae_max_steps=60", "train.vae_max_steps_per_stage=20",
                   "vae.max_sub_epoch=10", "vae.lr=1e-3", "train.log_every=5"] if SMOKE else [])
 REPLICATIONS = 3 if SMOKE else 20               # the paper reports 20; lab: about 1 minute per replication
 

@@ -38,7 +38,7 @@ MOTIONS = 60 if SMOKE else None                 # None = the default corpus size
 # reads the committed reference results of ablations/table4.toml if they exist, else it runs
 # ablations/quick.toml (the six rows at demo size: under 10 minutes on a 2-core CPU).
 # The evaluator settings are those of 08_evaluation, so both notebooks share one trained evaluator.
-EVAL_OVERRIDES = ["train.evaluator_max_steps=80", "evaluator.lr=1e-3", "evaluator.batch_size=16", "evaluator.epochs=100"]
+EVAL_OVERRIDES = ["train.evaluator_max_steps=50", "evaluator.lr=1e-3", "evaluator.batch_size=16", "evaluator.epochs=100"]
 REFERENCE_RESULTS = Path("../ablations/results/table4")
 
 # %% [markdown]

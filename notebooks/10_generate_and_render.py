@@ -42,9 +42,9 @@ MOTIONS = 60 if SMOKE else None                 # None = the default corpus size
 # the run of 07_training (same settings, so the folder is reused; trained here if missing:
 # seconds in smoke mode, about 10 minutes with the lab preset). Smoke models train for seconds:
 # expect jittery, barely text-dependent motions; the lab run gives recognisable ones.
-OVERRIDES = (["train.autoencoder_max_steps=100", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
-              "train.length_max_steps=60", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
-              "length.epochs=100", "train.vae_max_steps=90", "train.vae_max_steps_per_stage=30",
+OVERRIDES = (["train.autoencoder_max_steps=60", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
+              "train.length_max_steps=40", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
+              "length.epochs=100", "train.vae_max_steps=60", "train.vae_max_steps_per_stage=20",
               "vae.max_sub_epoch=10", "vae.lr=1e-3", "train.log_every=5"] if SMOKE else [])
 TEXT = "a person walks forward, then turns around and waves with the right hand"
 N = 4                                           # motions of the caption

@@ -620,6 +620,12 @@ def format_table(report: dict) -> str:
             f"matmul peak {peak.get('gflops', float('nan')):.1f} GFLOP/s float32 wall "
             f"({peak.get('gflops_per_cpu_second', float('nan')):.1f} per CPU-second)",
             f"{'record':<18}{'preset':<7}{'B':>4}  {'median':>11}"]
+    load, cores, threads = m.get("load_average"), m.get("cores_available"), m.get("torch_threads")
+    if load and cores and threads and load[0] > cores and threads > 1:
+        # measured here: at load ~7 on 2 cores, 2 threads were 3-30x slower than 1 (OpenMP
+        # barriers wait for a descheduled thread)
+        head.append(f"warning: load {load[0]:.1f} on {cores} cores with {threads} threads; "
+                    "multi-threaded timings suffer badly on an oversubscribed machine, try --threads 1")
     return "\n".join(head + [format_record(r) for r in report["records"]])
 
 

@@ -4,6 +4,7 @@ The real HumanML3D fixture lives beside the checkout in ``../shared/fixtures/``;
 need it skip, with a reason, when it is absent. It is never copied into the project.
 """
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -35,3 +36,10 @@ def official_vocab_fixture() -> Path:
 @pytest.fixture()
 def rng() -> np.random.Generator:
     return np.random.default_rng(0)
+
+
+def pytest_configure(config):
+    """Tests use one torch thread: smoke-size models run fastest so, and results do not depend on the core count."""
+    import torch
+
+    torch.set_num_threads(int(os.environ.get("T2MLAB_TEST_THREADS", "1")))

@@ -168,3 +168,12 @@ def test_bf16_vae_pass_stays_close_to_float32_and_returns_float32_gradients():
     assert out["bf16"][0] == pytest.approx(out["float32"][0], rel=2e-2)
     g32, g16 = out["float32"][1], out["bf16"][1]
     assert float((g16 - g32).norm() / g32.norm()) < 5e-2
+
+
+def test_table_warns_when_threads_outnumber_a_loaded_machine():
+    rep = _report(("features", None, 1, 0.002))
+    rep["machine"] = {"load_average": [7.0, 7.0, 7.0], "cores_available": 2, "torch_threads": 2,
+                      "matmul_peak": {"gflops": 100.0, "gflops_per_cpu_second": 120.0}}
+    assert "try --threads 1" in bench.format_table(rep)
+    rep["machine"]["torch_threads"] = 1
+    assert "warning" not in bench.format_table(rep)

@@ -61,7 +61,7 @@ def test_notebook_runs_top_to_bottom_in_smoke_mode(script, notebook_cache, monke
     monkeypatch.setenv("T2MLAB_CACHE", str(notebook_cache))
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setenv("PYVISTA_OFF_SCREEN", "true")
-    monkeypatch.setenv("OMP_NUM_THREADS", os.environ.get("OMP_NUM_THREADS", "2"))
+    monkeypatch.setenv("OMP_NUM_THREADS", os.environ.get("OMP_NUM_THREADS", "1"))  # smoke sizes: one thread is fastest
     nb = nbformat.read(script.with_suffix(".ipynb"), as_version=4)
     client = NotebookClient(nb, timeout=240, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}})
     start = time.perf_counter()

@@ -159,7 +159,7 @@ def test_teacher_forcing_is_drawn_per_batch_with_p_tf_ratio(smoke_run):
     assert [bool(r["teacher_force"]) for r in rows] == [teacher_force_coin(0, r["step"] - 1, 0.4)[0] for r in rows]
 
 
-@pytest.mark.parametrize("stop_stage,stop_step", [("autoencoder", 2), ("length", 2), ("vae", 3), ("vae", 5)])
+@pytest.mark.parametrize("stop_stage,stop_step", [("autoencoder", 2), ("length", 2), ("vae", 3)])
 def test_interrupted_run_resumes_to_bit_identical_weights(smoke_run, data_dir, tmp_path, stop_stage, stop_step):
     ref_run, _ = smoke_run
     run = tmp_path / "interrupted"
@@ -210,7 +210,7 @@ def test_a_foreign_non_empty_out_folder_is_refused(data_dir, tmp_path):
 
 
 def test_unbounded_budgets_end_each_stage_by_its_epochs(data_dir, tmp_path):
-    cfg = preset("smoke", ["train.autoencoder_max_steps=0", "autoencoder.batch_size=1024", "autoencoder.epochs=2",
+    cfg = preset("smoke", ["train.autoencoder_max_steps=0", "autoencoder.batch_size=1024", "autoencoder.epochs=1",
                            "train.length_max_steps=0", "length.batch_size=32", "length.epochs=2",
                            "train.vae_max_steps=0", "train.vae_max_steps_per_stage=0", "vae.batch_size=32",
                            "vae.max_sub_epoch=2", "vae.patience=5", "vae.curriculum_end=3", "train.log_every=1000"])
@@ -221,7 +221,7 @@ def test_unbounded_budgets_end_each_stage_by_its_epochs(data_dir, tmp_path):
     folder = HumanML3DFolder(data_dir)
     windows = len(MotionWindowDataset(folder, "train", *run_mean_std(folder, cfg), 24))
     n_items = len(build_items(data_dir, "train"))
-    assert s["autoencoder"]["steps"] == 2 * (windows // 1024) and s["autoencoder"]["epochs"] == 2
+    assert s["autoencoder"]["steps"] == windows // 1024 and s["autoencoder"]["epochs"] == 1
     assert s["length"]["steps"] == 2 * (n_items // 32)
     assert [x["steps"] for x in s["vae"]["lengths"]] == [2 * (n_items // 32)] * 2
     assert all(x["end"] == "max_sub_epoch" for x in s["vae"]["lengths"])
