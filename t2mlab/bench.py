@@ -35,6 +35,11 @@ element-wise maths; it changes numerics and is never the default) as ``bf16_seco
 All variants of one unit of work are called in turn (fn, baseline, bf16, fn, ...) so that
 their ratios see the same load; ``cpu_seconds`` (process CPU time) is recorded beside the
 wall time because on a shared machine it moves much less.
+
+Duration, measured with ``--threads 1`` on the project's 2-core machine at load average ~7
+(shared with other jobs): ``--quick`` 150-190 s; the full bench 563 s, of which 110 s is the
+one-off generation of the default 3000-motion corpus for ``evaluate`` (cached afterwards).
+On an oversubscribed machine use ``--threads 1``: there, 2 threads were 3-30x SLOWER than 1.
 """
 
 from __future__ import annotations
@@ -496,7 +501,10 @@ class BenchPlan:
 
 
 def quick_plan() -> BenchPlan:
-    """About 2 minutes on an idle 2-core CPU: fewer repeats, a 400-motion corpus for evaluate."""
+    """Fewer repeats; ``evaluate`` on a 400-motion corpus with smaller MultiModality/Diversity sets.
+
+    150-190 s measured on the shared 2-core machine (load ~7, 1 thread); less when idle.
+    """
     return BenchPlan(repeats=3, warmup=1, heavy_repeats=2, cheap_repeats=7, eval_motions=400, eval_repeats=1,
                      eval_mm=(30, 12, 60), quick=True)
 
@@ -705,5 +713,6 @@ def cli_bench(out, quick: bool = False, compare=None, threads: int | None = None
 
 
 __all__ = ["NAMES", "OFFICIAL_SECONDS", "BenchPlan", "quick_plan", "full_plan", "run_bench", "time_calls",
-           "Times", "time_alternating", "time_interleaved", "matmul_flops", "gflops", "matmul_peak", "count_flops", "machine", "compare_reports",
-           "format_table", "format_comparison", "load_report", "cli_bench", "autoencoder_step", "length_step"]
+           "Times", "time_alternating", "time_interleaved", "matmul_flops", "gflops", "matmul_peak",
+           "count_flops", "machine", "compare_reports", "format_table", "format_comparison", "load_report",
+           "cli_bench", "autoencoder_step", "length_step"]
