@@ -8,6 +8,7 @@ A user's mistake (``T2MLabError``) prints one line and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -70,7 +71,7 @@ def _cmd_evaluate(args) -> int:
 
     return cli_evaluate(args.run, args.data, replications=args.replications, out=args.out,
                         length_protocol=args.length_protocol, seed=args.seed, evaluator=args.evaluator,
-                        progress=not args.no_progress)
+                        workers=args.workers, progress=not args.no_progress)
 
 
 def _cmd_ablate(args) -> int:
@@ -172,6 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="text2length samples (the paper's 'Ours') or ground-truth lengths; default: the run's config")
     ev.add_argument("--evaluator", default=None, help="an evaluator cache folder or the official text_mot_match finest.tar")
     ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                    help="worker processes for the replications (results do not depend on it)")
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(handler=_cmd_evaluate)
 

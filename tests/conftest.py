@@ -5,10 +5,16 @@ need it skip, with a reason, when it is absent. It is never copied into the proj
 """
 
 import os
-from pathlib import Path
 
-import numpy as np
-import pytest
+# One BLAS/OpenMP thread for the whole test session, set before numpy loads its BLAS: floating-point
+# sums then do not depend on the core count, so an in-process result equals a subprocess's
+# (the ablation kill test compares the two) and every number is the same on every machine.
+os.environ["OMP_NUM_THREADS"] = "1"
+
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_FIXTURES = ROOT.parent / "shared" / "fixtures"
