@@ -26,4 +26,5 @@ dependencies:
   - nbclient>=0.10
   - pip
   - pip:
+      - trame-pyvista[jupyter]>=0.3
       - -e .[dev]

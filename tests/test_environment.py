@@ -12,7 +12,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 # conda calls the torch package "pytorch"; everything else keeps its PyPI name.
 CONDA_NAMES = {"pytorch": "torch"}
-_REQ = re.compile(r"^\s*([A-Za-z0-9_.\-]+)\s*(.*)$")
+_REQ = re.compile(r"^\s*([A-Za-z0-9_.\-]+(?:\[[^\]]+\])?)\s*(.*)$")
 
 
 def _split(requirement: str) -> tuple[str, str]:
@@ -34,7 +34,12 @@ def _conda_requirements() -> tuple[dict[str, str], list]:
     conda, pip = {}, []
     for entry in env["dependencies"]:
         if isinstance(entry, dict):
-            pip.extend(entry["pip"])
+            for line in entry["pip"]:
+                if line.startswith("-e"):
+                    pip.append(line)
+                else:  # a pip-only dependency: compared like the conda ones
+                    name, bounds = _split(line)
+                    conda[name] = bounds
             continue
         name, bounds = _split(entry)
         conda[CONDA_NAMES.get(name, name)] = bounds

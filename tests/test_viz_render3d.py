@@ -129,3 +129,22 @@ def test_executed_notebook_keeps_a_png_of_the_scene_and_of_a_figure(tmp_path):
     nbclient.NotebookClient(nb, timeout=120, kernel_name="python3").execute()
     for cell in nb.cells:
         assert any("image/png" in out.get("data", {}) for out in cell.outputs), cell.source
+
+
+@pytest.mark.slow
+@needs_gl
+def test_interactive_jupyter_backend_shows_a_live_widget_not_a_picture(tmp_path):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    np.save(tmp_path / "m.npy", walking(6))
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_code_cell(
+            "import numpy as np\nfrom t2mlab.viz import show_motion\n"
+            f"motion = np.load({str(tmp_path / 'm.npy')!r})\n"
+            "show_motion(motion, 'a person walks', jupyter_backend='trame')"
+        ),
+    ]
+    nbclient.NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+    views = [out for out in nb.cells[0].outputs if "application/vnd.jupyter.widget-view+json" in out.get("data", {})]
+    assert views, f"the trame backend produced no interactive widget: {nb.cells[0].outputs}"
