@@ -46,17 +46,21 @@ def save_npy(path: str | os.PathLike, array: np.ndarray) -> None:
             np.save(f, np.asarray(array), allow_pickle=False)
 
 
-def load_npy(path: str | os.PathLike, what: str = "array") -> np.ndarray:
-    """Read a ``.npy`` file without unpickling; a missing or corrupt file is a ``T2MLabError``."""
+def load_npy(path: str | os.PathLike, what: str = "array", *, mmap: bool = False, missing_hint: str = "check the path") -> np.ndarray:
+    """Read a ``.npy`` file without unpickling; a missing or corrupt file is a ``T2MLabError``.
+
+    ``mmap=True`` maps the file read-only instead of reading it; ``missing_hint`` is the fix the
+    error for a missing file suggests.
+    """
     path = Path(path)
     if not path.is_file():
-        raise T2MLabError(f"{what} file {path} does not exist; check the path.")
+        raise T2MLabError(f"{what} file {path} does not exist; {missing_hint}.")
     with open(path, "rb") as f:
         magic = f.read(6)
     if magic != b"\x93NUMPY":
-        raise T2MLabError(f"{path} is not a readable .npy file (no NumPy header); regenerate it with numpy.save.")
+        raise T2MLabError(f"{path} is not a readable .npy file (no NUMPY header); regenerate it with numpy.save.")
     try:
-        return np.load(path, allow_pickle=False)
+        return np.load(path, mmap_mode="r" if mmap else None, allow_pickle=False)
     except ValueError as err:
         if "pickle" in str(err).lower():
             raise T2MLabError(f"{path} holds pickled objects, which t2mlab never loads; save it with numpy.save of a plain array.") from None

@@ -28,6 +28,7 @@ import numpy as np
 from t2mlab.data.captions import Caption, format_caption_line, format_texts, parse_caption_line, read_texts  # noqa: F401
 from t2mlab.data.normalize import KNOWN_DIMS, mean_std
 from t2mlab.errors import T2MLabError
+from t2mlab.io import load_npy as _io_load_npy
 from t2mlab.io import atomic_path
 
 
@@ -57,18 +58,8 @@ NPY_MAGIC = b"\x93NUMPY"
 
 
 def load_npy(path: Path, *, mmap: bool = False) -> np.ndarray:
-    """``np.load`` with ``allow_pickle=False``; a missing or corrupt file raises T2MLabError."""
-    try:
-        with open(path, "rb") as f:
-            if f.read(6) != NPY_MAGIC:
-                raise T2MLabError(f"{path} is not a .npy file (no NUMPY header); regenerate or re-download it")
-        return np.load(path, mmap_mode="r" if mmap else None, allow_pickle=False)
-    except T2MLabError:
-        raise
-    except FileNotFoundError:
-        raise T2MLabError(f"{path} does not exist; {LAYOUT_HINT}") from None
-    except (ValueError, OSError, EOFError) as exc:
-        raise T2MLabError(f"{path} is not a readable .npy file ({exc}); regenerate or re-download it") from None
+    """``t2mlab.io.load_npy`` with the dataset-layout hint for a missing file."""
+    return _io_load_npy(path, "dataset", mmap=mmap, missing_hint=LAYOUT_HINT)
 
 
 def _dim_from_file(path: Path) -> int | None:
