@@ -21,9 +21,9 @@ import torch.nn.functional as F
 from t2mlab.config import resolve_device
 from t2mlab.errors import T2MLabError
 from t2mlab.models import build_length_estimator
-from t2mlab.train.dataset import TextMotionDataset, make_loader, split_seed
+from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
-    LossLog, clip_per_network, done_hash, mix_seed, reused_summary, run_epoch_stage, seed_everything,
+    LossLog, clip_per_network, done_hash, mix_seed, reused_summary, run_epoch_stage, seed_everything, stage_text_datasets,
 )
 
 STAGE = "length"
@@ -31,18 +31,7 @@ STAGE = "length"
 
 def length_datasets(cfg, ctx) -> dict:
     """Train/val ``TextMotionDataset``s at the official initial max_length (20 frames)."""
-    out = {}
-    for split in ("train", "val"):
-        try:
-            items = ctx.split_items(split)
-        except T2MLabError:
-            if split == "train":
-                raise
-            continue
-        out[split] = TextMotionDataset(ctx.folder, items, ctx.vectors, ctx.mean, ctx.std,
-                                       unit_length=cfg.data.unit_length, max_text_len=cfg.text.max_text_len,
-                                       seed=split_seed(mix_seed(cfg.train.seed, STAGE), split))
-    return out
+    return stage_text_datasets(cfg, ctx, STAGE)
 
 
 def train_length_estimator(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoint_every: int = 200,

@@ -300,7 +300,7 @@ Hook = Callable[[str, int, dict], None]
 __all__ = [
     "STAGES", "StageStopped", "mix_seed", "step_generator", "seed_everything", "rng_state", "set_rng_state",
     "budget_left", "clip_per_network", "LossLog", "read_losses", "stage_checkpoint", "save_stage", "load_stage",
-    "restore", "mark_done", "done_hash", "progress_bar", "StepTimer", "Hook",
+    "restore", "mark_done", "done_hash", "progress_bar", "StepTimer", "Hook", "stage_text_datasets",
 ]
 
 
@@ -387,3 +387,22 @@ def reused_summary(run_dir: Path, stage: str) -> dict:
     info = read_json(Path(run_dir) / stage / "DONE", "stage marker")
     info.pop("hash", None)
     return {**info, "reused": True}
+
+
+def stage_text_datasets(cfg, ctx, stage: str) -> dict:
+    """Train (and, if the split exists, val) ``TextMotionDataset``s of one stage, seeded by (train.seed, stage).
+
+    The length estimator and the temporal VAE both train on these; the VAE's curriculum then
+    calls ``reset_max_len`` on them.
+    """
+    from t2mlab.train.dataset import text_datasets
+
+    items = {}
+    for split in ("train", "val"):
+        try:
+            items[split] = ctx.split_items(split)
+        except T2MLabError:
+            if split == "train":
+                raise
+    return text_datasets(ctx.folder, items, ctx.vectors, ctx.mean, ctx.std, cfg, kind="train",
+                         seed=mix_seed(cfg.train.seed, stage))

@@ -38,10 +38,10 @@ import torch
 from t2mlab.config import resolve_device
 from t2mlab.errors import T2MLabError
 from t2mlab.models import build_temporal_vae, drop_contacts, start_code, vae_losses
-from t2mlab.train.dataset import TextMotionDataset, make_loader, split_seed
+from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
     LossLog, StepTimer, budget_left, clip_per_network, done_hash, load_stage, mark_done, mix_seed, progress_bar,
-    restore, reused_summary, save_stage, seed_everything, set_rng_state, step_generator,
+    restore, reused_summary, save_stage, seed_everything, set_rng_state, stage_text_datasets, step_generator,
 )
 
 STAGE = "vae"
@@ -102,18 +102,8 @@ def build_vae_for_training(cfg, run_dir, device):
 
 
 def curriculum_datasets(cfg, ctx) -> dict:
-    out = {}
-    for split in ("train", "val"):
-        try:
-            items = ctx.split_items(split)
-        except T2MLabError:
-            if split == "train":
-                raise
-            continue
-        out[split] = TextMotionDataset(ctx.folder, items, ctx.vectors, ctx.mean, ctx.std,
-                                       unit_length=cfg.data.unit_length, max_text_len=cfg.text.max_text_len,
-                                       seed=split_seed(mix_seed(cfg.train.seed, STAGE), split))
-    return out
+    """Train/val ``TextMotionDataset``s of the curriculum (``reset_max_len`` sets the length)."""
+    return stage_text_datasets(cfg, ctx, STAGE)
 
 
 def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoint_every: int = 200,
