@@ -300,7 +300,7 @@ Hook = Callable[[str, int, dict], None]
 __all__ = [
     "STAGES", "StageStopped", "mix_seed", "step_generator", "seed_everything", "rng_state", "set_rng_state",
     "budget_left", "clip_per_network", "LossLog", "read_losses", "stage_checkpoint", "save_stage", "load_stage",
-    "restore", "mark_done", "done_hash", "progress_bar", "StepTimer", "Hook", "stage_text_datasets",
+    "restore", "mark_done", "done_hash", "progress_bar", "StepTimer", "Hook", "stage_text_datasets", "resume_stage",
 ]
 
 
@@ -318,16 +318,8 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, seed: int, mo
     Returns the summary that is also written to ``RUN/<stage>/DONE``.
     """
     run_dir = Path(run_dir)
-    state = load_stage(run_dir, stage)
     prog = {"step": 0, "epoch": 0, "batch": 0, "seconds": 0.0, "last_val": None}
-    if state is not None:
-        restore(state, models, optimizers)
-        prog.update(state["progress"])
-        log.load_state(state["log"])
-        log.truncate(prog["step"])
-        set_rng_state(state["rng"])
-    else:
-        log.reset()
+    resume_stage(run_dir, stage, models, optimizers, log, prog)
     timer = StepTimer()
     total = None
     if max_steps > 0:
@@ -406,3 +398,21 @@ def stage_text_datasets(cfg, ctx, stage: str) -> dict:
                 raise
     return text_datasets(ctx.folder, items, ctx.vectors, ctx.mean, ctx.std, cfg, kind="train",
                          seed=mix_seed(cfg.train.seed, stage))
+
+
+def resume_stage(run_dir, stage: str, models: dict, optimizers: dict, log: "LossLog", prog: dict) -> bool:
+    """Continue a stage from its last checkpoint, if any: weights, optimisers, progress, loss log, RNGs.
+
+    ``prog`` (the fresh-start counters) is updated in place; the loss log is cut back to the
+    checkpoint's step so rows written after it are not duplicated. Returns whether it resumed.
+    """
+    state = load_stage(Path(run_dir), stage)
+    if state is None:
+        log.reset()
+        return False
+    restore(state, models, optimizers)
+    prog.update(state["progress"])
+    log.load_state(state["log"])
+    log.truncate(prog["step"])
+    set_rng_state(state["rng"])
+    return True

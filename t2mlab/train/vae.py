@@ -31,6 +31,7 @@ with a budget, validation uses at most ``VAL_BATCHES`` batches (all of them with
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import torch
@@ -41,7 +42,7 @@ from t2mlab.models import build_temporal_vae, drop_contacts, start_code, vae_los
 from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
     LossLog, StepTimer, budget_left, clip_per_network, done_hash, load_stage, mark_done, mix_seed, progress_bar,
-    restore, reused_summary, save_stage, seed_everything, set_rng_state, stage_text_datasets, step_generator,
+    resume_stage, reused_summary, save_stage, seed_everything, stage_text_datasets, step_generator,
 )
 
 STAGE = "vae"
@@ -189,18 +190,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
     log = LossLog(run_dir / STAGE / "losses.csv", LOSS_COLUMNS, t.log_every)
     prog = {"step": 0, "epoch": 0, "length": v.curriculum_start, "epoch_in_length": 0, "batch": 0,
             "length_steps": 0, "min_val": math.inf, "stop_cnt": 0, "seconds": 0.0, "lengths": []}
-    state = load_stage(run_dir, STAGE)
-    if state is not None:
-        restore(state, models, optimizers)
-        prog.update(state["progress"])
-        log.load_state(state["log"])
-        log.truncate(prog["step"])
-        set_rng_state(state["rng"])
-    else:
-        log.reset()
-
-    import time
-
+    resume_stage(run_dir, STAGE, models, optimizers, log, prog)
     timer = StepTimer()
     t0, seconds0 = time.perf_counter(), prog["seconds"]
     bar = progress_bar(t.vae_max_steps or None, STAGE, progress, initial=prog["step"])
