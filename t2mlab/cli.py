@@ -53,9 +53,20 @@ def _cmd_joints(args) -> int:
 
 
 # --------------------------------------------------------------------------- the model
+def _set_threads(threads: int | None) -> None:
+    """Torch threads for this process (on a busy machine 1 is often fastest; see the README)."""
+    if threads is not None:
+        if threads < 1:
+            raise T2MLabError(f"--threads must be at least 1, got {threads}.")
+        import torch
+
+        torch.set_num_threads(threads)
+
+
 def _cmd_train(args) -> int:
     from t2mlab.train.runner import cli_train
 
+    _set_threads(args.threads)
     return cli_train(args.data, args.out, args.preset, args.stage, args.set, progress=not args.no_progress)
 
 
@@ -151,6 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="train only this stage (default: all)")
     train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="dotted config override, e.g. --set vae.attention=false (repeatable)")
+    train.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's; 1 on a busy machine)")
     train.add_argument("--no-progress", action="store_true", help="log lines instead of progress bars")
     train.set_defaults(handler=_cmd_train)
 

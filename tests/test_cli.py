@@ -40,3 +40,8 @@ def test_a_pickled_npy_is_refused_not_unpickled(tmp_path, capsys):
     np.save(tmp_path / "obj.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
     assert main(["joints", str(tmp_path / "obj.npy"), "--out", str(tmp_path / "x.npy")]) == 2
     assert "pickled" in capsys.readouterr().err
+
+
+def test_train_rejects_a_zero_thread_count(tmp_path, capsys):
+    assert main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "run"), "--threads", "0"]) == 2
+    assert "--threads must be at least 1" in capsys.readouterr().err
