@@ -30,7 +30,7 @@ from IPython.core.pylabtools import select_figure_formats
 from IPython.display import Image, display
 from matplotlib.figure import Figure
 
-from t2mlab.config import config_hash, preset
+from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES, NOTEBOOK_SMOKE_OVERRIDES, config_hash, preset
 from t2mlab.data import HumanML3DFolder
 from t2mlab.eval.evaluator import train_evaluator
 from t2mlab.eval.protocol import evaluate
@@ -50,12 +50,8 @@ PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # smoke: a tiny model trained for seconds (the same settings as 07, 08 and 10, so they reuse it);
 # lab: the preset, about 10 minutes of training and 3 for the evaluator on a 2-core CPU
-OVERRIDES = (["train.autoencoder_max_steps=60", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
-              "train.length_max_steps=40", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
-              "length.epochs=100", "train.vae_max_steps=60", "train.vae_max_steps_per_stage=20",
-              "vae.max_sub_epoch=10", "vae.lr=1e-3", "train.log_every=5"] if SMOKE else [])
-EVAL_OVERRIDES = (["train.evaluator_max_steps=50", "evaluator.lr=1e-3", "evaluator.batch_size=16",
-                   "evaluator.epochs=100"] if SMOKE else [])
+OVERRIDES = list(NOTEBOOK_SMOKE_OVERRIDES) if SMOKE else []
+EVAL_OVERRIDES = list(NOTEBOOK_SMOKE_EVAL_OVERRIDES) if SMOKE else []
 TEXT = "a person jumps forward and then waves with both hands"
 
 # %% [markdown]

@@ -23,7 +23,7 @@ from IPython.core.pylabtools import select_figure_formats
 from IPython.display import display
 from matplotlib.figure import Figure
 
-from t2mlab.config import config_hash, preset
+from t2mlab.config import NOTEBOOK_SMOKE_OVERRIDES, config_hash, preset
 from t2mlab.models import drop_contacts, kl_divergence, vae_losses
 from t2mlab.paths import cache_dir, embedded_corpus
 from t2mlab.train import collate, read_losses, train_run
@@ -43,10 +43,7 @@ MOTIONS = 60 if SMOKE else None                 # None = the default corpus size
 # smoke: larger steps and a few dozen steps per stage so the curves move (about 10 s of training);
 # lab: the preset's step budgets for the three stages, about 10 minutes in all on a 2-core CPU.
 # 10_generate_and_render and 00_tour use the same settings, so they reuse this run folder.
-OVERRIDES = (["train.autoencoder_max_steps=60", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
-              "train.length_max_steps=40", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
-              "length.epochs=100", "train.vae_max_steps=60", "train.vae_max_steps_per_stage=20",
-              "vae.max_sub_epoch=10", "vae.lr=1e-3", "train.log_every=5"] if SMOKE else [])
+OVERRIDES = list(NOTEBOOK_SMOKE_OVERRIDES) if SMOKE else []
 
 # %%
 cfg = preset(PRESET, OVERRIDES)

@@ -16,7 +16,7 @@ from IPython.core.pylabtools import select_figure_formats
 from IPython.display import display
 from matplotlib.figure import Figure
 
-from t2mlab.config import config_hash, preset
+from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES, NOTEBOOK_SMOKE_OVERRIDES, config_hash, preset
 from t2mlab.data import HumanML3DFolder
 from t2mlab.data.items import build_items
 from t2mlab.eval import metrics as M
@@ -35,12 +35,8 @@ PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # the evaluator: smoke trains it for 50 steps at a 10x step size (seconds); lab uses the preset (800 steps,
 # about 3 minutes; cached afterwards). The generator is the run of 07_training (same settings: reused).
-EVAL_OVERRIDES = (["train.evaluator_max_steps=50", "evaluator.lr=1e-3", "evaluator.batch_size=16",
-                   "evaluator.epochs=100"] if SMOKE else [])
-RUN_OVERRIDES = (["train.autoencoder_max_steps=60", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
-                  "train.length_max_steps=40", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
-                  "length.epochs=100", "train.vae_max_steps=60", "train.vae_max_steps_per_stage=20",
-                  "vae.max_sub_epoch=10", "vae.lr=1e-3", "train.log_every=5"] if SMOKE else [])
+EVAL_OVERRIDES = list(NOTEBOOK_SMOKE_EVAL_OVERRIDES) if SMOKE else []
+RUN_OVERRIDES = list(NOTEBOOK_SMOKE_OVERRIDES) if SMOKE else []
 REPLICATIONS = 3 if SMOKE else 20               # the paper reports 20; lab: about 1 minute per replication
 
 # %% [markdown]

@@ -20,6 +20,7 @@ import numpy as np
 from IPython.core.pylabtools import select_figure_formats
 from IPython.display import Markdown, display
 
+from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES
 from t2mlab.ablation import VARIANTS, load_spec, make_plan, parse_spec, run_ablation
 from t2mlab.ablation.registry import PAPER_TABLE4
 from t2mlab.ablation.tables import markdown_table, paper_comparison, paper_table, table_rows
@@ -38,7 +39,7 @@ MOTIONS = 60 if SMOKE else None                 # None = the default corpus size
 # reads the committed reference results of ablations/table4.toml if they exist, else it runs
 # ablations/quick.toml (the six rows at demo size: under 10 minutes on a 2-core CPU).
 # The evaluator settings are those of 08_evaluation, so both notebooks share one trained evaluator.
-EVAL_OVERRIDES = ["train.evaluator_max_steps=50", "evaluator.lr=1e-3", "evaluator.batch_size=16", "evaluator.epochs=100"]
+EVAL_OVERRIDES = list(NOTEBOOK_SMOKE_EVAL_OVERRIDES)
 REFERENCE_RESULTS = Path("../ablations/results/table4")
 
 # %% [markdown]

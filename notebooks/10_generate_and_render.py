@@ -20,7 +20,7 @@ from IPython.core.pylabtools import select_figure_formats
 from IPython.display import Image, display
 from matplotlib.figure import Figure
 
-from t2mlab.config import config_hash, preset
+from t2mlab.config import NOTEBOOK_SMOKE_OVERRIDES, config_hash, preset
 from t2mlab.data import HumanML3DFolder
 from t2mlab.errors import T2MLabError
 from t2mlab.generate import generate, load_run, save_generation
@@ -42,10 +42,7 @@ MOTIONS = 60 if SMOKE else None                 # None = the default corpus size
 # the run of 07_training (same settings, so the folder is reused; trained here if missing:
 # seconds in smoke mode, about 10 minutes with the lab preset). Smoke models train for seconds:
 # expect jittery, barely text-dependent motions; the lab run gives recognisable ones.
-OVERRIDES = (["train.autoencoder_max_steps=60", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
-              "train.length_max_steps=40", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
-              "length.epochs=100", "train.vae_max_steps=60", "train.vae_max_steps_per_stage=20",
-              "vae.max_sub_epoch=10", "vae.lr=1e-3", "train.log_every=5"] if SMOKE else [])
+OVERRIDES = list(NOTEBOOK_SMOKE_OVERRIDES) if SMOKE else []
 TEXT = "a person walks forward, then turns around and waves with the right hand"
 N = 4                                           # motions of the caption
 

@@ -229,6 +229,21 @@ def _preset_overrides(name: str) -> list[str]:
     raise T2MLabError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}.")
 
 
+# The notebook series' shared smoke run: the `smoke` preset with larger steps and a few dozen
+# steps per stage, so curves move and samples differ (about 10 s of training). Notebooks 00, 07,
+# 08 and 10 train with exactly these overrides, so they share one cached run folder; 00, 08 and
+# 09 share one evaluator trained with the second list.
+NOTEBOOK_SMOKE_OVERRIDES = (
+    "train.autoencoder_max_steps=60", "autoencoder.lr=1e-3", "autoencoder.batch_size=16",
+    "train.length_max_steps=40", "length.lr=3e-3", "length.batch_size=32", "length.hidden=32",
+    "length.epochs=100", "train.vae_max_steps=60", "train.vae_max_steps_per_stage=20",
+    "vae.max_sub_epoch=10", "vae.lr=1e-3", "train.log_every=5",
+)
+NOTEBOOK_SMOKE_EVAL_OVERRIDES = (
+    "train.evaluator_max_steps=50", "evaluator.lr=1e-3", "evaluator.batch_size=16", "evaluator.epochs=100",
+)
+
+
 def preset(name: str, overrides: list[str] | tuple[str, ...] = ()) -> RunConfig:
     """The named preset (``smoke``, ``lab`` or ``paper``) with optional dotted overrides."""
     cfg = apply_overrides(RunConfig(preset=name), _preset_overrides(name))
