@@ -177,6 +177,7 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
     ``seed`` fixes the lengths and the noise. Returns a ``Generation``.
     """
     from t2mlab.models import sample_snippet_lengths
+    from t2mlab.models.precision import precision_context
     from t2mlab.representation import features_to_joints
     from t2mlab.text.caption import encode_text
 
@@ -206,12 +207,13 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
             m_lens = snippets.clamp(min=1) * unit  # (n,) frames
         else:
             m_lens = torch.full((n,), frames, dtype=torch.int64)
-        out = r.vae.generate(word_emb, pos_onehot, cap_len, m_lens, generator=g)
+        with precision_context(cfg.train.precision, device):  # the run's own precision
+            out = r.vae.generate(word_emb, pos_onehot, cap_len, m_lens, generator=g)
         steps = out.lengths.cpu()  # (n,) steps per motion
         feats, joints, norm, atts = [], [], [], []
         for k in range(n):
             S_k = int(steps[k])
-            codes = out.codes[k : k + 1, :S_k]  # (1, S_k, C)
+            codes = out.codes[k : k + 1, :S_k].float()  # (1, S_k, C); float32 also after bf16
             motion = r.decoder(codes)[0] if r.decoder is not None else codes[0]  # (T_k, D) normalised
             motion = motion.float().cpu().numpy()
             norm.append(motion)

@@ -225,3 +225,51 @@ def test_unbounded_budgets_end_each_stage_by_its_epochs(data_dir, tmp_path):
     assert s["length"]["steps"] == 2 * (n_items // 32)
     assert [x["steps"] for x in s["vae"]["lengths"]] == [2 * (n_items // 32)] * 2
     assert all(x["end"] == "max_sub_epoch" for x in s["vae"]["lengths"])
+
+
+@pytest.mark.parametrize("snippets", [True, False])
+def test_opt_in_bf16_trains_generates_and_evaluates_in_float32_outputs(smoke_run, data_dir, tmp_path, snippets):
+    """train.precision=bf16 runs the VAE's matmuls in bfloat16: same stages, close but not equal losses."""
+    from t2mlab.eval.protocol import MotionGenerator
+    from t2mlab.generate import generate
+
+    run, summaries = smoke_run
+    overrides = [] if snippets else ["vae.snippets=false"]
+    f32 = tmp_path / "f32"
+    if snippets:  # reuse the module's float32 run; only the VAE stage differs
+        f32 = run
+    else:
+        train_run(preset("smoke", overrides), data_dir, f32, progress=False)
+    bf = tmp_path / "bf16"
+    if snippets:
+        shutil.copytree(run, bf, ignore=shutil.ignore_patterns("vae"))
+    cfg = preset("smoke", overrides + ["train.precision=bf16"])
+    train_run(cfg, data_dir, bf, progress=False)
+    a = [r for r in read_losses(f32 / "vae" / "losses.csv") if r["split"] == "train"]
+    b = [r for r in read_losses(bf / "vae" / "losses.csv") if r["split"] == "train"]
+    assert [r["step"] for r in a] == [r["step"] for r in b]
+    la, lb = np.array([r["loss"] for r in a]), np.array([r["loss"] for r in b])
+    assert np.isfinite(lb).all()
+    np.testing.assert_allclose(lb, la, rtol=0.1)  # same mathematics ...
+    assert not np.array_equal(la, lb)  # ... different rounding
+    assert from_json((bf / "config.json").read_text()).train.precision == "bf16"
+    g = generate(bf, "a person walks forward", n=2, length=48)
+    assert all(f.dtype == np.float32 and np.isfinite(f).all() for f in g.features)
+    motion = MotionGenerator.from_run(bf).generate(*_caption_batch(bf), np.array([48, 40]), torch.Generator().manual_seed(0))
+    assert motion.dtype == np.float32 and np.isfinite(motion).all()
+
+
+def _caption_batch(run):
+    from t2mlab.generate import load_run
+    from t2mlab.text.caption import encode_text
+
+    r = load_run(run)
+    enc = encode_text("a person walks forward", r.tagger, r.vectors, max_text_len=r.cfg.text.max_text_len)
+    emb = np.repeat(enc.word_emb[None], 2, 0)
+    pos = np.repeat(enc.pos_onehot[None], 2, 0)
+    return emb, pos, np.array([enc.cap_len] * 2)
+
+
+def test_unknown_precision_is_a_clear_error():
+    with pytest.raises(T2MLabError, match="train.precision must be 'float32'"):
+        preset("smoke", ["train.precision=fp16"])

@@ -65,6 +65,7 @@ from t2mlab.errors import T2MLabError
 from t2mlab.eval import metrics as M
 from t2mlab.eval.evaluator import EvaluatorHandle, load_evaluator, train_evaluator, vectors_sha256
 from t2mlab.eval.stats import summarize
+from t2mlab.models.precision import precision_context
 from t2mlab.io import write_json
 from t2mlab.provenance import code_revision, data_fingerprint, machine_info
 from t2mlab.text.vectors import WordVectors
@@ -168,10 +169,10 @@ class MotionGenerator:
         T = d.max_motion_length
         m_lens = np.asarray(m_lens, dtype=np.int64)
         dev = self.device
-        with torch.inference_mode():
+        with torch.inference_mode(), precision_context(self.cfg.train.precision, dev):
             out = self.vae.generate(torch.as_tensor(word_emb).to(dev), torch.as_tensor(pos_onehot).to(dev),
                                     torch.as_tensor(cap_len), torch.from_numpy(m_lens), generator=generator)
-            codes = out.codes  # (B, S, C); with w/o SnC the "codes" are frames (B, T', D)
+            codes = out.codes.float()  # (B, S, C); with w/o SnC the "codes" are frames (B, T', D)
             unit = self.vae.unit
             steps = m_lens // unit  # (B,)
             motion = np.zeros((codes.shape[0], T, d.dim_pose), dtype=np.float32)  # (B, T, D)

@@ -12,34 +12,15 @@ work as callables, for ``t2mlab.bench`` (medians, FLOP counts, same-run baseline
 
 from __future__ import annotations
 
-import contextlib
 import time
 
 import torch
 
 from t2mlab.models import (build_movement_autoencoder, build_temporal_vae, drop_contacts,
                            start_code, vae_losses)
+from t2mlab.models.precision import PRECISIONS, precision_context  # noqa: F401 (re-exported)
 
 OFFICIAL_SECONDS = {"train_step": 4.2, "generate_batch": 0.97}
-PRECISIONS = ("float32", "bf16")
-
-
-def precision_context(precision: str = "float32"):
-    """The autocast region of an opt-in precision: ``"float32"`` (default, exact) or ``"bf16"``.
-
-    ``"bf16"`` runs the matmuls of the forward pass (and, through autocast's recorded casts
-    and ``deferred.py``, of the backward pass) in bfloat16 with float32 accumulation, while
-    element-wise maths (gates, LayerNorm, losses) and the weights stay float32. It CHANGES
-    NUMERICS (about 3 significant digits per product) and is never the default; it pays off
-    on CPUs with bf16 matrix units (AMX, AVX512-BF16).
-    """
-    if precision == "float32":
-        return contextlib.nullcontext()
-    if precision == "bf16":
-        return torch.autocast("cpu", dtype=torch.bfloat16)
-    from t2mlab.errors import T2MLabError
-
-    raise T2MLabError(f"unknown precision {precision!r}; choose 'float32' (default) or 'bf16'.")
 
 
 def vae_step_functions(cfg, batch_size: int = 32, steps: int = 49, caption_len: int = 22,

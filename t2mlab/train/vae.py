@@ -39,6 +39,7 @@ import torch
 from t2mlab.config import resolve_device
 from t2mlab.errors import T2MLabError
 from t2mlab.models import build_temporal_vae, drop_contacts, start_code, vae_losses
+from t2mlab.models.precision import precision_context
 from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
     LossLog, StepTimer, budget_left, clip_per_network, done_hash, load_stage, mark_done, mix_seed, progress_bar,
@@ -140,20 +141,21 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
         motion = batch["motion"].to(device)  # (B, 4L, D)
         if encoder is not None:
             with torch.no_grad():
-                codes = encoder(drop_contacts(motion))  # (B, L, C): frozen, eval mode
+                codes = encoder(drop_contacts(motion))  # (B, L, C): frozen, eval mode, float32
         else:
             codes = motion  # (B, 4L, D): w/o SnC, the frames are the steps
         if kind == "train":
             tf, g = teacher_force_coin(seed, step, v.tf_ratio)
         else:
             tf, g = False, step_generator(seed, STAGE, step, kind)
-        out = vae(batch["word_emb"].to(device), batch["pos_onehot"].to(device), batch["cap_len"], codes,
-                  batch["m_len"], teacher_force=tf, generator=g)
-        fake_motion = decoder(out.codes) if decoder is not None else None  # (B, 4L, D)
-        losses = vae_losses(out, codes, fake_motion, motion if decoder is not None else None,
-                            lambda_kld=v.lambda_kld, lambda_rec_mot=v.lambda_rec_mot,
-                            lambda_rec_code=v.lambda_rec_code)
-        return losses, tf
+        with precision_context(t.precision, device):  # float32 unless train.precision=bf16
+            out = vae(batch["word_emb"].to(device), batch["pos_onehot"].to(device), batch["cap_len"], codes,
+                      batch["m_len"], teacher_force=tf, generator=g)
+            fake_motion = decoder(out.codes) if decoder is not None else None  # (B, 4L, D)
+            losses = vae_losses(out, codes, fake_motion, motion if decoder is not None else None,
+                                lambda_kld=v.lambda_kld, lambda_rec_mot=v.lambda_rec_mot,
+                                lambda_rec_code=v.lambda_rec_code)
+        return {k: x.float() for k, x in losses.items()}, tf
 
     def train_step(batch, step):
         vae.train()
