@@ -49,7 +49,9 @@ SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code,
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # smoke: a tiny model trained for seconds (the same settings as 07, 08 and 10, so they reuse it);
-# lab: the preset, about 10 minutes of training and 3 for the evaluator on a 2-core CPU
+# lab: the preset on a 2-core CPU: about 10 minutes of training (one run shared with 06, 07, 08 and 10),
+# about 10 minutes for the evaluator the first time (then cached) and 5 for 20 replications
+# (measured: 6 minutes for the whole notebook with the run and the evaluator cached)
 OVERRIDES = list(NOTEBOOK_SMOKE_OVERRIDES) if SMOKE else []
 EVAL_OVERRIDES = list(NOTEBOOK_SMOKE_EVAL_OVERRIDES) if SMOKE else []
 TEXT = "a person jumps forward and then waves with both hands"
@@ -157,7 +159,7 @@ assert {r["variant"] for r in result.summary} == {"real motions", RUN.name}
 #
 # ## Exercises
 #
-# 1. Rerun without `T2MLAB_SMOKE` (the `lab` preset; about 15 minutes in all) and compare the
+# 1. Rerun without `T2MLAB_SMOKE` (the `lab` preset; about 25 minutes from scratch) and compare the
 #    filmstrip and the R-precision with the smoke run's.
 # 2. Add `"vae.attention=false"` to `OVERRIDES` (the "w/o Att" ablation): a new run folder is
 #    trained (its config hash changes); which stages are reused?

@@ -70,7 +70,9 @@ print(f"C = {C}, A = {A}, Z = {Z}, word features 2H = {H_text}, "
 # codes for now: the parity checks do not need real ones.
 
 # %%
-RUN = cache_dir() / "notebook_runs" / f"06_{PRESET}_{config_hash(cfg)[:10]}"
+# named like the series run of 00/07/08/10: with the lab preset the config is the same, so the
+# lab model is trained once for all of them (smoke mode's overrides give it its own hash)
+RUN = cache_dir() / "notebook_runs" / f"series_{PRESET}_{config_hash(cfg)[:10]}"
 ctx = prepare_run(cfg, DATA, RUN)
 texts = ["a person walks forward", "a man jumps up and down twice then sits",
          "someone waves with the left hand", "a person slowly turns around and walks back to the start"]
@@ -380,7 +382,8 @@ assert abs(float(kl_mc) - float(kl_lib)) < 0.05 * float(kl_lib) + 0.05
 #
 # Now the library's pipeline ([07 training](07_training.ipynb) explains it): `train_run` trains
 # the autoencoder, text2length and the temporal VAE into `RUN` (smoke: seconds of training, so
-# expect rough pictures; lab: about 10 minutes; a second run of this cell reuses the finished
+# expect rough pictures; lab: about 10 minutes, or seconds if another notebook of the series
+# trained the lab run already; a second run of this cell reuses the finished
 # stages). We generate codes for our captions from the prior and plot where each step looks.
 
 # %%

@@ -33,11 +33,11 @@ import os
 SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
-# the evaluator: smoke trains it for 50 steps at a 10x step size (seconds); lab uses the preset (800 steps,
-# about 3 minutes; cached afterwards). The generator is the run of 07_training (same settings: reused).
+# the evaluator: smoke trains it for 50 steps at a 10x step size (seconds); lab uses the preset (2400 steps,
+# about 10 minutes the first time; cached afterwards). The generator is the run of 07_training (same settings: reused).
 EVAL_OVERRIDES = list(NOTEBOOK_SMOKE_EVAL_OVERRIDES) if SMOKE else []
 RUN_OVERRIDES = list(NOTEBOOK_SMOKE_OVERRIDES) if SMOKE else []
-REPLICATIONS = 3 if SMOKE else 20               # the paper reports 20; lab: about 1 minute per replication
+REPLICATIONS = 3 if SMOKE else 20               # the paper reports 20; lab: about 15 s per replication
 
 # %% [markdown]
 # ## 1. Train the evaluator
@@ -283,7 +283,8 @@ for i, j in misses[:2]:
 # `final_evaluations.py`: a generation pass over the test split (lengths from text2length),
 # the MultiModality set, two real passes, pools of 32, and `mean ± 1.96 std / sqrt(R)` over R
 # replications (20 in the paper). Smoke mode: 3 replications with pools of 8 on an 18-clip
-# test split, so the numbers mean little; lab: about a minute per replication.
+# test split, so the numbers mean little; lab: about 15 s per replication
+# (measured: 6 minutes for the whole notebook with the run and the evaluator cached).
 
 # %%
 n_test = len(items["test"])

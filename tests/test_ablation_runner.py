@@ -61,9 +61,9 @@ def test_stages_are_shared_where_the_variant_leaves_them_untouched(clean):
     plan = make_plan(clean["spec"], out=clean["out"], work=clean["work"])
     kinds = [t.kind for t in plan.tasks.values()]
     # one evaluator; one autoencoder for all snippet variants; 5 VAEs (real_length reuses full's);
-    # the length estimator once per distinct text setting (w/o PoS changes the text section)
+    # one length estimator: it reads POS tags in every variant, so w/o PoS shares it
     assert kinds.count("evaluator") == 1 and kinds.count("autoencoder") == 1 and kinds.count("vae") == 5
-    assert kinds.count("length") == 2 and kinds.count("cell") == len(VARIANTS)
+    assert kinds.count("length") == 1 and kinds.count("cell") == len(VARIANTS)
     cells = {v: plan.cells[(v, 0)]["run_dir"] for v in VARIANTS}
     real = {v: {s: os.path.realpath(cells[v] / s) for s in ("autoencoder", "length", "vae") if (cells[v] / s).exists()}
             for v in VARIANTS}
@@ -71,6 +71,7 @@ def test_stages_are_shared_where_the_variant_leaves_them_untouched(clean):
     assert "length" not in real["real_length"] and "autoencoder" not in real["wo_snc"]
     assert len({real[v]["autoencoder"] for v in VARIANTS if v != "wo_snc"}) == 1
     assert len({real[v]["vae"] for v in VARIANTS}) == 5
+    assert real["wo_pos"]["length"] == real["full"]["length"]
 
 
 def test_a_rerun_recomputes_nothing_and_a_changed_protocol_redoes_only_the_cells(clean):

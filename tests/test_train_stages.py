@@ -250,7 +250,7 @@ def test_opt_in_bf16_trains_generates_and_evaluates_in_float32_outputs(smoke_run
     assert [r["step"] for r in a] == [r["step"] for r in b]
     la, lb = np.array([r["loss"] for r in a]), np.array([r["loss"] for r in b])
     assert np.isfinite(lb).all()
-    np.testing.assert_allclose(lb, la, rtol=0.1)  # same mathematics ...
+    np.testing.assert_allclose(lb, la, rtol=0.01)  # same mathematics (measured: within 0.07 %) ...
     assert not np.array_equal(la, lb)  # ... different rounding
     assert from_json((bf / "config.json").read_text()).train.precision == "bf16"
     g = generate(bf, "a person walks forward", n=2, length=48)
@@ -273,3 +273,19 @@ def _caption_batch(run):
 def test_unknown_precision_is_a_clear_error():
     with pytest.raises(T2MLabError, match="train.precision must be 'float32'"):
         preset("smoke", ["train.precision=fp16"])
+
+
+def test_stage_hashes_follow_what_each_stage_reads():
+    from t2mlab.train.runner import stage_hashes
+
+    full = stage_hashes(preset("lab"), "fp")
+    wo_pos = stage_hashes(preset("lab", ["text.pos_tags=false"]), "fp")
+    bf16 = stage_hashes(preset("lab", ["train.precision=bf16"]), "fp")
+    wo_att = stage_hashes(preset("lab", ["vae.attention=false"]), "fp")
+    # text2length reads POS tags in every variant: w/o PoS shares it, but not the VAE
+    assert wo_pos["length"] == full["length"] and wo_pos["vae"] != full["vae"]
+    # bf16 is a different VAE, nothing else changes
+    assert {k: v for k, v in bf16.items() if k != "vae"} == {k: v for k, v in full.items() if k != "vae"}
+    assert bf16["vae"] != full["vae"]
+    assert wo_att["autoencoder"] == full["autoencoder"] and wo_att["length"] == full["length"]
+    assert stage_hashes(preset("lab"), "other")["assets"] != full["assets"]  # the data fingerprint counts

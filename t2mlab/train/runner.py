@@ -64,8 +64,9 @@ def stage_hashes(cfg: RunConfig, data_fingerprint: str) -> dict[str, str]:
 
     - assets (meta stats, tagger, vectors): data fingerprint, data section, text vectors/sizes, seed;
     - autoencoder: data + autoencoder section + its step budget + seed;
-    - length: assets + length section + its budget;
-    - vae: assets + text + vae sections + VAE budgets (+ the autoencoder hash with snippets).
+    - length: assets + length section + text section (but ``text.pos_tags``) + its budget;
+    - vae: assets + text + vae sections + VAE budgets (+ the autoencoder hash with snippets,
+      + ``train.precision`` when it is not float32).
     """
     t = cfg.train
     data = _section(cfg, "data", ("path",))
@@ -73,11 +74,17 @@ def stage_hashes(cfg: RunConfig, data_fingerprint: str) -> dict[str, str]:
     assets = _h({"fp": data_fingerprint, "data": data, "text": text_assets, "seed": t.seed})
     ae = _h({"fp": data_fingerprint, "data": data, "ae": _section(cfg, "autoencoder"),
              "steps": t.autoencoder_max_steps, "seed": t.seed})
-    length = _h({"assets": assets, "length": _section(cfg, "length"), "text": _section(cfg, "text"),
-                 "steps": t.length_max_steps})
-    vae = _h({"assets": assets, "text": _section(cfg, "text"), "vae": _section(cfg, "vae"),
-              "ae": ae if cfg.vae.snippets else None,
-              "steps": [t.vae_max_steps_per_stage, t.vae_max_steps]})
+    # text2length always reads the POS tags (w/o PoS switches the generator's text encoder
+    # only), so the switch is set to its default in the length hash: "w/o PoS" shares the
+    # full model's length estimator, and default hashes stay what they were
+    length = _h({"assets": assets, "length": _section(cfg, "length"),
+                 "text": {**_section(cfg, "text"), "pos_tags": True}, "steps": t.length_max_steps})
+    vae_parts = {"assets": assets, "text": _section(cfg, "text"), "vae": _section(cfg, "vae"),
+                 "ae": ae if cfg.vae.snippets else None,
+                 "steps": [t.vae_max_steps_per_stage, t.vae_max_steps]}
+    if t.precision != "float32":  # only then, so float32 hashes are those of earlier versions
+        vae_parts["precision"] = t.precision
+    vae = _h(vae_parts)
     return {"assets": assets, "autoencoder": ae, "length": length, "vae": vae}
 
 
