@@ -389,3 +389,39 @@ def test_deferred_weight_gradient_equals_autograd_including_unused_steps():
     for t in range(5):
         h = cell(xs[t], h)
     torch.testing.assert_close(h, outs[-1])  # the written-out cell is nn.GRUCell
+
+
+def test_deferred_operand_gradient_equals_autograd_for_scores_and_mixes():
+    from t2mlab.models.deferred import DeferredOperand
+
+    torch.manual_seed(0)
+    B, L, N, S = 3, 5, 4, 6
+    keys0 = torch.randn(B, L, N, dtype=torch.float64, requires_grad=True)
+    vals0 = torch.randn(B, L, N, dtype=torch.float64, requires_grad=True)
+    q0 = torch.randn(B, N, dtype=torch.float64, requires_grad=True)
+
+    def run(deferred):
+        for t in (keys0, vals0, q0):
+            t.grad = None
+        if deferred:
+            kd, vd = DeferredOperand(keys0), DeferredOperand(vals0)
+            score, mix = kd.score, vd.mix
+        else:
+            score = lambda q: torch.bmm(keys0, q.unsqueeze(-1)).squeeze(-1)  # noqa: E731
+            mix = lambda w: torch.bmm(w.unsqueeze(1), vals0).squeeze(1)  # noqa: E731
+        q, outs = q0, []
+        for _ in range(S):  # a recurrence: each step's query depends on the last mix
+            w = torch.softmax(score(q), -1)  # (B, L)
+            q = torch.tanh(mix(w) + q)  # (B, N)
+            outs.append(q)
+        (outs[2].sum() + outs[4].square().sum()).backward()  # the last step does not reach the loss
+        return [t.grad.clone() for t in (keys0, vals0, q0)], outs
+
+    g_plain, o_plain = run(False)
+    g_def, o_def = run(True)
+    for a, b in zip(o_plain, o_def):
+        torch.testing.assert_close(a, b)
+    for a, b in zip(g_plain, g_def):
+        torch.testing.assert_close(a, b)
+    with torch.no_grad():  # inactive: plain bmm, same values
+        torch.testing.assert_close(DeferredOperand(vals0).mix(torch.ones(B, L, dtype=torch.float64)), vals0.sum(1))

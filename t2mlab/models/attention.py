@@ -51,7 +51,11 @@ class AttLayer(nn.Module):
     def weights_projected(self, q: torch.Tensor, keys: torch.Tensor,
                           mask: torch.Tensor | None = None) -> torch.Tensor:
         """Same, from an already projected query q = W_q(query) (B, A)."""
-        scores = torch.bmm(keys, q.unsqueeze(-1)).squeeze(-1) / math.sqrt(self.dim)  # (B, L)
+        return self.softmax(torch.bmm(keys, q.unsqueeze(-1)).squeeze(-1), mask)
+
+    def softmax(self, dots: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """Weights from the dot products K q (B, L): scaled by 1/sqrt(A), masked, softmax."""
+        scores = dots / math.sqrt(self.dim)  # (B, L)
         if mask is not None:
             scores = scores.masked_fill(~mask, float("-inf"))
         return torch.softmax(scores, dim=-1)  # (B, L)

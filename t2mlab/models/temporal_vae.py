@@ -25,7 +25,8 @@ one batched matmul, and attention values are pushed through the three input laye
 sequence (softmax weights are linear in V, so ``W_emb @ (w V) = w (V W_emb^T)``). The prior's
 mu/logvar and (under teacher forcing) the generator's output MLP are applied to all steps at
 once after the loop, and the gradient of every weight used at every step (GRU, previous
-code, query, z, output MLP) is one GEMM over all steps (``deferred.py``). ``plain_loop`` is
+code, query, z, output MLP) and of the per-sequence keys and projected values is one GEMM
+over all steps (``deferred.py``). ``plain_loop`` is
 the official formulation; tests check that both give the same values and gradients.
 Opt-in bfloat16 (changes numerics; float32 is the default): call ``forward``/``generate``
 inside ``torch.autocast("cpu", dtype=torch.bfloat16)`` (``models.benchmark.precision_context``);
@@ -55,7 +56,7 @@ from torch import nn
 from t2mlab.errors import T2MLabError
 from t2mlab.models.attention import AttLayer, padding_mask
 from t2mlab.models.common import init_weight, linear_ln_lrelu
-from t2mlab.models.deferred import DeferredWeight, autocast_dtype, gru_cell
+from t2mlab.models.deferred import DeferredOperand, DeferredWeight, autocast_dtype, gru_cell
 from t2mlab.models.text_encoder import TextEncoderBiGRU
 
 
@@ -361,6 +362,7 @@ class TemporalVAE(nn.Module):
         out0_w, out3_w = DeferredWeight(out0.weight), DeferredWeight(out3.weight)
         if self.attention is not None:
             q_w, q_b = DeferredWeight(self.attention.W_q.weight), self.attention.W_q.bias
+            keys_d, att_proj_d = DeferredOperand(keys), DeferredOperand(att_proj)  # one gradient bmm each
 
         prev = start
         tops = {n: [] for n in nets}
@@ -375,8 +377,8 @@ class TemporalVAE(nn.Module):
             if self.attention is not None:
                 # query: the generator's top hidden state from BEFORE this step's update
                 q = q_w(hidden["generator"][-1]) + q_b  # (B, A)
-                w = self.attention.weights_projected(q, keys, mask)  # (B, L')
-                pre = pre + torch.bmm(w.unsqueeze(1), att_proj).squeeze(1)  # (B, Hsum)
+                w = self.attention.softmax(keys_d.score(q), mask)  # (B, L')
+                pre = pre + att_proj_d.mix(w)  # (B, Hsum)
                 w_all.append(w)
             parts = dict(zip(nets, pre.split(sizes, dim=-1)))
             pe_i = {n: (None if pes[n] is None else pes[n][i]) for n in nets}
