@@ -30,7 +30,7 @@ capability), the load average, and the measured float32 matrix-multiply peak
 ``compare_reports`` gives per-record ratios new/old (< 1 is faster).
 
 Paper-size VAE records also time the opt-in bf16 autocast variant
-(``models.benchmark.precision_context("bf16")``: bf16 matmuls, float32 weights and
+(``train.precision=bf16``, ``models.precision.precision_context``: bf16 matmuls, float32 weights and
 element-wise maths; it changes numerics and is never the default) as ``bf16_seconds``.
 All variants of one unit of work are called in turn (fn, baseline, bf16, fn, ...) so that
 their ratios see the same load; ``cpu_seconds`` (process CPU time) is recorded beside the

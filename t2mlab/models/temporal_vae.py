@@ -29,7 +29,7 @@ code, query, z, output MLP) and of the per-sequence keys and projected values is
 over all steps (``deferred.py``). ``plain_loop`` is
 the official formulation; tests check that both give the same values and gradients.
 Opt-in bfloat16 (changes numerics; float32 is the default): call ``forward``/``generate``
-inside ``torch.autocast("cpu", dtype=torch.bfloat16)`` (``models.benchmark.precision_context``);
+inside ``torch.autocast(device, dtype=torch.bfloat16)`` (``train.precision=bf16``, ``models.precision``);
 every loop weight is then cast once per sequence, not at every step (``deferred.py``).
 
 Attention padding mask: ``vae.attention_mask=True`` (default) keeps padded words out of the
