@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 from IPython.core.pylabtools import select_figure_formats
-from IPython.display import Markdown, display
+from IPython.display import Image, Markdown, display
 
 from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES
 from t2mlab.ablation import VARIANTS, load_spec, make_plan, parse_spec, run_ablation
@@ -176,23 +176,25 @@ for c in ok:
     assert c["delta_ci95"][0] <= hi and lo <= c["delta_ci95"][1]      # the two intervals overlap
 
 # %% [markdown]
-# With 3 replications the flat-prior t interval is very wide (t with 2 degrees of freedom has
-# heavy tails); the weakly informative priors of the emcee model keep it finite. The
-# posterior densities of every difference (shaded: 95% credible interval; zero marked):
+# With 3 replications (smoke mode) the flat-prior t interval is very wide (t with 2 degrees
+# of freedom has heavy tails); the weakly informative priors of the emcee model keep it
+# finite. With the reference run's 20 replications the two intervals agree to about the third
+# decimal. The posterior densities of every difference (shaded: 95% credible interval; zero
+# marked):
 
 # %%
 with_samples = [dict(c, variant=labels.get(c["variant"], c["variant"]), reference="Ours")
                 for c in ok if c.get("delta_samples") and c["metric"] == "top1"]
 if with_samples:
     display(plot_posterior_differences(with_samples, metric="top1", reference="Ours"))
-else:
-    print("the stored comparisons keep no posterior samples; see posteriors.png in", OUT)
+elif (OUT / "posteriors.png").is_file():  # the committed reference results keep the figure, not the samples
+    display(Image(filename=str(OUT / "posteriors.png"), width=900))
 
 # %% [markdown]
 # ## 5. The paper's Table 4
 #
-# Our numbers are not the paper's: the embedded corpus is not HumanML3D and, in smoke mode,
-# the models train for seconds. What can be compared is the **direction and size of each
+# Our numbers are not the paper's: the embedded corpus is not HumanML3D, the `lab` models
+# train for minutes (in smoke mode, seconds). What can be compared is the **direction and size of each
 # drop** relative to "Ours", in points of top-1 R-precision:
 
 # %%
@@ -204,10 +206,13 @@ assert all(r["paper_delta"] is None or r["paper_delta"] < 0 for r in paper_rows 
 
 # %% [markdown]
 # In the paper every ablation lowers top-1 (w/o SnC the most, −8.5 points; w/o Att −5.9; PoS
-# and PoE about −1); a smoke grid cannot show that, and its credible intervals say so. How
+# and PoE about −1); a smoke grid cannot show that, and its credible intervals say so. The
+# reference run (this notebook without `T2MLAB_SMOKE`; the README discusses it) does show
+# the two tiers: about −10 points without snippet codes or attention, about −3 without POS
+# tags or the positional encoding, with w/o Att the worst row where the paper has w/o SnC. How
 # long the real thing takes on a 2-core CPU (ablations/README.md): `ablations/quick.toml`
 # (six rows at demo size, 5 replications) under 10 minutes; `ablations/table4.toml` (`lab`
-# size, default corpus, 20 replications, official protocol sizes) about 1.5–2 hours, with
+# size, default corpus, 20 replications, official protocol sizes) 61 minutes per training seed, with
 # `python -m t2mlab ablate ablations/table4.toml --workers 2`; a GPU or a Slurm cluster
 # (`--executor slurm`) shortens it.
 #
