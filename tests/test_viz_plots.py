@@ -129,4 +129,13 @@ def test_posterior_densities_one_curve_per_variant_and_zero_marked(rng):
         {"variant": "w/o Att", "reference": "full", "metric": "MM-Dist", "delta_samples": list(rng.normal(0.3, 0.1, 500))},
     ]
     assert len(plot_posterior_differences(comparisons).axes) == 2
+    # a variant keeps its colour in every panel, also where another variant is missing
+    comparisons += [
+        {"variant": "w/o PoS", "reference": "full", "metric": "FID", "delta_samples": list(rng.normal(0.1, 0.1, 500))},
+    ]
+    comparisons = [comparisons[2], comparisons[0], comparisons[1]]  # FID: PoS then Att; MM-Dist: Att only
+    fig2 = plot_posterior_differences(comparisons)
+    colour = {ax.get_title(): {line.get_label().split(":")[0]: line.get_color() for line in ax.lines
+                               if len(line.get_xdata()) == 256} for ax in fig2.axes}
+    assert colour["FID"]["w/o Att"] == colour["MM-Dist"]["w/o Att"] != colour["FID"]["w/o PoS"]
     _renders(fig)

@@ -305,9 +305,12 @@ def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, re
     if not panels or not any(panels.values()):
         raise T2MLabError("no posterior samples given; pass {variant: samples} or a list of comparisons.")
     fig, axes = _panels(len(panels), max_cols=2, size=(5.2, 3.4))
+    # one colour per variant across all panels (first appearance order), even where a panel lacks some
+    order = list(dict.fromkeys(v for by_variant in panels.values() for v in by_variant))
+    colours = {v: f"C{i % 10}" for i, v in enumerate(order)}
     for ax, (name, by_variant) in zip(axes, panels.items()):
-        for i, (variant, s) in enumerate(by_variant.items()):
-            colour = f"C{i % 10}"
+        for variant, s in by_variant.items():
+            colour = colours[variant]
             lo, hi = _hdi_free_interval(s, mass)
             span = max(float(s.max() - s.min()), 1e-12)
             grid = np.linspace(s.min() - 0.1 * span, s.max() + 0.1 * span, 256)
