@@ -119,16 +119,25 @@ else:
 #
 # `records.jsonl` has one tidy record per (variant, training seed, replication, metric).
 # The paper's "±" is `1.96 · std / sqrt(R)` with the **population** std (the official
-# `final_evaluations.py`). By hand, for one cell:
+# `final_evaluations.py`). By hand, for the full model: with one training seed the values
+# are its replications; with several, one mean per seed (the interval then covers
+# retraining, which is what a reader of an ablation table wants to know).
 
 # %%
-values = np.array([r["value"] for r in records if r["variant"] == "full" and r["metric"] == "top1"])
+full = [r for r in records if r["variant"] == "full" and r["metric"] == "top1"]
+seeds = sorted({r["seed"] for r in full})
+per_seed = {s: np.array([r["value"] for r in full if r["seed"] == s]) for s in seeds}
+values = per_seed[seeds[0]] if len(seeds) == 1 else np.array([v.mean() for v in per_seed.values()])
 mean = values.mean()
 half = 1.96 * np.sqrt(((values - mean) ** 2).mean()) / np.sqrt(len(values))   # ddof = 0
 row = next(r for r in summary if r["variant"] == "full" and r["metric"] == "top1")
 np.testing.assert_allclose([mean, half], [row["mean"], row["ci95"]], rtol=1e-9)
 np.testing.assert_allclose(ci95(values), (mean, half))
-print(f"Ours, top-1 R-precision over {len(values)} replications: {mean:.3f} ± {half:.3f}")
+what = f"{len(values)} replications" if len(seeds) == 1 else f"{len(seeds)} training seeds"
+print(f"Ours, top-1 R-precision over {what}: {mean:.3f} ± {half:.3f} ({row['covers']})")
+for s, v in per_seed.items():
+    m, h = ci95(v)
+    print(f"  seed {s}: {m:.3f} ± {h:.3f} over {len(v)} replications")
 
 # %%
 labels = {v.name: v.label for v in spec.variants}
@@ -141,10 +150,11 @@ plot_metric_bars([dict(r, variant=labels.get(r["variant"], r["variant"])) for r 
                  metrics=["top1", "top3", "fid", "diversity"], reference="Ours")
 
 # %% [markdown]
-# With one trained model per variant, these intervals cover **evaluation noise only**
-# (replications of the protocol on the same weights), not the spread between training runs;
-# `training_seeds = [0, 1, 2]` adds that (and the comparison below switches to a
-# hierarchical model).
+# With one trained model per variant (the smoke grid), these intervals cover **evaluation
+# noise only** (replications of the protocol on the same weights), not the spread between
+# training runs; `training_seeds = [0, 1, 2]` adds that, and the comparison below switches to
+# a hierarchical model. The reference run has two seeds: compare the per-seed intervals
+# above with the interval over seeds.
 #
 # ## 4. The Bayesian comparison
 #
@@ -178,8 +188,10 @@ for c in ok:
 # %% [markdown]
 # With 3 replications (smoke mode) the flat-prior t interval is very wide (t with 2 degrees
 # of freedom has heavy tails); the weakly informative priors of the emcee model keep it
-# finite. With the reference run's 20 replications the two intervals agree to about the third
-# decimal. The posterior densities of every difference (shaded: 95% credible interval; zero
+# finite. With several training seeds (the reference run) the t cross-check pools every
+# replication and ignores the seed spread, so it is far narrower than the hierarchical
+# interval: the overconfidence that the hierarchical model exists to avoid (with one seed and
+# 20 replications the two agree to about the third decimal). The posterior densities of every difference (shaded: 95% credible interval; zero
 # marked):
 
 # %%
@@ -212,7 +224,7 @@ assert all(r["paper_delta"] is None or r["paper_delta"] < 0 for r in paper_rows 
 # tags or the positional encoding, with w/o Att the worst row where the paper has w/o SnC. How
 # long the real thing takes on a 2-core CPU (ablations/README.md): `ablations/quick.toml`
 # (six rows at demo size, 5 replications) under 10 minutes; `ablations/table4.toml` (`lab`
-# size, default corpus, 20 replications, official protocol sizes) 61 minutes per training seed, with
+# size, default corpus, 20 replications, official protocol sizes) about an hour per training seed (two: 1 h 52 min), with
 # `python -m t2mlab ablate ablations/table4.toml --workers 2`; a GPU or a Slurm cluster
 # (`--executor slurm`) shortens it.
 #
