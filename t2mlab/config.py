@@ -186,6 +186,7 @@ class RunConfig:
 
 SECTIONS = tuple(f.name for f in fields(RunConfig) if dataclasses.is_dataclass(f.default_factory))
 PRESETS = ("smoke", "lab", "paper")
+PRECISIONS = ("float32", "bf16")  # train.precision (t2mlab.models.precision)
 
 
 # --------------------------------------------------------------------------------- presets
@@ -374,7 +375,7 @@ def validate(cfg: RunConfig) -> None:
     d = cfg.train.device
     need(d in ("auto", "cpu") or re.fullmatch(r"cuda(:\d+)?", d) is not None,
          f"train.device must be 'auto', 'cpu' or 'cuda[:N]', got {d!r}.")
-    need(cfg.train.precision in ("float32", "bf16"),
+    need(cfg.train.precision in PRECISIONS,
          f"train.precision must be 'float32' (default) or 'bf16', got {cfg.train.precision!r}.")
     positive = [
         ("text.word_dim", cfg.text.word_dim), ("text.pos_dim", cfg.text.pos_dim),
@@ -469,7 +470,7 @@ def resolve_device(cfg: RunConfig) -> str:
 
 __all__ = [
     "DataConfig", "TextConfig", "AutoencoderConfig", "LengthConfig", "VAEConfig",
-    "GenerateConfig", "EvaluatorConfig", "TrainConfig", "RunConfig", "PRESETS", "SECTIONS",
+    "GenerateConfig", "EvaluatorConfig", "TrainConfig", "RunConfig", "PRESETS", "PRECISIONS", "SECTIONS",
     "preset", "apply_overrides", "validate", "to_dict", "from_dict", "to_json", "from_json",
     "config_hash", "valid_keys", "resolve_device",
 ]

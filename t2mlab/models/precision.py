@@ -17,9 +17,8 @@ import contextlib
 
 import torch
 
+from t2mlab.config import PRECISIONS
 from t2mlab.errors import T2MLabError
-
-PRECISIONS = ("float32", "bf16")
 
 
 def check_precision(precision: str) -> str:
