@@ -112,21 +112,26 @@ def test_missing_opengl_gives_one_sentence_naming_the_package_and_the_raster_ren
     assert "apt-get install libegl1" in msg and "t2mlab.viz.raster" in msg and "eglInitialize failed" in msg
 
 
-@pytest.mark.slow
-@needs_gl
-def test_executed_notebook_keeps_a_png_of_the_scene_and_of_a_figure(tmp_path):
+def _executed_notebook(tmp_path, *sources):
+    """A notebook of code cells run in a real kernel, with a 6-frame walk saved as ``m.npy``."""
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
     np.save(tmp_path / "m.npy", walking(6))
     nb = nbformat.v4.new_notebook()
-    nb.cells = [
-        nbformat.v4.new_code_cell(
-            "import numpy as np\nfrom t2mlab.viz import show_motion, plot_length_histogram\n"
-            f"motion = np.load({str(tmp_path / 'm.npy')!r})\nshow_motion(motion, 'a person walks', jupyter_backend='static')"
-        ),
-        nbformat.v4.new_code_cell("plot_length_histogram(np.arange(40, 196))"),
-    ]
+    nb.cells = [nbformat.v4.new_code_cell(src.replace("MOTION_NPY", repr(str(tmp_path / "m.npy")))) for src in sources]
     nbclient.NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+    return nb
+
+
+@pytest.mark.slow
+@needs_gl
+def test_executed_notebook_keeps_a_png_of_the_scene_and_of_a_figure(tmp_path):
+    nb = _executed_notebook(
+        tmp_path,
+        "import numpy as np\nfrom t2mlab.viz import show_motion, plot_length_histogram\n"
+        "motion = np.load(MOTION_NPY)\nshow_motion(motion, 'a person walks', jupyter_backend='static')",
+        "plot_length_histogram(np.arange(40, 196))",
+    )
     for cell in nb.cells:
         assert any("image/png" in out.get("data", {}) for out in cell.outputs), cell.source
 
@@ -134,17 +139,10 @@ def test_executed_notebook_keeps_a_png_of_the_scene_and_of_a_figure(tmp_path):
 @pytest.mark.slow
 @needs_gl
 def test_interactive_jupyter_backend_shows_a_live_widget_not_a_picture(tmp_path):
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
-    np.save(tmp_path / "m.npy", walking(6))
-    nb = nbformat.v4.new_notebook()
-    nb.cells = [
-        nbformat.v4.new_code_cell(
-            "import numpy as np\nfrom t2mlab.viz import show_motion\n"
-            f"motion = np.load({str(tmp_path / 'm.npy')!r})\n"
-            "show_motion(motion, 'a person walks', jupyter_backend='trame')"
-        ),
-    ]
-    nbclient.NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+    nb = _executed_notebook(
+        tmp_path,
+        "import numpy as np\nfrom t2mlab.viz import show_motion\n"
+        "motion = np.load(MOTION_NPY)\nshow_motion(motion, 'a person walks', jupyter_backend='trame')",
+    )
     views = [out for out in nb.cells[0].outputs if "application/vnd.jupyter.widget-view+json" in out.get("data", {})]
     assert views, f"the trame backend produced no interactive widget: {nb.cells[0].outputs}"
