@@ -31,7 +31,9 @@ capability), the load average, and the measured float32 matrix-multiply peak
 
 Paper-size VAE records also time the opt-in bf16 autocast variant
 (``train.precision=bf16``, ``models.precision.precision_context``: bf16 matmuls, float32 weights and
-element-wise maths; it changes numerics and is never the default) as ``bf16_seconds``.
+element-wise maths; it changes numerics and is never the default) as ``bf16_seconds``, and
+the float32 loop with weight packing turned off (``models.packed.weight_packing(False)``) as
+``unpacked_seconds`` (``packing_speedup`` = unpacked / packed, same run).
 All variants of one unit of work are called in turn (fn, baseline, bf16, fn, ...) so that
 their ratios see the same load; ``cpu_seconds`` (process CPU time) is recorded beside the
 wall time because on a shared machine it moves much less.
@@ -335,11 +337,26 @@ def length_step(cfg, batch_size: int = BATCH, seed: int = 0) -> Callable[[], Non
 _PLAIN = "plain_loop (official per-step formulation), interleaved"
 
 
-def _vae_variants(cfg, batch: int, which: int, baseline: bool, bf16: bool):
-    """The float32 unit of work (``which`` 0 = train step, 1 = generate) and its variants."""
+def _without_packing(fn: Callable[[], object]) -> Callable[[], None]:
+    from t2mlab.models.packed import weight_packing
+
+    def run() -> None:
+        with weight_packing(False):
+            fn()
+
+    return run
+
+
+def _vae_variants(cfg, batch: int, which: int, baseline: bool, bf16: bool, unpacked: bool = False):
+    """The float32 unit of work (``which`` 0 = train step, 1 = generate) and its variants.
+
+    ``unpacked`` runs the same float32 callable (same modules) with weight packing off.
+    """
     from t2mlab.models.benchmark import vae_step_functions
 
     fns = {"float32": vae_step_functions(cfg, batch, SNIPPETS, CAPTION_LEN)[which]}
+    if unpacked:
+        fns["unpacked"] = _without_packing(fns["float32"])
     if baseline:
         fns["plain"] = vae_step_functions(cfg, batch, SNIPPETS, CAPTION_LEN, plain=True)[which]
     if bf16:
@@ -350,6 +367,9 @@ def _vae_variants(cfg, batch: int, which: int, baseline: bool, bf16: bool):
 def _add_variants(rec: dict, times: dict) -> dict:
     if "plain" in times:
         _with_baseline(rec, times["plain"], _PLAIN)
+    if "unpacked" in times:
+        rec["unpacked_seconds"] = float(statistics.median(times["unpacked"]))
+        rec["packing_speedup"] = rec["unpacked_seconds"] / rec["seconds"]  # same run
     if "bf16" in times:
         t = times["bf16"]
         rec["bf16_seconds"] = float(statistics.median(t))
@@ -365,9 +385,10 @@ def _add_variants(rec: dict, times: dict) -> dict:
 
 
 def bench_train_vae(cfg, name: str, repeats: int, warmup: int, baseline: bool, flops: bool,
-                    peak: dict | None, bf16: bool = False) -> dict:
-    """One VAE training step (float32), with the plain-loop baseline and the opt-in bf16 variant."""
-    fns = _vae_variants(cfg, BATCH, 0, baseline, bf16)
+                    peak: dict | None, bf16: bool = False, unpacked: bool = False) -> dict:
+    """One VAE training step (float32), with the plain-loop baseline and the opt-in bf16 and
+    unpacked variants."""
+    fns = _vae_variants(cfg, BATCH, 0, baseline, bf16, unpacked)
     times = dict(zip(fns, time_alternating(list(fns.values()), repeats, warmup)))
     rec = _record("train_vae", name, BATCH, times["float32"], snippets=SNIPPETS, teacher_force=False)
     _add_variants(rec, times)
@@ -382,9 +403,9 @@ def bench_train_vae(cfg, name: str, repeats: int, warmup: int, baseline: bool, f
 
 
 def bench_generate(cfg, name: str, batch: int, repeats: int, warmup: int, baseline: bool,
-                   bf16: bool = False) -> dict:
+                   bf16: bool = False, unpacked: bool = False) -> dict:
     """One generated batch (text encoder, VAE loop from the prior, decoder; inference mode)."""
-    fns = _vae_variants(cfg, batch, 1, baseline, bf16)
+    fns = _vae_variants(cfg, batch, 1, baseline, bf16, unpacked)
     times = dict(zip(fns, time_alternating(list(fns.values()), repeats, warmup)))
     rec = _record("generate", name, batch, times["float32"], snippets=SNIPPETS,
                   includes="text encoder, VAE loop from the prior, movement decoder; inference mode")
@@ -493,6 +514,7 @@ class BenchPlan:
     baselines: bool = True
     flops: bool = True
     bf16: bool = True  # the opt-in bf16 variant of the paper-size VAE records
+    unpacked: bool = True  # the paper-size float32 VAE records also without weight packing
     threads: int | None = None  # torch.set_num_threads for the run; None = leave as is
     eval_motions: int | None = None  # None = the default embedded corpus (3000 motions)
     eval_repeats: int = 2
@@ -556,13 +578,16 @@ def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | Non
         if "train_length" in plan.names:
             add(_record("train_length", name, BATCH, time_calls(length_step(cfg), rr, w), caption_len=CAPTION_LEN))
         if "train_vae" in plan.names:
-            add(bench_train_vae(cfg, name, rr, w, plan.baselines, plan.flops, peak, plan.bf16 and heavy))
+            add(bench_train_vae(cfg, name, rr, w, plan.baselines, plan.flops, peak, plan.bf16 and heavy,
+                                plan.unpacked and heavy))
     if "generate" in plan.names:
         for name in plan.generate_presets:
             cfg = preset(name)
             for b in plan.generate_batches:
                 rr = plan.heavy_repeats if (name == "paper" and b > 1) else r
-                add(bench_generate(cfg, name, b, rr, w, plan.baselines, plan.bf16 and name == "paper"))
+                paper = name == "paper"
+                add(bench_generate(cfg, name, b, rr, w, plan.baselines, plan.bf16 and paper,
+                                   plan.unpacked and paper))
     if "evaluate" in plan.names:
         add(bench_evaluate(plan.eval_motions, plan.eval_repeats, *plan.eval_mm))
     if "render" in plan.names:
@@ -609,6 +634,8 @@ def format_record(rec: dict) -> str:
         if "cpu_fraction_of_peak" in rec:
             frac += f"; {100 * rec['cpu_fraction_of_peak']:.0f}% per CPU-second"
         parts.append(f"{rec['flops'] / 1e9:.0f} GFLOP at {rec['gflops']:.1f} GFLOP/s{frac}")
+    if "unpacked_seconds" in rec:
+        parts.append(f"[unpacked {_fmt_s(rec['unpacked_seconds'])}: packing x{rec['packing_speedup']:.2f}]")
     if "bf16_seconds" in rec:
         vs = f", x{rec['bf16_speedup_vs_official']:.2f} vs official" if "bf16_speedup_vs_official" in rec else ""
         parts.append(f"[opt-in bf16 {_fmt_s(rec['bf16_seconds'])}: x{rec['bf16_speedup']:.2f} over float32{vs}]")

@@ -177,3 +177,13 @@ def test_table_warns_when_threads_outnumber_a_loaded_machine():
     assert "try --threads 1" in bench.format_table(rep)
     rep["machine"]["torch_threads"] = 1
     assert "warning" not in bench.format_table(rep)
+
+
+def test_unpacked_variant_records_packing_speedup_in_the_same_run():
+    from t2mlab.config import preset
+
+    rec = bench.bench_generate(preset("smoke"), "smoke", 2, repeats=1, warmup=0, baseline=False,
+                               unpacked=True)
+    assert rec["unpacked_seconds"] > 0
+    assert rec["packing_speedup"] == pytest.approx(rec["unpacked_seconds"] / rec["seconds"])
+    assert "packing x" in bench.format_record(rec)

@@ -13,7 +13,8 @@ VAE's 1024x3072 GRU matrices those additions alone cost about as much as a forwa
   usual, stores ``g_t``, and returns no weight gradient; ``_Alias.backward`` then adds
   ``G^T X`` (``DeferredWeight.collect``) for the weight.
 
-Only used while gradients are recorded; in ``inference_mode`` the plain ``F.linear`` runs.
+Gradients are deferred only while they are recorded; in ``inference_mode`` a call is a plain
+product (with the packed weight of ``packed.py``, as every step's product is).
 Double backward (gradients of gradients) is not supported; ``retain_graph=True`` is.
 The input gradient ``g_t @ W`` is skipped when ``x_t`` needs none (a detached input, such as
 the previous code of the autoregressive loop): the same gradients, fewer FLOPs.
@@ -33,6 +34,8 @@ from __future__ import annotations
 
 import torch
 import torch.nn.functional as F
+
+from t2mlab.models.packed import PackedWeight
 
 
 class _Alias(torch.autograd.Function):
@@ -72,7 +75,7 @@ class _Tap(torch.autograd.Function):
         holder.inputs[t] = xc.detach()
         ctx.holder, ctx.t, ctx.x_dtype = holder, t, x.dtype
         ctx.save_for_backward(weight)
-        return F.linear(xc, weight)
+        return holder.matmul(xc)
 
     @staticmethod
     def backward(ctx, g):
@@ -81,7 +84,7 @@ class _Tap(torch.autograd.Function):
         ctx.holder.grads[ctx.t] = g
         if not ctx.needs_input_grad[0]:
             return None, None, None, None  # detached input: its gradient would be discarded
-        return (g @ weight).to(ctx.x_dtype), None, None, None
+        return ctx.holder.matmul_t(g).to(ctx.x_dtype), None, None, None
 
 
 class _OperandTap(torch.autograd.Function):
@@ -166,6 +169,8 @@ class DeferredWeight:
     """``W`` for ``x_t @ W^T`` at many steps; call it like a bias-free Linear: ``w(x)``.
 
     Inside an autocast region the (differentiable) cast to its dtype happens once, here.
+    The step matmuls ``x_t W^T`` and ``g_t W`` use copies of W packed once per sequence
+    (``packed.PackedWeight``, built on first use), in training and inference alike.
     """
 
     def __init__(self, weight: torch.Tensor):
@@ -173,6 +178,20 @@ class DeferredWeight:
         self.grads: dict[int, torch.Tensor] = {}
         self.active, self.weight = _attach(weight, self)
         self._t = 0
+        self._packed: PackedWeight | None = None  # for x W^T
+        self._packed_t: PackedWeight | None = None  # for g W (the input gradient)
+
+    def matmul(self, x: torch.Tensor) -> torch.Tensor:
+        """x (M, K) -> x W^T (M, N), no graph (called in no-grad code and inside ``_Tap``)."""
+        if self._packed is None:
+            self._packed = PackedWeight(self.weight)
+        return self._packed(x)
+
+    def matmul_t(self, g: torch.Tensor) -> torch.Tensor:
+        """g (M, N) -> g W (M, K), no graph (the input gradient in ``_Tap.backward``)."""
+        if self._packed_t is None:
+            self._packed_t = PackedWeight(self.weight.t())
+        return self._packed_t(g)
 
     def collect(self) -> torch.Tensor | None:
         """sum_t g_t^T x_t as one GEMM (N, K), or None if no step reached the loss."""
@@ -186,7 +205,9 @@ class DeferredWeight:
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         if not self.active:
-            return F.linear(x.to(self.weight.dtype), self.weight)
+            if torch.is_grad_enabled() and (x.requires_grad or self.weight.requires_grad):
+                return F.linear(x.to(self.weight.dtype), self.weight)  # a graph is recorded
+            return self.matmul(x.to(self.weight.dtype))
         t, self._t = self._t, self._t + 1
         return _Tap.apply(x, self.weight, self, t)
 

@@ -26,8 +26,10 @@ sequence (softmax weights are linear in V, so ``W_emb @ (w V) = w (V W_emb^T)``)
 mu/logvar and (under teacher forcing) the generator's output MLP are applied to all steps at
 once after the loop, and the gradient of every weight used at every step (GRU, previous
 code, query, z, output MLP) and of the per-sequence keys and projected values is one GEMM
-over all steps (``deferred.py``). ``plain_loop`` is
-the official formulation; tests check that both give the same values and gradients.
+over all steps (``deferred.py``). On the CPU each step's small-batch products use weights
+packed once per sequence for the BLAS kernel (``packed.py``; same products, rounding-level
+differences). ``plain_loop`` is the official formulation; tests check that both give the
+same values and gradients.
 Opt-in bfloat16 (changes numerics; float32 is the default): call ``forward``/``generate``
 inside ``torch.autocast(device, dtype=torch.bfloat16)`` (``train.precision=bf16``, ``models.precision``);
 every loop weight is then cast once per sequence, not at every step (``deferred.py``).
@@ -57,6 +59,7 @@ from t2mlab.errors import T2MLabError
 from t2mlab.models.attention import AttLayer, padding_mask
 from t2mlab.models.common import init_weight, linear_ln_lrelu
 from t2mlab.models.deferred import DeferredOperand, DeferredWeight, autocast_dtype, gru_cell
+from t2mlab.models.packed import worth_packing
 from t2mlab.models.text_encoder import TextEncoderBiGRU
 
 
@@ -101,12 +104,16 @@ class _RecurrentCell(nn.Module):
         return None if self.positional_encoder is None else self.positional_encoder(tta)
 
     def deferred_gru_weights(self) -> list[tuple[DeferredWeight, DeferredWeight]] | None:
-        """Per-layer (W_ih, W_hh) with one-GEMM weight gradients for a training loop.
+        """Per-layer (W_ih, W_hh) for one sequence: one-GEMM weight gradients in training,
+        packed once per sequence for every step's product (training and inference), and
+        cast once per sequence under bf16 autocast (``deferred.py``, ``packed.py``).
 
-        None in plain float32 inference (``nn.GRUCell`` runs); under bf16 autocast the
-        weights are returned too, so that they are cast once per sequence, not per step.
+        None (``nn.GRUCell`` runs) in float32 inference when the weights are not packed,
+        so that those results stay bit-identical to earlier versions.
         """
-        if not torch.is_grad_enabled() and autocast_dtype(self.z2init.weight.device.type) is None:
+        w = self.gru[0].weight_hh
+        if (not torch.is_grad_enabled() and autocast_dtype(w.device.type) is None
+                and not worth_packing(w)):
             return None
         return [(DeferredWeight(layer.weight_ih), DeferredWeight(layer.weight_hh)) for layer in self.gru]
 
