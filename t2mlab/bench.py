@@ -188,10 +188,16 @@ def matmul_peak(n: int = 2048, repeats: int = 5, dtype: torch.dtype = torch.floa
 
 
 def count_flops(fn: Callable[[], object]) -> int:
-    """Total FLOPs (matmuls, convolutions, forward and backward) of one call of ``fn``."""
+    """Total FLOPs (matmuls, convolutions, forward and backward) of one call of ``fn``.
+
+    Counted with weight packing off: the counter knows aten's matmuls, not the packed MKL /
+    oneDNN operators, which do the same products (``models.packed``).
+    """
     from torch.utils.flop_counter import FlopCounterMode
 
-    with FlopCounterMode(display=False) as counter:
+    from t2mlab.models.packed import weight_packing
+
+    with weight_packing(False), FlopCounterMode(display=False) as counter:
         fn()
     return int(counter.get_total_flops())
 
