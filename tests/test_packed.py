@@ -132,3 +132,15 @@ def test_generation_on_packed_weights_matches_the_plain_loop(monkeypatch):
     assert calls  # the fast loop packed its weights; plain_loop (nn.GRUCell) never does
     torch.testing.assert_close(out.codes, ref.codes, rtol=1e-4, atol=1e-5)
     torch.testing.assert_close(out.att_weights, ref.att_weights, rtol=1e-4, atol=1e-6)
+
+
+def test_matrix_vector_products_are_not_packed(monkeypatch):
+    needs(torch.float32)
+    calls = count_packs(monkeypatch)
+    w = torch.randn(768, 512)
+    pw = PackedWeight(w)
+    x1 = torch.randn(1, 512)
+    assert torch.equal(pw(x1), F.linear(x1, w))
+    x32 = torch.randn(32, 512)
+    assert torch.equal(pw(x32), F.linear(x32, w))  # decided at the first call: stays unpacked
+    assert calls == [] and not pw.enabled

@@ -33,6 +33,9 @@ import torch.nn.functional as F
 # elements) it measured no gain (0.538 s unpacked vs 0.573 s packed CPU time per step,
 # medians of 12), so the lab and smoke presets keep their unpacked, bit-identical numbers.
 MIN_ELEMENTS = 1 << 18
+# nor for fewer rows: 3072 x 1024 float32, one thread, measured: 1 row 0.48 ms plain vs
+# 0.49 ms packed (and 16 ms to pack), 4 rows 0.93 vs 0.63 ms, 8 rows 1.39 vs 0.64 ms
+MIN_ROWS = 4
 
 _state = {"enabled": True, "min_elements": MIN_ELEMENTS}
 _probed: dict[torch.dtype, bool] = {}
@@ -93,7 +96,8 @@ class PackedWeight:
     For no-grad use (inference, or inside an autograd Function such as ``deferred._Tap``):
     the weight is read detached at construction, so do not change it while the object is
     in use (the loop builds a new one per sequence, before any optimiser step). Calls
-    with another row count or dtype, or a graph-recording input, run plain ``F.linear``.
+    with another row count or dtype, or a graph-recording input, run plain ``F.linear``, and
+    a weight first called with fewer than ``MIN_ROWS`` rows is never packed.
     """
 
     def __init__(self, weight: torch.Tensor):
@@ -109,6 +113,9 @@ class PackedWeight:
                 or (x.requires_grad and torch.is_grad_enabled())):  # the packed ops have no autograd
             return F.linear(x, w)
         if self._packed is None:
+            if x.shape[0] < MIN_ROWS:  # a matrix-vector product: packing does not pay
+                self.enabled = False
+                return F.linear(x, w)
             self._rows = x.shape[0]
             self._packed = _pack(w if w.is_contiguous() else w.contiguous(), self._rows)
         if x.shape[0] != self._rows:
