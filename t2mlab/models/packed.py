@@ -17,6 +17,10 @@ the operators ``torch.compile``'s CPU freezing pass emits). They are private, so
 probed once per dtype; where they are missing (a build without MKL/oneDNN, another torch
 version) or fail, or off the CPU, ``F.linear`` runs, with identical results to unpacked code.
 ``weight_packing(False)`` turns packing off (the benchmark's comparison, tests).
+
+Memory: the packed copies live for one sequence (freed with the autograd graph); at paper
+size they add 406 MB to a training step (forward and transposed layouts) and 144 MB to a
+generated batch (measured).
 """
 
 from __future__ import annotations
