@@ -144,3 +144,24 @@ def test_matrix_vector_products_are_not_packed(monkeypatch):
     x32 = torch.randn(32, 512)
     assert torch.equal(pw(x32), F.linear(x32, w))  # decided at the first call: stays unpacked
     assert calls == [] and not pw.enabled
+
+
+def test_bf16_loop_on_packed_weights_stays_close_to_the_unpacked_bf16_loop(monkeypatch):
+    needs(torch.bfloat16)
+    vae, (word_emb, pos, cap_len), codes, m_lens = _vae_and_batch()
+
+    def run():
+        vae.zero_grad()
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            o = vae(word_emb, pos, cap_len, codes, m_lens, False, generator=torch.Generator().manual_seed(7))
+        o.codes.float().square().sum().backward()
+        return o.codes.float(), vae.generator.gru[0].weight_hh.grad.clone()
+
+    ref, g_ref = run()
+    calls = count_packs(monkeypatch)
+    with weight_packing(True, min_elements=0):
+        out, g_out = run()
+    assert calls
+    assert g_out.dtype == torch.float32  # gradients come back in the weights' dtype
+    torch.testing.assert_close(out, ref, rtol=3e-2, atol=3e-2)
+    torch.testing.assert_close(g_out, g_ref, rtol=5e-2, atol=5e-2)
