@@ -219,6 +219,9 @@ def gru_cell(x: torch.Tensor, h: torch.Tensor, w_ih, w_hh, b_ih: torch.Tensor,
              b_hh: torch.Tensor) -> torch.Tensor:
     """``nn.GRUCell`` written out (gate order r, z, n as PyTorch), with callable weights.
 
+    Not ``torch.compile``d: compiled, the gate maths measured slower than eager at paper size
+    on the CPU (README, Speed).
+
     Shapes: x (B, H_in), h (B, H) -> (B, H).
     """
     gi = w_ih(x) + b_ih  # (B, 3H)
