@@ -332,8 +332,11 @@ print(f"our {S}-step loop equals TemporalVAE.forward (teacher forcing on and off
 # %% [markdown]
 # The library's `forward` computes the same numbers faster: everything that does not depend
 # on the recurrence (target codes, attention values, biases) is projected for all steps in one
-# matmul, and the keys and values once per sequence; `plain_loop` is the official
-# formulation, kept for teaching and for the tests.
+# matmul, and the keys and values once per sequence; the gradient of each weight the loop
+# reuses at every step is one matrix product over all steps (`t2mlab/models/deferred.py`),
+# and at paper size the large weights are packed once per sequence for the CPU's matrix
+# kernels (`t2mlab/models/packed.py`; the README's Speed section has the measurements).
+# `plain_loop` is the official formulation, kept for teaching and for the tests.
 #
 # **Generation** uses the prior's z instead (no target codes, no posterior); `generate` runs
 # `max(m_lens) // 4` steps, and each motion is valid for its own `m_len // 4`:
