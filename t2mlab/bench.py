@@ -39,7 +39,8 @@ their ratios see the same load; ``cpu_seconds`` (process CPU time) is recorded b
 wall time because on a shared machine it moves much less.
 
 Duration, measured with ``--threads 1`` on the project's 2-core machine at load average ~7
-(shared with other jobs): ``--quick`` 150-190 s; the full bench 563 s, of which 110 s is the
+(shared with other jobs): ``--quick`` 150-190 s (104 s with 1 thread and 68 s with 2 on the
+quiet machine); the full bench 563 s, of which 110 s is the
 one-off generation of the default 3000-motion corpus for ``evaluate`` (cached afterwards).
 On an oversubscribed machine use ``--threads 1``: there, 2 threads were 3-30x SLOWER than 1.
 """
