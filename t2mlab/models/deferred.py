@@ -33,7 +33,6 @@ matmul runs in bf16, and the weight gradient is returned in the weight's own dty
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 
 from t2mlab.models.packed import PackedWeight
 
@@ -204,9 +203,7 @@ class DeferredWeight:
         return G.t() @ X  # (N, K)
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        if not self.active:
-            if torch.is_grad_enabled() and (x.requires_grad or self.weight.requires_grad):
-                return F.linear(x.to(self.weight.dtype), self.weight)  # a graph is recorded
+        if not self.active:  # the weight needs no gradient; PackedWeight keeps x's graph
             return self.matmul(x.to(self.weight.dtype))
         t, self._t = self._t, self._t + 1
         return _Tap.apply(x, self.weight, self, t)

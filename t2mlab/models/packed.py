@@ -124,7 +124,7 @@ class PackedWeight:
                 self.enabled = False
                 return F.linear(x, w)
             self._rows = x.shape[0]
-            self._packed = _pack(w if w.is_contiguous() else w.contiguous(), self._rows)
+            self._packed = _pack(w.contiguous(), self._rows)
         if x.shape[0] != self._rows:
             return F.linear(x, w)
         return _packed_linear(x.contiguous(), self._packed, w, self._rows)
