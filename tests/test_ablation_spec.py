@@ -35,6 +35,24 @@ def test_table4_and_quick_specs_have_the_papers_rows_at_their_sizes():
     assert [v.label for v in t4.variants] == ["Ours", "w/o SnC", "w/o Att", "w/o PoS", "w/o PoE", "Ours w/ real length"]
 
 
+def test_bf16_spec_is_table4s_seed0_ours_beside_the_same_model_in_bf16():
+    import json
+
+    from t2mlab.config import config_hash, to_json
+
+    t4, b = load_spec(SPECS / "table4.toml"), load_spec(SPECS / "bf16.toml")
+    assert b.variant_names == ["full", "bf16"] and b.reference == "full" and list(b.training_seeds) == [0]
+    # the same cell as table4's "Ours", seed 0 (the README compares the two), evaluated the same way
+    assert config_hash(b.cell_config("full", 0)) == config_hash(t4.cell_config("full", 0))
+    assert b.eval_options() == t4.eval_options() and b.replications == t4.replications
+    full, bf16 = (json.loads(to_json(b.cell_config(v, 0))) for v in ("full", "bf16"))
+    assert {k: v for k, v in full.items() if not isinstance(v, dict)} == \
+        {k: v for k, v in bf16.items() if not isinstance(v, dict)}  # the preset name
+    changed = {(sec, k) for sec, part in full.items() if isinstance(part, dict)
+               for k in part if part[k] != bf16[sec][k]}
+    assert changed == {("train", "precision")} and bf16["train"]["precision"] == "bf16"
+
+
 @pytest.mark.parametrize("name,field,value", [
     ("full", None, None), ("wo_snc", "vae.snippets", False), ("wo_att", "vae.attention", False),
     ("wo_pos", "text.pos_tags", False), ("wo_poe", "vae.tta_encoding", False),
