@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -84,6 +85,31 @@ def test_a_rerun_recomputes_nothing_and_a_changed_protocol_redoes_only_the_cells
     changed = dataclasses.replace(clean["spec"], replications=clean["spec"].replications + 1)
     plan = make_plan(changed, out=clean["out"], work=clean["work"])
     assert sorted(t.kind for t in plan.pending()) == ["cell"] * len(VARIANTS)  # trained stages are reused
+
+
+def test_stored_cells_need_no_stage_when_the_work_folder_and_cache_are_gone(clean, tmp_path):
+    """Committed results on a fresh machine: only a new seed's stages (and the evaluator) are pending."""
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"] / "cells", out / "cells")
+    data = clean["outcome"].plan.data
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("T2MLAB_CACHE", str(tmp_path / "cache"))  # no evaluator, no stages
+        same = make_plan(clean["spec"], out=out, work=tmp_path / "work", data=data)
+        assert same.pending() == [] and {t.kind for t in same.not_needed()} == {"evaluator", "autoencoder",
+                                                                                   "length", "vae"}
+        again = run_ablation(clean["spec"], out=out, work=tmp_path / "work", workers=1, threads=1,
+                             progress=False, report=False)
+        assert again.ran == [] and not (tmp_path / "work").exists()
+        assert "not needed (their cells are stored)" in (out / "runner.log").read_text()
+        more = make_plan(dataclasses.replace(clean["spec"], training_seeds=(0, 1)), out=out,
+                         work=tmp_path / "work", data=data)
+    new_cells = [info["task"] for (_, seed), info in more.cells.items() if seed == 1]
+    wanted = set(new_cells) | {d for k in new_cells for d in more.tasks[k].deps}
+    wanted |= {d for k in list(wanted) for d in more.tasks[k].deps}  # the VAE's autoencoder
+    assert {t.key for t in more.pending()} == wanted and "evaluator" in wanted
+    seed0 = {d for (_, seed), info in more.cells.items() if seed == 0 for d in more.tasks[info["task"]].deps}
+    assert seed0 - {"evaluator"} and not (seed0 - {"evaluator"}) & wanted
+    assert all(not more.tasks[k].needed for k in seed0 - {"evaluator"})
 
 
 def test_report_outputs_exist_and_the_table_has_every_row(clean):

@@ -19,6 +19,10 @@ last and atomically, so a rerun after ``kill -9`` at any moment redoes only what
   (``t2mlab.eval.protocol.evaluate``); done when ``RESULTS/cells/<cell>.json`` exists with the
   same key (config hash, protocol settings, evaluator, data).
 
+Only what an unfinished cell needs runs: once a cell's file is written, its stages and the
+evaluator are not needed for it any more, so committed results on a fresh machine (an empty
+``WORK`` and cache) plus one more training seed train that seed's stages and nothing else.
+
 Tasks run in this process (one worker), in local worker processes (``--workers K``, each
 with ``cpu_count // K`` torch threads, stopping if the runner dies), or as submitit jobs
 (``--executor slurm``; ``submitit-local`` runs the same path with submitit's local executor).
@@ -59,6 +63,7 @@ class Task:
     payload: dict
     deps: list[str] = field(default_factory=list)
     done: bool = False
+    needed: bool = True  # False: not done, but every cell that depends on it is (see ``_mark_needed``)
 
 
 @dataclass
@@ -74,7 +79,12 @@ class Plan:
     cells: dict[tuple[str, int], dict]  # (variant, seed) -> {"task", "file", "run_dir", "config_hash", "key"}
 
     def pending(self) -> list[Task]:
-        return [t for t in self.tasks.values() if not t.done]
+        """The tasks still to run: not done and needed by an unfinished cell."""
+        return [t for t in self.tasks.values() if not t.done and t.needed]
+
+    def not_needed(self) -> list[Task]:
+        """Unfinished tasks that no unfinished cell depends on (their cells' results are stored)."""
+        return [t for t in self.tasks.values() if not t.done and not t.needed]
 
 
 def resolve_data(spec: AblationSpec, *, progress: bool = False) -> Path:
@@ -159,7 +169,25 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
         tasks[task.key] = task
         cells[(variant, seed)] = {"task": task.key, "file": file, "run_dir": run_dir, "config_hash": chash,
                                   "key": ckey, "cfg": cfg}
+    _mark_needed(tasks)
     return Plan(spec, data, fp, work, out, tasks, cells)
+
+
+def _mark_needed(tasks: dict[str, Task]) -> None:
+    """``needed`` = an unfinished cell depends on the task, directly or through another task.
+
+    A stage whose cells are all stored (e.g. the committed results, with the work folder or
+    cache cleared) would otherwise be retrained for nothing.
+    """
+    needed: set[str] = set()
+    stack = [k for k, t in tasks.items() if t.kind == "cell" and not t.done]
+    while stack:
+        key = stack.pop()
+        if key not in needed:
+            needed.add(key)
+            stack.extend(tasks[key].deps)
+    for key, task in tasks.items():
+        task.needed = task.done or key in needed
 
 
 def _cell_file_key(path: Path) -> str | None:
@@ -507,7 +535,8 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
             tqdm.write(line, file=sys.stderr)
 
     reused = [k for k, t in plan.tasks.items() if t.done]
-    log(f"spec {spec.name} ({spec.spec_hash()}): {len(plan.tasks)} tasks, {len(reused)} already done, "
+    skipped = f", {len(plan.not_needed())} not needed (their cells are stored)" if plan.not_needed() else ""
+    log(f"spec {spec.name} ({spec.spec_hash()}): {len(plan.tasks)} tasks, {len(reused)} already done{skipped}, "
         f"executor {executor}, workers {workers}, threads {threads}")
     if executor == "local" and workers == 1:
         ex = _InlineExecutor(threads, progress)
