@@ -63,7 +63,7 @@ class Task:
     payload: dict
     deps: list[str] = field(default_factory=list)
     done: bool = False
-    needed: bool = True  # False: not done, but every cell that depends on it is (see ``_mark_needed``)
+    needed: bool = True  # an unfinished cell depends on it (see ``_mark_needed``)
 
 
 @dataclass
@@ -187,7 +187,7 @@ def _mark_needed(tasks: dict[str, Task]) -> None:
             needed.add(key)
             stack.extend(tasks[key].deps)
     for key, task in tasks.items():
-        task.needed = task.done or key in needed
+        task.needed = key in needed
 
 
 def _cell_file_key(path: Path) -> str | None:
@@ -535,7 +535,8 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
             tqdm.write(line, file=sys.stderr)
 
     reused = [k for k, t in plan.tasks.items() if t.done]
-    skipped = f", {len(plan.not_needed())} not needed (their cells are stored)" if plan.not_needed() else ""
+    not_needed = len(plan.not_needed())
+    skipped = f", {not_needed} not needed (their cells are stored)" if not_needed else ""
     log(f"spec {spec.name} ({spec.spec_hash()}): {len(plan.tasks)} tasks, {len(reused)} already done{skipped}, "
         f"executor {executor}, workers {workers}, threads {threads}")
     if executor == "local" and workers == 1:
