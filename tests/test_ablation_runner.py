@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from t2mlab.ablation import VARIANTS, load_spec
-from t2mlab.ablation.report import collect_records
+from t2mlab.ablation.report import collect_records, length_distributions, write_report
 from t2mlab.ablation.runner import make_plan, run_ablation
 from t2mlab.eval.protocol import GT_NAME, METRICS
 
@@ -126,6 +126,40 @@ def test_report_outputs_exist_and_the_table_has_every_row(clean):
     report = (clean["out"] / "report.md").read_text()
     assert "## Bayesian comparison" in report and "## Drop in top-1 R-precision" in report
     assert (clean["out"] / "metrics.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_length_plots_come_from_the_stored_cells_not_the_cache(clean, tmp_path):
+    """Each cell with a length estimator stores text2length's distributions; the report plots the
+    reference cell's, so the plots are the same on a machine whose cache and work folder are empty."""
+    ref = json.loads((clean["out"] / "cells" / "full-seed0.json").read_text())["text2length"]
+    n = clean["spec"].plots["length_captions"]
+    assert ref["n_captions"] == n and len(ref["entries"]) == n + 1  # n test captions and the mean
+    for entry in ref["entries"]:
+        assert entry["run"] == "full-seed0" and len(entry["empirical"]) > 0
+        assert abs(sum(entry["probs"]) - 1) < 1e-5 and min(entry["probs"]) >= 0
+    assert "text2length" not in json.loads((clean["out"] / "cells" / "real_length-seed0.json").read_text())
+    plots = json.loads((clean["out"] / "provenance.json").read_text())["length_plots"]
+    assert [p["source"] for p in plots] == ["cell file"] * len(ref["entries"])
+    assert [p["caption"] for p in plots] == [e["caption"] for e in ref["entries"]]
+
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"] / "cells", out / "cells")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("T2MLAB_CACHE", str(tmp_path / "cache"))
+        plan = make_plan(clean["spec"], out=out, work=tmp_path / "work", data=clean["outcome"].plan.data)
+        assert not any((info["run_dir"] / "length").exists() for info in plan.cells.values())
+        write_report(plan)
+    again = json.loads((out / "provenance.json").read_text())["length_plots"]
+    assert again == plots and (out / "length_all.png").read_bytes()[:4] == b"\x89PNG"
+    # cells written before the distributions were stored: the report computes them from a run folder
+    old = tmp_path / "old"
+    shutil.copytree(clean["out"] / "cells", old / "cells")
+    for f in (old / "cells").glob("*.json"):
+        cell = json.loads(f.read_text())
+        cell.pop("text2length", None)
+        f.write_text(json.dumps(cell))
+    plan = make_plan(clean["spec"], out=old, work=clean["work"], data=clean["outcome"].plan.data)
+    assert length_distributions(plan, n) == (ref["entries"], "run folder")  # deterministic: same entries
 
 
 def _children(pid: int) -> list[int]:

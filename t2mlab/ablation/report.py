@@ -1,8 +1,9 @@
 """The report of a finished grid: tidy records, Table 4, Bayesian comparisons, figures, report.md.
 
-Reads only the per-cell result files (``RESULTS/cells/*.json``) and the reference cell's run
-folder (for text2length's distributions), so it can be rebuilt at any time
-(``write_report(make_plan(spec))``). Everything is written atomically into RESULTS:
+Reads only the per-cell result files (``RESULTS/cells/*.json``; each cell with a length
+estimator stores the text2length distributions the length plots show), so it can be rebuilt
+at any time (``write_report(make_plan(spec))``), on any machine. Cells written before the
+distributions were stored fall back to the reference cell's run folder for them. Everything is written atomically into RESULTS:
 
     records.jsonl     one tidy record per line: variant, label, seed (training), replication,
                       eval_seed, metric, value + config_hash, data_fingerprint,
@@ -138,22 +139,16 @@ def _bayes_markdown(comps: list[dict], labels: dict) -> str:
 
 
 # ----------------------------------------------------------------------------- length plots
-def _length_run(plan):
-    """The run folder of the first cell with a trained length estimator (the reference's, first)."""
-    order = sorted(plan.cells.items(), key=lambda kv: (kv[0][0] != plan.spec.reference, kv[0][1]))
-    for (variant, seed), info in order:
-        if info["cfg"].generate.length_estimator and (info["run_dir"] / "length" / "DONE").is_file():
-            return variant, seed, info["run_dir"], info["cfg"]
-    return None
-
-
-def length_distributions(plan, n_captions: int) -> list[dict]:
+def text2length_entries(cfg, run_dir, data, n_captions: int, run: str) -> list[dict]:
     """text2length's p(length | caption) for ``n_captions`` test captions (short to long) and overall.
 
-    Each entry: caption, probs (n_bins,), empirical lengths (frames) of the test clips with
-    the same caption -- or, when fewer than 5 share it, of the 20 clips whose captions share
-    the most words -- and the clip's own length. The last entry is the mean distribution over
-    every test caption against all test lengths.
+    JSON-ready, so a cell stores it with its results (``"text2length"`` in the cell file) and the
+    report's length plots never depend on what the cache still holds. Each entry: caption,
+    probs (n_bins floats), empirical lengths (frames) of the test clips with the same caption --
+    or, when fewer than 5 share it, of the 20 clips whose captions share the most words -- the
+    clip's own length, and ``run`` (``variant-seedN``). The last entry is the mean distribution
+    over every test caption against all test lengths. Empty when n_captions is 0 or there is no
+    test split.
     """
     import torch
 
@@ -162,13 +157,9 @@ def length_distributions(plan, n_captions: int) -> list[dict]:
     from t2mlab.text.vectors import WordVectors
     from t2mlab.train.length import load_length_estimator
 
-    found = _length_run(plan)
-    if found is None or n_captions <= 0:
-        return []
-    variant, seed, run_dir, cfg = found
     d = cfg.data
-    items = build_items(plan.data, "test", min_len=d.min_motion_len, max_len=d.max_motion_len,
-                        unit_length=d.unit_length)
+    items = build_items(Path(data), "test", min_len=d.min_motion_len, max_len=d.max_motion_len,
+                        unit_length=d.unit_length) if n_captions > 0 else []
     if not items:
         return []
     vectors = WordVectors.load(run_dir, "vectors")
@@ -179,7 +170,7 @@ def length_distributions(plan, n_captions: int) -> list[dict]:
         logits = est(torch.from_numpy(np.stack([e[0] for e in enc])).float(),
                      torch.from_numpy(np.stack([e[1] for e in enc])).float(),
                      torch.tensor([e[2] for e in enc]))  # (N, n_bins)
-        probs = torch.softmax(logits, dim=-1).numpy()
+        probs = torch.softmax(logits, dim=-1).double().numpy()
     lengths = np.array([it.length for it in items])
     words = [set(t.split("/")[0] for t in c.tokens) for c in caps]
     order = np.argsort(lengths, kind="stable")
@@ -192,11 +183,40 @@ def length_distributions(plan, n_captions: int) -> list[dict]:
             sim = [len(words[i] & w) / max(1, len(words[i] | w)) for w in words]
             same = list(np.argsort(-np.array(sim), kind="stable")[:20])
             how = "the 20 test clips with the most similar captions"
-        out.append({"caption": caps[i].text, "probs": probs[i], "empirical": lengths[same], "own_length": int(lengths[i]),
-                    "empirical_is": how, "run": f"{variant}-seed{seed}"})
-    out.append({"caption": "all test captions (mean prediction)", "probs": probs.mean(axis=0), "empirical": lengths,
-                "own_length": None, "empirical_is": "all test clips", "run": f"{variant}-seed{seed}"})
+        out.append({"caption": caps[i].text, "probs": probs[i].tolist(), "empirical": lengths[same].tolist(),
+                    "own_length": int(lengths[i]), "empirical_is": how, "run": run})
+    out.append({"caption": "all test captions (mean prediction)", "probs": probs.mean(axis=0).tolist(),
+                "empirical": lengths.tolist(), "own_length": None, "empirical_is": "all test clips", "run": run})
     return out
+
+
+def _reference_first(plan):
+    """Cells with a length estimator, the reference variant's first, each in seed order."""
+    order = sorted(plan.cells.items(), key=lambda kv: (kv[0][0] != plan.spec.reference, kv[0][1]))
+    return [(v, s, info) for (v, s), info in order if info["cfg"].generate.length_estimator]
+
+
+def length_distributions(plan, n_captions: int) -> tuple[list[dict], str | None]:
+    """The entries of ``text2length_entries`` for the report's plots, and where they came from.
+
+    From the stored results when they hold them: the first cell (reference variant first, then
+    seed order) whose file has ``text2length`` for ``n_captions`` captions -- ``"cell file"``.
+    Cells written before t2mlab stored them (or with another ``length_captions``) fall back to
+    computing them from the first such cell whose run folder still has its length estimator --
+    ``"run folder"`` -- which depends on what the cache holds. ``([], None)`` if neither exists.
+    """
+    if n_captions <= 0:
+        return [], None
+    cells = _reference_first(plan)
+    for _, _, info in cells:
+        stored = read_json(info["file"], "cell result").get("text2length") if info["file"].is_file() else None
+        if stored and stored["n_captions"] == n_captions:
+            return stored["entries"], "cell file"
+    for variant, seed, info in cells:
+        if (info["run_dir"] / "length" / "DONE").is_file():
+            return text2length_entries(info["cfg"], info["run_dir"], plan.data, n_captions,
+                                       f"{variant}-seed{seed}"), "run folder"
+    return [], None
 
 
 # ----------------------------------------------------------------------------- the report
@@ -243,18 +263,19 @@ def write_report(plan, *, progress: bool = False) -> dict:
     if ok:
         _save_figure(plot_posterior_differences(ok), out / "posteriors.png", dpi)
         figures.append(("posteriors.png", "posterior densities of (variant − Ours), 95% credible intervals shaded"))
-    lengths = length_distributions(plan, spec.plots["length_captions"])
+    lengths, lengths_from = length_distributions(plan, spec.plots["length_captions"])
     length_info = []
     for i, entry in enumerate(lengths):
         name = "length_all.png" if entry["own_length"] is None else f"length_{i}.png"
-        fig = plot_length_distribution(entry["probs"], entry["empirical"], caption=entry["caption"],
+        fig = plot_length_distribution(np.asarray(entry["probs"]), np.asarray(entry["empirical"]),
+                                       caption=entry["caption"],
                                        unit_length=plan.cells[next(iter(plan.cells))]["cfg"].data.unit_length)
         _save_figure(fig, out / name, dpi)
         own = "" if entry["own_length"] is None else f" (its clip: {entry['own_length']} frames)"
         figures.append((name, f"text2length for {entry['caption']!r}{own} vs {entry['empirical_is']}"))
         length_info.append({"file": name, "caption": entry["caption"], "own_length": entry["own_length"],
                             "empirical_is": entry["empirical_is"], "n_empirical": int(len(entry["empirical"])),
-                            "run": entry["run"]})
+                            "run": entry["run"], "source": lengths_from})
 
     first = next(iter(cell_prov["cells"].values()))
     first_file = read_json(first["file"], "cell result")
@@ -301,4 +322,4 @@ def write_report(plan, *, progress: bool = False) -> dict:
             "paper": paper_rows, "figures": [n for n, _ in figures], "records": len(records)}
 
 
-__all__ = ["write_report", "collect_records", "bayes_comparisons", "length_distributions"]
+__all__ = ["write_report", "collect_records", "bayes_comparisons", "length_distributions", "text2length_entries"]

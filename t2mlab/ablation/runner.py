@@ -164,7 +164,8 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
                     {**common, "kind": "cell", "cfg": to_json(cfg), "base_cfg": to_json(base),
                      "cache_root": str(ev_root), "variant": variant, "seed": seed, "label": spec.variant(variant).label,
                      "dir": str(run_dir), "stages": stage_dirs, "stage_hashes": hashes, "file": str(file), "key": ckey,
-                     "eval": spec.eval_options(), "evaluator_key": ev_key, "spec": spec.name},
+                     "eval": spec.eval_options(), "evaluator_key": ev_key, "spec": spec.name,
+                     "length_captions": spec.plots["length_captions"]},
                     deps=["evaluator"] + [f"{s}-{hashes[s]}" for s in needed], done=done)
         tasks[task.key] = task
         cells[(variant, seed)] = {"task": task.key, "file": file, "run_dir": run_dir, "config_hash": chash,
@@ -267,6 +268,7 @@ def _train_evaluator(p: dict, progress: bool) -> dict:
 
 
 def _run_cell(p: dict, progress: bool) -> dict:
+    from t2mlab.ablation.report import text2length_entries
     from t2mlab.eval.evaluator import train_evaluator
     from t2mlab.eval.protocol import evaluate
     from t2mlab.provenance import code_revision
@@ -300,6 +302,10 @@ def _run_cell(p: dict, progress: bool) -> dict:
                                   for (s, src), d in zip(p["stages"].items(), stage_done.values())},
                        "evaluator_key": p["evaluator_key"], "run_dir": str(run_dir), "eval_seconds": time.perf_counter() - t0},
     }
+    n_captions = p.get("length_captions", 0)
+    if cfg.generate.length_estimator and n_captions > 0:  # the report's length plots, from results alone
+        entries = text2length_entries(cfg, run_dir, p["data"], n_captions, cell_name(p["variant"], p["seed"]))
+        result["text2length"] = {"n_captions": n_captions, "entries": entries}
     write_json(p["file"], result)  # atomic: the cell is done exactly when this file exists
     return {"file": p["file"]}
 
