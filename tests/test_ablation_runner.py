@@ -150,7 +150,9 @@ def test_length_plots_come_from_the_stored_cells_not_the_cache(clean, tmp_path):
         assert not any((info["run_dir"] / "length").exists() for info in plan.cells.values())
         write_report(plan)
     again = json.loads((out / "provenance.json").read_text())["length_plots"]
-    assert again == plots and (out / "length_all.png").read_bytes()[:4] == b"\x89PNG"
+    assert again == plots
+    for name in [p["file"] for p in plots]:  # the same figures, byte for byte
+        assert (out / name).read_bytes() == (clean["out"] / name).read_bytes(), name
     # cells written before the distributions were stored: the report computes them from a run folder
     old = tmp_path / "old"
     shutil.copytree(clean["out"] / "cells", old / "cells")

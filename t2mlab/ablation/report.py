@@ -3,7 +3,8 @@
 Reads only the per-cell result files (``RESULTS/cells/*.json``; each cell with a length
 estimator stores the text2length distributions the length plots show), so it can be rebuilt
 at any time (``write_report(make_plan(spec))``), on any machine. Cells written before the
-distributions were stored fall back to the reference cell's run folder for them. Everything is written atomically into RESULTS:
+distributions were stored fall back to a run folder for them. Everything is written
+atomically into RESULTS:
 
     records.jsonl     one tidy record per line: variant, label, seed (training), replication,
                       eval_seed, metric, value + config_hash, data_fingerprint,
@@ -157,9 +158,11 @@ def text2length_entries(cfg, run_dir, data, n_captions: int, run: str) -> list[d
     from t2mlab.text.vectors import WordVectors
     from t2mlab.train.length import load_length_estimator
 
+    if n_captions <= 0:
+        return []
     d = cfg.data
     items = build_items(Path(data), "test", min_len=d.min_motion_len, max_len=d.max_motion_len,
-                        unit_length=d.unit_length) if n_captions > 0 else []
+                        unit_length=d.unit_length)
     if not items:
         return []
     vectors = WordVectors.load(run_dir, "vectors")
