@@ -302,7 +302,7 @@ def _run_cell(p: dict, progress: bool) -> dict:
                                   for (s, src), d in zip(p["stages"].items(), stage_done.values())},
                        "evaluator_key": p["evaluator_key"], "run_dir": str(run_dir), "eval_seconds": time.perf_counter() - t0},
     }
-    n_captions = p.get("length_captions", 0)
+    n_captions = p["length_captions"]
     if cfg.generate.length_estimator and n_captions > 0:  # the report's length plots, from results alone
         entries = text2length_entries(cfg, run_dir, p["data"], n_captions, cell_name(p["variant"], p["seed"]))
         result["text2length"] = {"n_captions": n_captions, "entries": entries}
