@@ -170,7 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("run", type=Path, help="a run folder made by `train`")
     gen.add_argument("text", help='the caption, e.g. "a person walks forward and waves"')
     gen.add_argument("-n", type=int, default=3, help="how many motions (default 3)")
-    gen.add_argument("--length", default=None, help="frames (40-196; rounded down to a multiple of 4); default: sampled by text2length")
+    gen.add_argument("--length", default=None, help="frames (40-196, KIT-ML 24-196; rounded down to a multiple of 4); default: sampled by text2length")
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--out", required=True, type=Path, help="OUT.npy, or OUT.png/.gif/.mp4 (arrays saved beside it)")
     gen.add_argument("--renderer", default="raster", choices=["pyvista", "raster"])

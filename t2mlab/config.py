@@ -148,7 +148,9 @@ class EvaluatorConfig:
     margin: float = 10.0
     lr: float = 1e-4
     clip: float = 0.5
-    batch_size: int = 32
+    # the README command that trained the released text_mot_match (the option default is 32,
+    # which the lab preset keeps); in-batch negatives equal the positive 1/7 vs 1/31 of the time
+    batch_size: int = 8
     epochs: int = 300
 
 
@@ -188,6 +190,17 @@ SECTIONS = tuple(f.name for f in fields(RunConfig) if dataclasses.is_dataclass(f
 PRESETS = ("smoke", "lab", "paper")
 PRECISIONS = ("float32", "bf16")  # train.precision (t2mlab.models.precision)
 
+# The official constants that differ between the two datasets (official-t2m-code.md §0). Setting
+# ``data.dataset`` through ``apply_overrides`` moves each of these fields that still holds the
+# old dataset's value to the new dataset's, unless the same overrides set it; a preset's own
+# value (e.g. smoke's 2-snippet curriculum start) is left alone.
+DATASET_CONSTANTS = {
+    "t2m": {"data.min_motion_len": 40, "vae.curriculum_start": 10, "generate.min_mov_length": 10,
+            "vae.lambda_kld": 0.01},
+    "kit": {"data.min_motion_len": 24, "vae.curriculum_start": 6, "generate.min_mov_length": 6,
+            "vae.lambda_kld": 0.005},
+}
+
 
 # --------------------------------------------------------------------------------- presets
 def _preset_overrides(name: str) -> list[str]:
@@ -203,11 +216,12 @@ def _preset_overrides(name: str) -> list[str]:
             "vae.pri_hidden=256", "vae.pos_hidden=256", "vae.dec_hidden=256",
             "vae.max_sub_epoch=3", "vae.patience=1",
             # a larger step than the official 2e-4 (deliberately): within the lab budget, 2e-4
-            # gave test top-1 R-precision 0.101, 6e-4 0.158 and 1.5e-3 0.246 (5 replications,
-            # the lab evaluator on the default corpus; real motions 0.561)
+            # gave test top-1 R-precision 0.101, 6e-4 0.158 and 1.5e-3 0.246 when it was chosen
+            # (5 replications, the lab evaluator on an earlier corpus; real motions 0.561); the
+            # current lab run scores 0.255 with 20 replications (README, Evaluation)
             "vae.lr=1.5e-3",
             "evaluator.text_hidden=128", "evaluator.motion_hidden=256", "evaluator.coemb=128",
-            "evaluator.epochs=30",
+            "evaluator.epochs=30", "evaluator.batch_size=32",
             # budgets measured on the default corpus with 1 CPU thread (process CPU time per
             # step: autoencoder 0.059 s, length 0.054 s, VAE 0.46 s averaged over L = 10..48):
             # about 10 CPU-minutes for all stages, and the curriculum reaches L = 48 (the corpus
@@ -324,11 +338,14 @@ def _example(typ: Any) -> str:
 def apply_overrides(cfg: RunConfig, overrides: list[str] | tuple[str, ...]) -> RunConfig:
     """Return ``cfg`` with each ``"section.key=value"`` applied (values parsed by field type).
 
-    An unknown key or a value of the wrong type raises ``T2MLabError`` naming the key.
+    An unknown key or a value of the wrong type raises ``T2MLabError`` naming the key. Changing
+    ``data.dataset`` also brings that dataset's official constants (``DATASET_CONSTANTS``) to
+    the fields that still hold the old dataset's values and are not set by these overrides.
     """
     if isinstance(overrides, str):
         overrides = [overrides]
     hints = _field_types(RunConfig)
+    old_dataset, given = cfg.data.dataset, set()
     for item in overrides:
         if not isinstance(item, str) or "=" not in item:
             raise T2MLabError(f"override {item!r} is not of the form section.key=value; "
@@ -336,6 +353,13 @@ def apply_overrides(cfg: RunConfig, overrides: list[str] | tuple[str, ...]) -> R
         key, value = item.split("=", 1)
         key = key.strip()
         cfg = _set(cfg, key, value, hints)
+        given.add(key)
+    new_dataset = cfg.data.dataset
+    if new_dataset != old_dataset and {old_dataset, new_dataset} <= DATASET_CONSTANTS.keys():
+        for key, value in DATASET_CONSTANTS[new_dataset].items():
+            section, name = key.split(".")
+            if key not in given and getattr(getattr(cfg, section), name) == DATASET_CONSTANTS[old_dataset][key]:
+                cfg = replace(cfg, **{section: replace(getattr(cfg, section), **{name: value})})
     validate(cfg)
     return cfg
 

@@ -146,10 +146,15 @@ def load_run(run, device: str = "cpu") -> Run:
 
 
 # ------------------------------------------------------------------------------ lengths
-def check_length(length) -> int:
-    """A user's length in frames -> a multiple of 4 in [40, 196] (rounded down); clear errors."""
+def check_length(length, min_len: int = MIN_LENGTH, max_len: int = MAX_LENGTH, fps: float = 20.0) -> int:
+    """A user's length in frames -> a multiple of 4 in [min_len, max_len] (rounded down); clear errors.
+
+    The defaults are HumanML3D's (40-196 frames at 20 fps); ``generate`` passes the run's own
+    dataset conventions (KIT-ML: 24-196 frames at 12.5 fps).
+    """
+    span = f"{min_len} to {max_len}"
     if isinstance(length, bool):
-        raise T2MLabError(f"length {length!r} is not a number of frames; give an integer from {MIN_LENGTH} to {MAX_LENGTH}")
+        raise T2MLabError(f"length {length!r} is not a number of frames; give an integer from {span}")
     try:
         if isinstance(length, str):
             value = int(length.strip())
@@ -160,11 +165,12 @@ def check_length(length) -> int:
         else:
             raise ValueError
     except (ValueError, TypeError, OverflowError):
-        raise T2MLabError(f"length {length!r} is not a whole number of frames; give an integer from {MIN_LENGTH} to "
-                          f"{MAX_LENGTH} (it is rounded down to a multiple of 4)") from None
-    if not MIN_LENGTH <= value <= MAX_LENGTH:
-        raise T2MLabError(f"length {value} frames is outside {MIN_LENGTH}-{MAX_LENGTH} (2 to 9.8 s at 20 fps); give a "
-                          f"length in that range (it is rounded down to a multiple of 4)")
+        raise T2MLabError(f"length {length!r} is not a whole number of frames; give an integer from {span} "
+                          f"(it is rounded down to a multiple of 4)") from None
+    if not min_len <= value <= max_len:
+        raise T2MLabError(f"length {value} frames is outside {min_len}-{max_len} ({min_len / fps:.1f} to "
+                          f"{max_len / fps:.1f} s at {fps:g} fps); give a length in that range (it is rounded "
+                          f"down to a multiple of 4)")
     return value - value % 4
 
 
@@ -172,7 +178,8 @@ def check_length(length) -> int:
 def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: str = "cpu") -> Generation:
     """Generate ``n`` motions of ``text`` with the trained run in folder ``run``.
 
-    ``length`` (frames, 40-196, rounded down to a multiple of 4) fixes every motion's length;
+    ``length`` (frames, 40-196 for HumanML3D, 24-196 for KIT-ML, rounded down to a multiple of 4)
+    fixes every motion's length;
     None samples each from the run's text2length estimator with the official resampling rule.
     ``seed`` fixes the lengths and the noise. Returns a ``Generation``.
     """
@@ -186,7 +193,10 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
     n = int(n)
     r = load_run(run, device)
     cfg = r.cfg
-    frames = None if length is None else check_length(length)
+    from t2mlab.data.humanml3d import DATASETS
+
+    lo, hi, fps = cfg.data.min_motion_len, cfg.data.max_motion_length, DATASETS[cfg.data.dataset].fps
+    frames = None if length is None else check_length(length, lo, hi, fps)
     enc = encode_text(text, r.tagger, r.vectors, max_text_len=cfg.text.max_text_len)
     word_emb = torch.from_numpy(enc.word_emb).unsqueeze(0).expand(n, -1, -1).contiguous().to(device)  # (n, L, E)
     pos_onehot = torch.from_numpy(enc.pos_onehot).unsqueeze(0).expand(n, -1, -1).contiguous().to(device)  # (n, L, P)
@@ -198,7 +208,7 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
         if frames is None:
             if r.estimator is None:
                 raise T2MLabError(f"run {r.path} has no trained length estimator (length/DONE); give a length in frames "
-                                  f"({MIN_LENGTH}-{MAX_LENGTH}) or train it with --stage length")
+                                  f"({lo}-{hi}) or train it with --stage length")
             logits = r.estimator(word_emb, pos_onehot, cap_len).float().cpu()  # (n, n_bins)
             probs = torch.softmax(logits[0], -1).numpy()
             snippets = sample_snippet_lengths(logits, generator=g, min_mov_length=cfg.generate.min_mov_length,

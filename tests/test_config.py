@@ -22,6 +22,25 @@ def test_paper_preset_carries_the_official_defaults():
                 cfg.generate.length_estimator, cfg.vae.attention_mask, cfg.text.official_flip])
 
 
+def test_setting_the_dataset_brings_its_official_constants_unless_set_or_changed_by_the_preset():
+    # official-t2m-code.md §0: KIT keeps clips of 24 frames and up, starts the curriculum at 6
+    # snippets, resamples lengths below 6 snippets and was released with lambda_kld 0.005
+    kit = preset("paper", ["data.dataset=kit"])
+    assert (kit.data.dim_pose, kit.data.min_motion_len, kit.vae.curriculum_start) == (251, 24, 6)
+    assert (kit.generate.min_mov_length, kit.vae.lambda_kld) == (6, 0.005)
+    assert apply_overrides(kit, ["data.dataset=t2m"]) == preset("paper")  # and back
+    mine = preset("paper", ["vae.lambda_kld=0.02", "data.dataset=kit", "data.min_motion_len=30"])
+    assert (mine.vae.lambda_kld, mine.data.min_motion_len, mine.vae.curriculum_start) == (0.02, 30, 6)
+    smoke = preset("smoke", ["data.dataset=kit"])  # the smoke curriculum (2..4) is the preset's own
+    assert (smoke.vae.curriculum_start, smoke.vae.curriculum_end, smoke.data.min_motion_len) == (2, 4, 24)
+    assert preset("lab", ["data.dataset=t2m"]) == preset("lab")
+
+
+def test_the_evaluator_batch_is_the_official_readme_value_at_paper_size_and_32_in_lab():
+    # train_tex_mot_match.py --batch_size 8 (official README; the option default is 32)
+    assert preset("paper").evaluator.batch_size == 8 and preset("lab").evaluator.batch_size == 32
+
+
 def test_presets_only_change_sizes_and_budgets_not_switches():
     smoke, lab, paper = (preset(p) for p in PRESETS)
     assert smoke.vae.dec_hidden < lab.vae.dec_hidden < paper.vae.dec_hidden

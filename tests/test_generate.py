@@ -82,6 +82,12 @@ def test_invalid_lengths_are_clear_errors(run, length):
 def test_valid_length_forms_are_accepted():
     assert check_length(40) == 40 and check_length("123") == 120 and check_length(np.int64(196)) == 196
     assert check_length(99.0) == 96
+    # KIT-ML's conventions (the run's config passes them): 24-196 frames at 12.5 fps
+    assert check_length(27, 24, 196, 12.5) == 24
+    with pytest.raises(T2MLabError, match=r"outside 24-196 \(1.9 to 15.7 s at 12.5 fps\)"):
+        check_length(20, 24, 196, 12.5)
+    with pytest.raises(T2MLabError, match=r"outside 40-196 \(2.0 to 9.8 s at 20 fps\)"):
+        check_length(24)
 
 
 @pytest.mark.parametrize("text", ["", "   ", "123 !!!"])

@@ -246,6 +246,66 @@ def test_kl_is_zero_for_equal_gaussians_and_matches_torch_distributions():
     torch.testing.assert_close(kl_divergence(mu_q, lv_q, mu_p, lv_p), expected)
 
 
+def test_eq6_losses_are_smooth_l1_means_weighted_as_the_official_trainer():
+    # SmoothL1 with beta 1 (official-t2m-code.md §5.3): 0.5 d^2 below |d| = 1, |d| - 0.5 above;
+    # one element on each side tells it from L1 (|d|) and from MSE (d^2)
+    from t2mlab.models.temporal_vae import VAEOutput
+
+    def huber(d):
+        d = d.abs()
+        return torch.where(d < 1, 0.5 * d * d, d - 0.5).mean()
+
+    codes = torch.zeros(1, 2, 2)
+    pred = torch.tensor([[[0.5, 3.0], [-0.2, -2.0]]])  # (B, S, C)
+    mu = torch.zeros(1, 2, 3)
+    out = VAEOutput(pred, mu, mu, mu + 1.0, mu, None, torch.tensor([2]))
+    motion, fake = torch.zeros(1, 8, 4), torch.linspace(-3, 3, 32).reshape(1, 8, 4)
+    got = vae_losses(out, codes, fake, motion, lambda_kld=0.01, lambda_rec_mot=2.0, lambda_rec_code=3.0)
+    rec_code, rec_mot = huber(pred), huber(fake)
+    assert rec_code.item() == pytest.approx((0.125 + 2.5 + 0.02 + 1.5) / 4)
+    kl = kl_divergence(mu + 1.0, mu, mu, mu)  # 0.5 * 3 per step
+    assert kl.item() == pytest.approx(1.5)
+    for k, v in {"rec_code": rec_code, "rec_mot": rec_mot, "kl": kl,
+                 "loss": 2.0 * rec_mot + 3.0 * rec_code + 0.01 * kl}.items():
+        torch.testing.assert_close(got[k], v, msg=k)
+    # w/o SnC: the codes are the frames, one term weighted by lambda_rec_mot
+    alone = vae_losses(out, codes, None, None, lambda_kld=0.01, lambda_rec_mot=2.0, lambda_rec_code=3.0)
+    torch.testing.assert_close(alone["loss"], 2.0 * rec_code + 0.01 * kl)
+
+
+@pytest.mark.parametrize("path", ["forward", "plain_loop", "generate"])
+def test_time_to_arrival_counts_down_from_the_snippet_count_in_all_three_networks(path, monkeypatch):
+    # Eq. 5 / official §4.2: at step i every network adds PE[m_len // 4 - i] (0 once past the end)
+    from t2mlab.models.temporal_vae import PositionalEncoding
+
+    _, vae = make_vae(dtype=torch.float32)
+    seen = {}
+    real = PositionalEncoding.forward
+
+    def spy(self, tta):
+        seen.setdefault(id(self), []).append(tta.clone())
+        return real(self, tta)
+
+    monkeypatch.setattr(PositionalEncoding, "forward", spy)
+    word_emb, pos, cap_len = caption_batch()
+    m_lens = torch.tensor([16, 21, 24])  # 4, 5 and 6 snippets
+    g = torch.Generator().manual_seed(0)
+    codes = torch.randn(3, 4, vae.code_dim)
+    if path == "forward":
+        vae(word_emb, pos, cap_len, codes, m_lens, False, generator=g)
+    elif path == "plain_loop":
+        vae.plain_loop(word_emb, pos, cap_len, m_lens, codes, generator=g)
+    else:
+        vae.generate(word_emb, pos, cap_len, m_lens, generator=g)
+    S = 6 if path == "generate" else 4
+    expected = (torch.tensor([4, 5, 6]).unsqueeze(0) - torch.arange(S).unsqueeze(1)).clamp(min=0)  # (S, B)
+    nets = [vae.prior, vae.posterior, vae.generator] if path != "generate" else [vae.prior, vae.generator]
+    for net in nets:
+        calls = seen[id(net.positional_encoder)]
+        got = calls[0] if len(calls) == 1 else torch.stack(calls)  # fast path: one (S, B) lookup
+        assert torch.equal(got.reshape(S, 3), expected), type(net).__name__
+
+
 def test_attention_precompute_equals_forward_and_mask_removes_padding():
     torch.manual_seed(0)
     att = AttLayer(5, 6, 4)

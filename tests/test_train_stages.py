@@ -149,6 +149,55 @@ def test_early_stopping_follows_the_official_rule():
     assert early_stopping(1.0, 1.0, 0, 0)[2] == "early stop"  # patience 0: first non-improvement stops
 
 
+def test_a_val_split_smaller_than_a_batch_stops_each_length_as_the_official_zero_loss_does(data_dir, tmp_path):
+    # official: drop_last leaves no val batch, the loss is 0 / (0 + 1) = 0 every epoch, so the
+    # first epoch sets the minimum and the length ends at the (patience + 1)-th epoch after it
+    from t2mlab.data import build_items
+
+    n_train, n_val = len(build_items(data_dir, "train")), len(build_items(data_dir, "val"))
+    assert n_val < 32 <= n_train
+    cfg = preset("smoke", ["train.vae_max_steps=0", "train.vae_max_steps_per_stage=0", "vae.batch_size=32",
+                           "vae.max_sub_epoch=10", "vae.patience=1", "vae.curriculum_end=3", "train.log_every=1000"])
+    s = train_run(cfg, data_dir, tmp_path / "noval", stages=("autoencoder", "vae"), progress=False)["vae"]
+    assert [(x["epochs"], x["end"], x["min_val"]) for x in s["lengths"]] == [(3, "early stop", 0.0)] * 2
+    assert [x["steps"] for x in s["lengths"]] == [3 * (n_train // 32)] * 2
+    assert not [r for r in read_losses(tmp_path / "noval" / "vae" / "losses.csv") if r["split"] == "val"]
+
+
+def test_vae_stage_fine_tunes_the_decoder_at_a_tenth_of_the_lr_from_the_encoders_start_code(smoke_run):
+    # official §5.4: one Adam per network, mov_dec at lr * 0.1, the encoder in no optimiser;
+    # §4.1: the first "previous snippet" is the frozen encoder's code for 4 zero frames
+    from t2mlab.models.snippet_autoencoder import start_code
+    from t2mlab.train.autoencoder import load_autoencoder
+
+    run, _ = smoke_run
+    cfg = preset("smoke")
+    state = load_checkpoint(run / "vae" / "checkpoint.pt")
+    lrs = {k: [g["lr"] for g in o["param_groups"]] for k, o in state["optimizers"].items()}
+    nets = ("text_encoder", "attention", "prior", "posterior", "generator")
+    assert lrs == {**{k: [cfg.vae.lr] for k in nets}, "movement_decoder": [pytest.approx(cfg.vae.lr * 0.1)]}
+    encoder, _ = load_autoencoder(cfg, run, "cpu")  # the autoencoder stage's own encoder
+    expected = start_code(encoder)
+    assert expected.abs().sum() > 0  # not the zero buffer the VAE is built with
+    torch.testing.assert_close(state["models"]["vae"]["start_code"], expected)
+    for k, w in state["models"]["movement_encoder"].items():  # frozen: still the stage's weights
+        assert torch.equal(w, encoder.state_dict()[k]), k
+
+
+def test_gradients_are_clipped_to_0_5_per_network_not_over_all_of_them():
+    from t2mlab.train.loop import clip_per_network
+
+    nets = {"a": torch.nn.Linear(3, 3), "b": torch.nn.Linear(3, 3)}
+    for scale, net in zip((10.0, 0.01), nets.values()):
+        for p in net.parameters():
+            p.grad = torch.full_like(p, scale)
+    small = [p.grad.clone() for p in nets["b"].parameters()]
+    clip_per_network(nets, 0.5)
+    norm = torch.linalg.vector_norm(torch.cat([p.grad.flatten() for p in nets["a"].parameters()]))
+    assert norm.item() == pytest.approx(0.5, rel=1e-4)
+    assert all(torch.equal(p.grad, q) for p, q in zip(nets["b"].parameters(), small))  # under the clip: untouched
+
+
 def test_teacher_forcing_is_drawn_per_batch_with_p_tf_ratio(smoke_run):
     coins = [teacher_force_coin(0, step, 0.4)[0] for step in range(4000)]
     assert abs(np.mean(coins) - 0.4) < 0.03

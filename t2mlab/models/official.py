@@ -43,12 +43,12 @@ FILES = {
 
 
 def official_config(dataset: str = "t2m") -> RunConfig:
-    """The official sizes and behaviour (no attention mask) for ``dataset`` 't2m' or 'kit'."""
-    over = [f"data.dataset={dataset}", "vae.attention_mask=false", "text.official_flip=true"]
-    if dataset == "kit":
-        over += ["data.min_motion_len=24", "vae.curriculum_start=6", "generate.min_mov_length=6",
-                 "vae.lambda_kld=0.005"]
-    return preset("paper", over)
+    """The official sizes and behaviour (no attention mask) for ``dataset`` 't2m' or 'kit'.
+
+    ``data.dataset=kit`` brings KIT's official constants itself (``config.DATASET_CONSTANTS``:
+    length filter 24, curriculum start 6, min_mov_length 6, lambda_kld 0.005).
+    """
+    return preset("paper", [f"data.dataset={dataset}", "vae.attention_mask=false", "text.official_flip=true"])
 
 
 def generator_file(dataset: str = "t2m") -> str:

@@ -11,10 +11,13 @@ Official ``Text2MotionDataset.__getitem__`` and ``WordVectorizer.__getitem__``
 - padding rows hold the ``unk`` vector, not zeros: the BiGRU is packed with ``cap_len`` so
   they are never read. ``cap_len`` counts sos and eos.
 
-The w/o PoS ablation (``pos_tags=False``, ``text.pos_tags`` in the config) gives an all-zero
-one-hot: the text encoder's POS embedding then adds only its bias, the same for every word,
-so no POS information reaches the generator. (All-OTHER would also carry none, but a zero
-input states "no POS" without favouring one slot; architecture.md "w/o PoS".)
+The w/o PoS ablation (``text.pos_tags=false`` in the config) is made in the model: the
+generator's text encoder is built without a POS embedding (``TextEncoderBiGRU(use_pos=False)``)
+and ignores the one-hot the datasets still pass, so no POS information reaches it (the length
+estimator and the evaluator keep their POS tags). ``encode_caption(..., pos_tags=False)``
+instead returns an all-zero one-hot, for feeding a model that does have the embedding: it
+then adds only its bias, the same for every word, which carries no POS information either
+(architecture.md "w/o PoS").
 
 ``collate_captions`` sorts a batch by ``cap_len``, longest first, as the official
 ``collate_fn`` does (packed GRUs want that order), and returns the permutation.

@@ -246,8 +246,15 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
                 val = validate(prog["epoch"])
                 if val is not None:
                     log.add_val(prog["step"], prog["epoch"], L, val)
+                    score = val["loss"]
+                else:
+                    # official: a val split with fewer items than a batch gives drop_last no batch,
+                    # so its loss is 0 / (0 + 1) = 0 every epoch and the length stops after
+                    # patience + 2 epochs; nothing is logged for it here (no split, no stopping)
+                    score = None if val_ds is None else 0.0
+                if score is not None:
                     prog["min_val"], prog["stop_cnt"], stop = early_stopping(
-                        val["loss"], prog["min_val"], prog["stop_cnt"], v.patience)
+                        score, prog["min_val"], prog["stop_cnt"], v.patience)
                 prog["epoch"] += 1
                 prog["epoch_in_length"] += 1
                 prog["batch"] = 0
