@@ -167,7 +167,7 @@ show(filmstrip(rows, n_keyframes=6, captions=["style_noise = 0", "style_noise = 
 # (`$T2MLAB_CACHE`, default `~/.cache/t2mlab`) the first time and returns the folder afterwards.
 # Each motion has its own seed `(seed, index)`, so the same seed gives byte-identical files.
 # In smoke mode (60 motions) this takes a second or two; **the default size (3000 base
-# motions) takes 1-2 minutes the first time on a 2-core machine**, then it is read from the cache. The command line
+# motions) takes about 40 s the first time on a 2-core machine**, then it is read from the cache. The command line
 # does the same: `python -m t2mlab data synth --out DIR --motions N --seed S`.
 
 # %%

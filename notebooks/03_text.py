@@ -40,7 +40,7 @@ select_figure_formats(get_ipython(), {"png"})  # show matplotlib Figures inline 
 import os
 SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
 PRESET = "smoke" if SMOKE else "lab"
-MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: 1-2 minutes)
+MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 SEED = 0
 
 # %%

@@ -35,9 +35,9 @@ _ = torch.manual_seed(0)  # the networks below are initialised randomly
 import os
 SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
 PRESET = "smoke" if SMOKE else "lab"
-MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: 1-2 minutes)
+MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # smoke: 200 steps at a 10x larger step size so the curves move in seconds (official lr is 1e-4);
-# lab: the preset's 1500 steps at 256/128 widths, about 3-4 minutes on a 2-core CPU
+# lab: the preset's 1000 steps at 256/128 widths, about 1 minute on a 2-core CPU
 OVERRIDES = ["train.autoencoder_max_steps=200", "autoencoder.batch_size=16", "autoencoder.lr=1e-3"] if SMOKE else []
 
 # %%

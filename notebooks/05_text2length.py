@@ -35,9 +35,9 @@ _ = torch.manual_seed(0)  # the networks below are initialised randomly
 import os
 SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
 PRESET = "smoke" if SMOKE else "lab"
-MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: 1-2 minutes)
+MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # smoke: 100 steps, hidden 32, a 30x larger step size so something is learned in seconds (official lr 1e-4);
-# lab: the preset (hidden 128, 800 steps), about 2-3 minutes on a 2-core CPU
+# lab: the preset (hidden 128, 600 steps), about 40 s on a 2-core CPU
 OVERRIDES = ["train.length_max_steps=100", "length.batch_size=32", "length.lr=3e-3", "length.hidden=32",
              "length.epochs=100"] if SMOKE else []
 
