@@ -113,6 +113,17 @@ def test_encode_text_tokenises_and_reports_unknown_words(tagger, vectors):
     assert any("wave" in str(w.message) for w in caught)
 
 
+def test_encode_text_reports_words_the_alphabetic_filter_drops(tagger, vectors):
+    enc = encode_text("a person walks_forward 3 times, then x2 again", tagger, vectors)
+    assert enc.dropped_words == ["walks_forward", "x2"]  # "3" and "," are not words
+    assert not any("walks" in t for t in enc.tokens)
+    assert encode_text("a man's T-pose", tagger, vectors).dropped_words == []  # "'s" is a clitic
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        encode_text("a person walks_forward", tagger, vectors, warn_unknown=True)
+    assert any("walks_forward" in str(w.message) for w in caught)
+
+
 @pytest.mark.parametrize("text", ["", "   ", "\n\t", "123 456", "!!! ... ,", "--"])
 def test_encode_text_refuses_captions_without_words(tagger, vectors, text):
     with pytest.raises(T2MLabError, match="empty|no usable word"):

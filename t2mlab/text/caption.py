@@ -33,7 +33,7 @@ import numpy as np
 
 from t2mlab.errors import T2MLabError
 from t2mlab.text.pos import POS_DIM, pos_index
-from t2mlab.text.tokenize import check_caption
+from t2mlab.text.tokenize import check_caption, surface_tokens
 from t2mlab.text.vectors import WordVectors
 
 MAX_TEXT_LEN = 20  # official max_text_len: tokens kept before sos/eos are added
@@ -109,6 +109,9 @@ class EncodedText:
     tokens: list[str]
     unknown_words: list[str] = field(default_factory=list)
     cropped: bool = False
+    # words with letters that the HumanML3D token filter drops because they are not purely
+    # alphabetic ("walks_forward", "3rd", "x2"); digits and punctuation alone are not listed
+    dropped_words: list[str] = field(default_factory=list)
 
     def __iter__(self):
         # so that ``word_emb, pos_onehot, cap_len = encode_text(...)`` works like encode_caption
@@ -128,19 +131,27 @@ def encode_text(
 
     Raises ``T2MLabError`` for an empty or whitespace-only caption, or one with no
     alphabetic word. Words missing from ``vectors`` map to ``unk`` (official) and are listed
-    in ``unknown_words`` (and warned about with ``warn_unknown=True``).
+    in ``unknown_words``; words the token filter drops although they hold letters are listed
+    in ``dropped_words`` (both warned about with ``warn_unknown=True``).
     """
     check_caption(text)
     tokens = tagger.tokenize(text)
+    dropped = [t for t in surface_tokens(text) if not t.isalpha() and any(c.isalpha() for c in t)
+               and not t.startswith("'")]  # "'s", "n't"-style clitics are the filter's own business
     if not tokens:
         raise T2MLabError(
-            f"the caption {text!r} has no usable word (digits and punctuation are dropped); write it in words"
+            f"the caption {text!r} has no usable word (digits, punctuation and words joined by '_' or "
+            f"digits are dropped); write it in plain words"
         )
     unknown = [t.split("/")[0] for t in tokens if t.split("/")[0] not in vectors]
     if unknown and warn_unknown:
         warnings.warn(f"words not in the vocabulary, encoded as 'unk': {', '.join(sorted(set(unknown)))}", stacklevel=2)
+    if dropped and warn_unknown:
+        warnings.warn(f"words dropped because they are not purely alphabetic (as in HumanML3D): {', '.join(dropped)}; "
+                      "write them as separate plain words", stacklevel=2)
     word_emb, pos_onehot, cap_len = encode_caption(tokens, vectors, max_text_len=max_text_len, pos_tags=pos_tags)
-    return EncodedText(word_emb, pos_onehot, cap_len, tokens, unknown, cropped=len(tokens) >= max_text_len)
+    return EncodedText(word_emb, pos_onehot, cap_len, tokens, unknown, cropped=len(tokens) >= max_text_len,
+                       dropped_words=dropped)
 
 
 def collate_captions(items: Sequence, *, to_torch: bool = False):
