@@ -726,6 +726,9 @@ def cli_bench(out, quick: bool = False, compare=None, threads: int | None = None
         raise T2MLabError("bench needs --out BENCH.json to write the records to")
     if not str(out).endswith(".json"):
         raise T2MLabError(f"--out must name a .json file, got {out}")
+    from t2mlab.io import check_output_file
+
+    out = check_output_file(out, "--out", (".json",))  # a folder or unwritable path fails now, not after the run
     old = load_report(compare) if compare is not None else None  # fail before the long run
     plan = quick_plan() if quick else full_plan()
     if threads is not None:

@@ -30,9 +30,10 @@ def _cmd_data_check(args) -> int:
 
 # --------------------------------------------------------------------------- representation
 def _cmd_features(args) -> int:
-    from t2mlab.io import load_npy, save_npy
+    from t2mlab.io import check_output_file, load_npy, save_npy
     from t2mlab.representation import joints_to_features
 
+    args.out = check_output_file(args.out, "--out", (".npy",))
     joints = load_npy(args.joints, "joints")
     tgt = load_npy(args.tgt_offsets, "target offsets") if args.tgt_offsets else None
     feats = joints_to_features(joints, skeleton=args.skeleton, tgt_offsets=tgt, dtype=args.dtype)
@@ -42,9 +43,10 @@ def _cmd_features(args) -> int:
 
 
 def _cmd_joints(args) -> int:
-    from t2mlab.io import load_npy, save_npy
+    from t2mlab.io import check_output_file, load_npy, save_npy
     from t2mlab.representation import features_to_joints
 
+    args.out = check_output_file(args.out, "--out", (".npy",))
     feats = load_npy(args.features, "features")
     joints = features_to_joints(feats, skeleton=args.skeleton)
     save_npy(args.out, joints)
@@ -64,8 +66,10 @@ def _set_threads(threads: int | None) -> None:
 
 
 def _cmd_train(args) -> int:
+    from t2mlab.io import check_output_folder
     from t2mlab.train.runner import cli_train
 
+    args.out = check_output_folder(args.out, "--out")
     _set_threads(args.threads)
     return cli_train(args.data, args.out, args.preset, args.stage, args.set, progress=not args.no_progress)
 
@@ -79,7 +83,9 @@ def _cmd_generate(args) -> int:
 
 def _cmd_evaluate(args) -> int:
     from t2mlab.eval.protocol import cli_evaluate
+    from t2mlab.io import check_output_file
 
+    args.out = check_output_file(args.out, "--out", (".json",))  # before the long run, not after
     return cli_evaluate(args.run, args.data, replications=args.replications, out=args.out,
                         length_protocol=args.length_protocol, seed=args.seed, evaluator=args.evaluator,
                         workers=args.workers, progress=not args.no_progress)
@@ -140,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     feats = sub.add_parser("features", help="joint positions (T, J, 3) -> HumanML3D features (T-1, D)")
     feats.add_argument("joints", type=Path, help=".npy file of joint positions (T, J, 3), metres, Y up")
-    feats.add_argument("--out", required=True, type=Path, help="output .npy of features")
+    feats.add_argument("--out", required=True, help="output .npy of features")
     feats.add_argument("--skeleton", default="t2m", choices=["t2m", "kit"])
     feats.add_argument("--dtype", default="float32", choices=["float32", "float64"],
                        help="computation and output precision (the shipped HumanML3D files are float32)")
@@ -150,13 +156,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     joints = sub.add_parser("joints", help="HumanML3D features (T, D) -> joint positions (T, J, 3)")
     joints.add_argument("features", type=Path, help=".npy file of features (T, 263) or (T, 251)")
-    joints.add_argument("--out", required=True, type=Path, help="output .npy of joint positions")
+    joints.add_argument("--out", required=True, help="output .npy of joint positions")
     joints.add_argument("--skeleton", default="t2m", choices=["t2m", "kit"])
     joints.set_defaults(handler=_cmd_joints)
 
     train = sub.add_parser("train", help="train all stages (or one) of a T2M run")
     train.add_argument("--data", required=True, type=Path, help="dataset folder in the HumanML3D layout")
-    train.add_argument("--out", required=True, type=Path, help="run folder (created; an interrupted run resumes)")
+    train.add_argument("--out", required=True, help="run folder (created; an interrupted run resumes)")
     train.add_argument("--preset", default="lab", choices=["smoke", "lab", "paper"])
     train.add_argument("--stage", default=None, choices=["autoencoder", "length", "vae", "all"],
                        help="train only this stage (default: all)")
@@ -172,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("-n", type=int, default=3, help="how many motions (default 3)")
     gen.add_argument("--length", default=None, help="frames (40-196, KIT-ML 24-196; rounded down to a multiple of 4); default: sampled by text2length")
     gen.add_argument("--seed", type=int, default=0)
-    gen.add_argument("--out", required=True, type=Path, help="OUT.npy, or OUT.png/.gif/.mp4 (arrays saved beside it)")
+    gen.add_argument("--out", required=True, help="OUT.npy, or OUT.png/.gif/.mp4 (arrays saved beside it)")
     gen.add_argument("--renderer", default="raster", choices=["pyvista", "raster"])
     gen.set_defaults(handler=_cmd_generate)
 
@@ -180,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("run", type=Path, help="a run folder made by `train`")
     ev.add_argument("--data", required=True, type=Path, help="dataset folder (its test split is used)")
     ev.add_argument("--replications", type=int, default=20)
-    ev.add_argument("--out", required=True, type=Path, help="RESULTS.json")
+    ev.add_argument("--out", required=True, help="RESULTS.json")
     ev.add_argument("--length-protocol", default=None, choices=["estimated", "real"],
                     help="text2length samples (the paper's 'Ours') or ground-truth lengths; default: the run's config")
     ev.add_argument("--evaluator", default=None, help="an evaluator cache folder or the official text_mot_match finest.tar")
@@ -198,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="measure the speed of every stage against same-run baselines")
     bench.add_argument("--quick", action="store_true", help="fewer sizes and repeats (about two minutes)")
-    bench.add_argument("--out", required=True, type=Path, help="BENCH.json")
+    bench.add_argument("--out", required=True, help="BENCH.json")
     bench.add_argument("--compare", type=Path, default=None, help="an earlier BENCH.json: print ratios against it")
     bench.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     bench.set_defaults(handler=_cmd_bench)
@@ -209,7 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     render = sub.add_parser("render", help="render a motion to PNG/GIF/MP4 (or export BVH)")
     render.add_argument("motion", type=Path, help=".npy of joints (T, 22, 3) or de-normalised features (T, 263)")
-    render.add_argument("--out", required=True, type=Path, help="OUT.png, OUT.gif, OUT.mp4 or OUT.bvh")
+    render.add_argument("--out", required=True, help="OUT.png, OUT.gif, OUT.mp4 or OUT.bvh")
     render.add_argument("--caption", default=None, help="title drawn above the motion")
     render.add_argument("--renderer", default="pyvista", choices=["pyvista", "raster"],
                         help="pyvista (OpenGL, off-screen) or raster (scikit-image, no OpenGL)")

@@ -39,6 +39,79 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             tmp_path.unlink()
 
 
+def _one_of(items) -> str:
+    items = list(items)
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " or " + items[-1]
+
+
+def _nearest_existing(path: Path) -> Path:
+    """The path itself or its closest ancestor that exists (what creating ``path`` would start from)."""
+    probe = path
+    while not os.path.lexists(probe) and probe.parent != probe:
+        probe = probe.parent
+    return probe
+
+
+def _check_writable_folder(folder: Path, what: str, path: Path) -> None:
+    """Probe-write a temporary file in an existing ``folder`` (works as root and on read-only mounts)."""
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".t2mlab-write-check.", suffix=".tmp")
+    except OSError as err:
+        raise T2MLabError(f"{what} {path} cannot be written: folder {folder} is not writable ({err.strerror}); "
+                          "pick a folder you can write to.") from None
+    os.close(fd)
+    os.unlink(tmp)
+
+
+def _check_parent(path: Path, what: str) -> None:
+    base = _nearest_existing(path.parent if str(path.parent) else Path("."))
+    if not base.is_dir():
+        raise T2MLabError(f"{what} {path} cannot be created: {base} is a file, not a folder; pick another path.")
+    _check_writable_folder(base, what, path)
+
+
+def check_output_file(path: str | os.PathLike, what: str = "--out", suffixes: tuple[str, ...] | None = None) -> Path:
+    """Check, before any work, that ``path`` can be written as a file; returns it as a ``Path``.
+
+    Refuses (``T2MLabError``, one sentence) an empty path, a name ending in a path separator
+    or naming an existing folder, a suffix not in ``suffixes`` (lower-case, with the dot; None:
+    any), a parent path that runs through a file, and a folder that cannot be written (probed
+    with a temporary file, so it also holds for root and read-only file systems). Nothing is
+    created: missing parent folders are made only when the file is written.
+    """
+    raw = os.fspath(path) if isinstance(path, (str, os.PathLike)) else path
+    if not isinstance(raw, str) or not raw.strip():
+        raise T2MLabError(f"{what} needs a file name, got {path!r}; give a path such as out{(suffixes or ('.npy',))[0]}.")
+    p = Path(raw)
+    if raw.endswith(("/", os.sep)) and not p.is_dir():
+        raise T2MLabError(f"{what} {raw} ends in a path separator, so it names a folder; give a file name, e.g. {p / ('out' + (suffixes or ('.npy',))[0])}.")
+    if p.is_dir():
+        raise T2MLabError(f"{what} {raw} is a folder, not a file name; give a file inside it, e.g. {p / ('out' + (suffixes or ('.npy',))[0])}.")
+    if suffixes is not None and p.suffix.lower() not in suffixes:
+        raise T2MLabError(f"{what} {raw} must end in {_one_of(suffixes)}; rename it.")
+    _check_parent(p, what)
+    return p
+
+
+def check_output_folder(path: str | os.PathLike, what: str = "--out") -> Path:
+    """Check, before any work, that ``path`` is or can become a writable folder; returns it as a ``Path``.
+
+    Refuses an empty path, an existing file, a parent path that runs through a file and a
+    folder that cannot be written. Nothing is created.
+    """
+    raw = os.fspath(path) if isinstance(path, (str, os.PathLike)) else path
+    if not isinstance(raw, str) or not raw.strip():
+        raise T2MLabError(f"{what} needs a folder name, got {path!r}; give a path such as runs/lab.")
+    p = Path(raw)
+    if os.path.lexists(p) and not p.is_dir():
+        raise T2MLabError(f"{what} {raw} is an existing file, not a folder; give a folder name (it is created).")
+    if p.is_dir():
+        _check_writable_folder(p, what, p)
+    else:
+        _check_parent(p, what)
+    return p
+
+
 def save_npy(path: str | os.PathLike, array: np.ndarray) -> None:
     """Write ``array`` to ``path`` (.npy) atomically."""
     with atomic_path(path) as tmp:

@@ -45,3 +45,35 @@ def test_a_pickled_npy_is_refused_not_unpickled(tmp_path, capsys):
 def test_train_rejects_a_zero_thread_count(tmp_path, capsys):
     assert main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "run"), "--threads", "0"]) == 2
     assert "--threads must be at least 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "make, argv, message",
+    [
+        ("dir:evd.json", ["evaluate", "NO_RUN", "--data", "NO_DATA", "--out", "evd.json"], "is a folder"),
+        ("", ["evaluate", "NO_RUN", "--data", "NO_DATA", "--out", "one_j.npy/r.json"], "is a file, not a folder"),
+        ("dir:bd.json", ["bench", "--quick", "--out", "bd.json"], "is a folder"),
+        ("", ["features", "one_j.npy", "--out", "/proc/x.npy"], "not writable"),
+        ("dir:feats.npy", ["features", "one_j.npy", "--out", "feats.npy"], "is a folder"),
+        ("", ["features", "one_j.npy", "--out", "one_j.npy/f.npy"], "is a file, not a folder"),
+        ("", ["joints", "one_f.npy", "--out", "ydir/"], "names a folder"),
+        ("", ["joints", "one_f.npy", "--out", "y.txt"], "must end in .npy"),
+        ("", ["train", "--data", "NO_DATA", "--out", "one_j.npy/run"], "is a file, not a folder"),
+        ("", ["train", "--data", "NO_DATA", "--out", "one_j.npy"], "existing file"),
+    ],
+)
+def test_a_bad_out_path_is_refused_before_any_work(tmp_path, monkeypatch, capsys, make, argv, message):
+    """Every writing sub-command checks --out first: one line, exit 2, nothing written (bench would run minutes)."""
+    import t2mlab.bench
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(t2mlab.bench, "run_bench", lambda plan: pytest.fail("bench ran before --out was checked"))
+    np.save(tmp_path / "one_j.npy", np.zeros((10, 22, 3), np.float32))
+    np.save(tmp_path / "one_f.npy", np.zeros((10, 263), np.float32))
+    if make.startswith("dir:"):
+        (tmp_path / make[4:]).mkdir()
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and message in err and "\n" not in err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written, no stray temp files
