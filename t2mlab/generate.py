@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import numbers
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,8 +44,10 @@ class Generation:
     """n generated motions of one text.
 
     ``features[k]`` (T_k, D) de-normalised, ``joints[k]`` (T_k, J, 3), ``lengths`` (n,) frames,
-    ``attention[k]`` (L, S_k) or None (w/o attention), ``tokens`` the caption's word/POS tokens,
-    ``length_probs`` (n_bins,) the estimator's distribution (None for a given length).
+    ``attention[k]`` (L, S_k) or None (w/o attention), ``tokens`` the caption's word/POS tokens
+    the model saw (the first ``text.max_text_len``, 20), ``cut_tokens`` those cut off after them
+    (empty unless the caption was longer), ``length_probs`` (n_bins,) the estimator's
+    distribution (None for a given length).
     """
 
     text: str
@@ -57,6 +60,7 @@ class Generation:
     length_probs: np.ndarray | None = None
     seed: int = 0
     unknown_words: list[str] = field(default_factory=list)
+    cut_tokens: list[str] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.features)
@@ -113,6 +117,9 @@ def load_run(run, device: str = "cpu") -> Run:
     """Load (and cache) what generation needs from a run folder: config, text assets, models."""
     if isinstance(run, Run):
         return run
+    if not isinstance(run, (str, os.PathLike)):
+        raise T2MLabError(f"run must be a run folder path (or a Run from load_run), got {type(run).__name__}; "
+                          "pass the folder made by `python -m t2mlab train`")
     from t2mlab.checkpoint import load_config
     from t2mlab.io import load_npy
     from t2mlab.text.tagger import Tagger
@@ -174,6 +181,42 @@ def check_length(length, min_len: int = MIN_LENGTH, max_len: int = MAX_LENGTH, f
     return value - value % 4
 
 
+# ------------------------------------------------------------------------ device and seed
+def check_device(device) -> str:
+    """A device name for generation, checked like ``config.resolve_device``: "cpu", "cuda[:N]"
+    (only where CUDA is available) or "auto" (cuda when available, else cpu)."""
+    if isinstance(device, torch.device):
+        device = str(device)
+    if not isinstance(device, str):
+        raise T2MLabError(f"device must be a string such as 'cpu' or 'cuda', got {device!r}")
+    name = device.strip().lower()
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cpu":
+        return "cpu"
+    if name == "cuda" or (name.startswith("cuda:") and name[5:].isdigit()):
+        if not torch.cuda.is_available():
+            raise T2MLabError(f"device {device!r} was asked for but CUDA is not available in this torch build or "
+                              "machine; use device='cpu' (or 'auto')")
+        if ":" in name and int(name[5:]) >= torch.cuda.device_count():
+            raise T2MLabError(f"device {device!r} does not exist (this machine has {torch.cuda.device_count()} CUDA "
+                              "device(s)); use 'cuda:0' or 'auto'")
+        return name
+    raise T2MLabError(f"unknown device {device!r}; use 'cpu', 'cuda' (or 'cuda:N') or 'auto'")
+
+
+MAX_SEED = 2**63 - 1
+
+
+def check_seed(seed) -> int:
+    """A seed: a whole number from 0 to 2**63 - 1 (what ``torch.Generator.manual_seed`` takes)."""
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise T2MLabError(f"seed must be a whole number from 0 to 2**63 - 1, got {seed!r}")
+    if not 0 <= int(seed) <= MAX_SEED:
+        raise T2MLabError(f"seed {int(seed)} is outside 0 to 2**63 - 1; pick a smaller non-negative whole number")
+    return int(seed)
+
+
 # --------------------------------------------------------------------------- generation
 def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: str = "cpu") -> Generation:
     """Generate ``n`` motions of ``text`` with the trained run in folder ``run``.
@@ -181,7 +224,10 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
     ``length`` (frames, 40-196 for HumanML3D, 24-196 for KIT-ML, rounded down to a multiple of 4)
     fixes every motion's length;
     None samples each from the run's text2length estimator with the official resampling rule.
-    ``seed`` fixes the lengths and the noise. Returns a ``Generation``.
+    ``seed`` (0 to 2**63 - 1) fixes the lengths and the noise; ``device`` is "cpu", "cuda[:N]"
+    or "auto". A caption longer than ``text.max_text_len`` (20) tokens is cut to its first 20
+    (as the official code does); ``Generation.cut_tokens`` lists what was cut. Returns a
+    ``Generation``.
     """
     from t2mlab.models import sample_snippet_lengths
     from t2mlab.models.precision import precision_context
@@ -191,6 +237,8 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
     if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not 1 <= int(n) <= 256:
         raise T2MLabError(f"n must be a whole number of motions from 1 to 256, got {n!r}")
     n = int(n)
+    seed = check_seed(seed)
+    device = check_device(device)
     r = load_run(run, device)
     cfg = r.cfg
     from t2mlab.data.humanml3d import DATASETS
@@ -234,36 +282,49 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
                 atts.append(out.att_weights[k, : enc.cap_len, :S_k].float().cpu().numpy())  # (L, S_k)
             else:
                 atts.append(None)
-    return Generation(text=text, tokens=list(enc.tokens), features=feats, joints=joints,
+    used, cut = list(enc.tokens[: cfg.text.max_text_len]), list(enc.tokens[cfg.text.max_text_len:])
+    seen = {t.split("/")[0] for t in used}
+    return Generation(text=text, tokens=used, features=feats, joints=joints,
                       lengths=np.array([len(f) for f in feats], dtype=np.int64), attention=atts, normalized=norm,
-                      length_probs=probs, seed=int(seed), unknown_words=list(enc.unknown_words))
+                      length_probs=probs, seed=seed, unknown_words=[w for w in enc.unknown_words if w in seen],
+                      cut_tokens=cut)
 
 
 # ------------------------------------------------------------------------------ the CLI
 IMAGE_SUFFIXES = (".png", ".gif", ".mp4")
+OUT_SUFFIXES = (".npy",) + IMAGE_SUFFIXES
 
 
 def save_generation(gen: Generation, out) -> dict:
     """Write ``OUT.npy`` (joints (n, T, J, 3), last pose held past each length),
     ``OUT_features.npy`` ((n, T, D) de-normalised, zero-padded), ``OUT_lengths.npy`` ((n,)
     frames), ``OUT_attention.npy`` ((n, L, S), when the run has attention) and ``OUT.json``
-    (text, tokens, lengths, seed). ``out`` may end in .npy or not. Returns the paths."""
-    from t2mlab.io import save_npy, write_json
+    (text, tokens used, tokens cut, lengths, seed). ``out`` may end in .npy or not. Returns the paths."""
+    from t2mlab.io import generation_paths, save_npy, write_json
 
-    out = Path(out)
-    stem = out.with_suffix("") if out.suffix.lower() == ".npy" else out
-    base = stem.parent / stem.name
-    paths = {"joints": base.with_name(base.name + ".npy"), "features": base.with_name(base.name + "_features.npy"),
-             "lengths": base.with_name(base.name + "_lengths.npy"), "info": base.with_name(base.name + ".json")}
+    paths = generation_paths(out)
+    if gen.attention[0] is None:
+        del paths["attention"]
     save_npy(paths["joints"], gen.padded("joints"))
     save_npy(paths["features"], gen.padded("features"))
     save_npy(paths["lengths"], gen.lengths)
-    if gen.attention[0] is not None:
-        paths["attention"] = base.with_name(base.name + "_attention.npy")
+    if "attention" in paths:
         save_npy(paths["attention"], gen.padded("attention"))
-    write_json(paths["info"], {"text": gen.text, "tokens": gen.tokens, "lengths": gen.lengths.tolist(),
-                               "seed": gen.seed, "unknown_words": gen.unknown_words})
-    return {k: str(v) for k, v in paths.items()}
+    write_json(paths["info"], {"text": gen.text, "tokens": gen.tokens, "cut_tokens": gen.cut_tokens,
+                               "lengths": gen.lengths.tolist(), "seed": gen.seed, "unknown_words": gen.unknown_words})
+    order = ("joints", "features", "lengths", "attention", "info")
+    return {k: str(paths[k]) for k in order if k in paths}
+
+
+def check_generation_out(out) -> Path:
+    """Check ``generate``'s --out before generating: OUT.npy or OUT.png/.gif/.mp4, and every file
+    it leads to (the arrays, the JSON and the picture) writable and not a folder."""
+    from t2mlab.io import check_output_file, generation_paths
+
+    out = check_output_file(out, "--out", OUT_SUFFIXES)
+    for p in generation_paths(out).values():
+        check_output_file(p, "--out (the file beside it)")
+    return out
 
 
 def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", seed: int = 0,
@@ -271,13 +332,19 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
     """``python -m t2mlab generate --run RUN --text "..." [--n 3] [--length F] [--seed S] --out OUT``.
 
     ``OUT.npy`` etc. as ``save_generation``; if OUT ends in .png/.gif/.mp4 the n motions are
-    also rendered side by side with ``t2mlab.viz`` (the arrays go beside it, same stem).
+    also rendered side by side with ``t2mlab.viz`` (the arrays go beside it, same stem). The
+    output names are checked before anything is generated.
     """
+    out = check_generation_out(out)
+    if renderer not in ("raster", "pyvista"):
+        raise T2MLabError(f"unknown renderer {renderer!r}; use 'pyvista' or 'raster'")
     gen = generate(run, text, n=n, length=length, seed=seed)
-    out = Path(out)
     image = out.suffix.lower() in IMAGE_SUFFIXES
     paths = save_generation(gen, out.with_suffix(".npy") if image else out)
     print(f"generated {len(gen)} motions of {', '.join(str(x) for x in gen.lengths)} frames for {text!r}")
+    if gen.cut_tokens:
+        print(f"the caption was cut to its first {len(gen.tokens)} words (the model's text length, as in the official "
+              f"code); the other {len(gen.cut_tokens)} were not used (cut_tokens in the .json)")
     if gen.unknown_words:
         print(f"words not in the run's vocabulary (encoded as unk): {', '.join(sorted(set(gen.unknown_words)))}")
     for k, p in paths.items():
@@ -291,5 +358,6 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
     return 0
 
 
-__all__ = ["Generation", "Run", "load_run", "check_length", "generate", "save_generation", "cli_generate",
+__all__ = ["Generation", "Run", "load_run", "check_length", "check_device", "check_seed", "generate",
+           "check_generation_out", "save_generation", "cli_generate",
            "MIN_LENGTH", "MAX_LENGTH"]

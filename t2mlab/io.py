@@ -157,3 +157,39 @@ def read_json(path: str | os.PathLike, what: str = "JSON") -> Any:
         return json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise T2MLabError(f"{path} is not valid JSON ({err}); fix or delete it.") from None
+
+
+# --------------------------------------------------------------------------- generate's files
+GENERATION_ARRAYS = {"joints": ".npy", "features": "_features.npy", "lengths": "_lengths.npy",
+                     "attention": "_attention.npy", "info": ".json"}
+
+
+def generation_paths(out: str | os.PathLike) -> dict[str, Path]:
+    """The files ``generate`` writes for ``out`` (OUT.npy or OUT.png/.gif/.mp4, or OUT): joints
+    ``OUT.npy``, ``OUT_features.npy``, ``OUT_lengths.npy``, ``OUT_attention.npy``, ``OUT.json``."""
+    out = Path(out)
+    stem = out.with_suffix("") if out.suffix.lower() in (".npy", ".png", ".gif", ".mp4") else out
+    return {k: stem.with_name(stem.name + v) for k, v in GENERATION_ARRAYS.items()}
+
+
+def generation_lengths(path: str | os.PathLike, n: int, T: int) -> np.ndarray | None:
+    """The ``(n,)`` frame counts ``generate`` wrote beside a batch file, or None if there is none.
+
+    ``path`` is one of generate's arrays (``OUT.npy``, ``OUT_features.npy`` or
+    ``OUT_attention.npy``); the lengths file is ``OUT_lengths.npy``. A lengths file that does
+    not fit the batch (n motions of at most T frames) is a ``T2MLabError``.
+    """
+    path = Path(path)
+    name = path.name
+    for tail in ("_features.npy", "_attention.npy", ".npy"):
+        if name.endswith(tail):
+            name = name[: -len(tail)]
+            break
+    lengths_path = path.with_name(name + "_lengths.npy")
+    if not lengths_path.is_file():
+        return None
+    lengths = load_npy(lengths_path, "lengths")
+    if lengths.shape != (n,) or not np.issubdtype(lengths.dtype, np.integer) or lengths.min() < 1 or lengths.max() > T:
+        raise T2MLabError(f"{lengths_path} (shape {lengths.shape}) does not fit the batch in {path} ({n} motions of "
+                          f"at most {T} frames); regenerate both with `python -m t2mlab generate` or delete it.")
+    return lengths.astype(np.int64)

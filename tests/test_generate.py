@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import numpy as np
@@ -131,3 +132,70 @@ def test_cli_generate_renders_a_picture_beside_the_arrays(run, tmp_path):
     assert cli_generate(run, TEXT, n=2, length=48, out=out, seed=0, renderer="raster") == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert np.load(tmp_path / "pic.npy").shape == (2, 48, 22, 3)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"device": "bogus"}, "unknown device"),
+        ({"device": 3}, "device must be a string"),
+        ({"seed": "x"}, "seed must be a whole number"),
+        ({"seed": 1.5}, "seed must be a whole number"),
+        ({"seed": True}, "seed must be a whole number"),
+        ({"seed": 2**70}, "outside 0 to 2**63 - 1"),
+        ({"seed": -1}, "outside 0 to 2**63 - 1"),
+    ],
+)
+def test_bad_device_and_seed_are_clear_errors(run, kwargs, message):
+    with pytest.raises(T2MLabError, match=message.replace("*", r"\*")):
+        generate(run, TEXT, n=1, length=48, **kwargs)
+
+
+def test_cuda_without_cuda_says_to_use_cpu(run, monkeypatch):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    with pytest.raises(T2MLabError, match="CUDA is not available.*device='cpu'"):
+        generate(run, TEXT, n=1, length=48, device="cuda")
+    assert generate(run, TEXT, n=1, length=48, device="auto").lengths.tolist() == [48]
+
+
+def test_a_run_that_is_not_a_path_is_a_clear_error():
+    with pytest.raises(T2MLabError, match="run must be a run folder path"):
+        generate(None, TEXT, n=1, length=48)
+
+
+def test_a_long_caption_is_cut_to_20_tokens_and_says_so(run, tmp_path, capsys):
+    text = " ".join(["walk"] * 100)
+    g = generate(run, text, n=1, length=48)
+    assert len(g.tokens) == 20 and len(g.cut_tokens) == 80
+    assert g.attention[0].shape[0] == len(g.tokens) + 2  # sos + the 20 used + eos
+    assert generate(run, TEXT, n=1, length=48).cut_tokens == []
+    assert cli_generate(run, text, n=1, length=48, out=tmp_path / "long.npy") == 0
+    assert "cut to its first 20 words" in capsys.readouterr().out
+    info = json.loads((tmp_path / "long.json").read_text())
+    assert len(info["tokens"]) == 20 and len(info["cut_tokens"]) == 80
+
+
+@pytest.mark.parametrize(
+    "out, make, message",
+    [
+        ("g8.jpg", None, "must end in .npy, .png, .gif or .mp4"),
+        ("g8", None, "must end in .npy, .png, .gif or .mp4"),
+        ("pdir.gif", "pdir.gif", "is a folder"),
+        ("side.gif", "side_features.npy", "is a folder"),
+        ("one_j.npy/g.gif", None, "is a file, not a folder"),
+    ],
+)
+def test_cli_generate_checks_out_before_generating_and_writes_nothing(run, tmp_path, monkeypatch, out, make, message):
+    import t2mlab.generate as G
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(G, "generate", lambda *a, **k: pytest.fail("generated before --out was checked"))
+    np.save(tmp_path / "one_j.npy", np.zeros((4, 22, 3), np.float32))
+    if make:
+        (tmp_path / make).mkdir()
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    with pytest.raises(T2MLabError, match=message):
+        G.cli_generate(run, TEXT, n=1, length=48, out=out)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before
