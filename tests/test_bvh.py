@@ -127,3 +127,30 @@ def test_exact_mode_reproduces_a_deforming_pelvis_with_helper_joints(rng, tmp_pa
     bvh = read_bvh(tmp_path / "m.bvh")
     assert len(bvh.names) == 22 + 6 and "left_hip_base" in bvh.names and "neck_base" in bvh.names
     assert np.abs(bvh_to_joints(tmp_path / "m.bvh") - joints).max() < 5e-6
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"scale": float("nan")}, "scale must be a finite positive number"),
+        ({"scale": 0.0}, "scale must be a finite positive number"),
+        ({"offsets": np.zeros((22, 3))}, "zero length"),
+        ({"offsets": np.full((22, 3), np.nan)}, "NaN"),
+        ({"offsets": "x"}, "unknown offsets"),
+        ({"fps": 0}, "fps"),
+        ({"fps": -5}, "fps"),
+        ({"fps": float("inf")}, "fps"),
+    ],
+)
+def test_bad_bvh_arguments_are_clear_errors_and_write_nothing(rng, tmp_path, kwargs, message):
+    with pytest.raises(T2MLabError, match=message):
+        write_bvh(_random_motion(rng, T=5), tmp_path / "m.bvh", source="ik", **kwargs)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_or_text_in_place_of_a_file_or_motion_is_a_clear_error(rng, tmp_path):
+    (tmp_path / "d.bvh").mkdir()
+    with pytest.raises(T2MLabError, match="is a folder"):
+        write_bvh(_random_motion(rng, T=5), tmp_path / "d.bvh")
+    with pytest.raises(T2MLabError, match="numeric array"):
+        write_bvh("hello", tmp_path / "m.bvh")

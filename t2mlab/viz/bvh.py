@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from t2mlab.errors import T2MLabError
-from t2mlab.viz.style import atomic_output
+from t2mlab.viz.style import atomic_output, check_fps
 
 EULER_ORDER = "ZXY"  # channel order Zrotation Xrotation Yrotation (the common CMU layout)
 
@@ -179,19 +179,28 @@ def write_bvh(
     chest deforms (generated motions), at the price of 6 extra joints in the file.
     Returns ``{"path", "frames", "source", "residual_m"}`` where ``residual_m`` is the
     largest distance between a rigidly fitted and an observed child of a multi-child joint
-    (0 in "exact" mode).
+    (0 in "exact" mode). ``fps`` (0.1 to 100) defaults to the skeleton's; ``scale`` (finite,
+    > 0) multiplies every length (100: centimetres). Bad arguments are a ``T2MLabError``
+    before anything is written.
 
     Shapes: motion (T, D) | (T, J, 3)
     """
     from t2mlab.skeleton import bone_lengths, get_skeleton
 
+    from t2mlab.io import check_output_file
+
     skel = get_skeleton(skeleton)
-    path = Path(path)
-    if path.suffix.lower() != ".bvh":
-        raise T2MLabError(f"BVH output {path} must end in .bvh; rename it.")
+    path = check_output_file(path, "BVH output", (".bvh",))
+    fps = check_fps(fps) if fps is not None else float(skel.fps)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.number)) or not np.isfinite(scale) or scale <= 0:
+        raise T2MLabError(f"scale must be a finite positive number (1 for metres, 100 for centimetres); got {scale!r}.")
     if hasattr(motion, "detach"):
         motion = motion.detach().cpu().numpy()
-    arr = np.asarray(motion, dtype=np.float64)
+    try:
+        arr = np.asarray(motion, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise T2MLabError(f"motion must be a numeric array of features (T, {skel.feature_dim}) or joints (T, {skel.num_joints}, 3); "
+                          f"got {type(motion).__name__}.") from None
     if not np.isfinite(arr).all():
         raise T2MLabError("motion contains NaN or inf; pass finite features or joints.")
     is_features = arr.ndim == 2 and arr.shape[1] == skel.feature_dim
@@ -228,9 +237,18 @@ def write_bvh(
         else:
             raise T2MLabError(f"unknown offsets {offsets!r}; use 'target', 'mean' or a (J, 3) array.")
     else:
-        off = np.asarray(offsets, dtype=np.float64)
+        try:
+            off = np.asarray(offsets, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise T2MLabError(f"offsets must be 'target', 'mean' or a numeric ({skel.num_joints}, 3) array; got {type(offsets).__name__}.") from None
         if off.shape != (skel.num_joints, 3):
             raise T2MLabError(f"offsets must have shape ({skel.num_joints}, 3); got {off.shape}.")
+        if not np.isfinite(off).all():
+            raise T2MLabError("offsets contain NaN or inf; pass finite bone offsets in metres.")
+    zero = [j for j in range(1, skel.num_joints) if not np.abs(off[j]).max() > 0]
+    if zero:
+        raise T2MLabError(f"offsets give bone {zero[0]} ({skel.joint_names[zero[0]]}) zero length; pass offsets with "
+                          "every bone longer than zero (e.g. offsets='target').")
 
     if source == "rot6d":
         G, pos = _global_rotations_from_features(arr, skel, off)  # (T, J, 3, 3), (T, J, 3)
@@ -315,7 +333,6 @@ def write_bvh(
         lines.append(f"{ind}}}")
 
     emit(0, 0)
-    fps = float(fps if fps is not None else skel.fps)
     lines += ["MOTION", f"Frames: {T}", f"Frame Time: {1.0 / fps:.8f}"]
     root_xyz = pos[:, 0] * scale  # (T, 3)
     # Nodes were numbered depth-first, which is the order of the channels in the file.
