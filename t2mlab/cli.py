@@ -29,12 +29,26 @@ def _cmd_data_check(args) -> int:
 
 
 # --------------------------------------------------------------------------- representation
+def _one_motion(array, path, single_ndim: int, index: int | None, command: str):
+    """The one motion ``features``/``joints`` convert: the array itself, or with ``--index K`` motion K
+    of a batch as generate writes it (cropped to its length from OUT_lengths.npy when present)."""
+    from t2mlab.io import pick_motions
+
+    if array.ndim == single_ndim + 1 and index is None:
+        raise T2MLabError(f"{path} holds a batch of {array.shape[0]} motions {tuple(array.shape)}; `{command}` converts "
+                          f"one: pick it with --index K (0 to {array.shape[0] - 1}; cropped to its length when the "
+                          "_lengths.npy generate wrote is beside it).")
+    if array.ndim < single_ndim:
+        return array  # the converter's own error names the shape it needs
+    return pick_motions(array, path, single_ndim, index, what=f"`{command}`")[0]
+
+
 def _cmd_features(args) -> int:
     from t2mlab.io import check_output_file, load_npy, save_npy
     from t2mlab.representation import joints_to_features
 
     args.out = check_output_file(args.out, "--out", (".npy",))
-    joints = load_npy(args.joints, "joints")
+    joints = _one_motion(load_npy(args.joints, "joints"), args.joints, 3, args.index, "features")
     tgt = load_npy(args.tgt_offsets, "target offsets") if args.tgt_offsets else None
     feats = joints_to_features(joints, skeleton=args.skeleton, tgt_offsets=tgt, dtype=args.dtype)
     save_npy(args.out, feats)
@@ -47,7 +61,7 @@ def _cmd_joints(args) -> int:
     from t2mlab.representation import features_to_joints
 
     args.out = check_output_file(args.out, "--out", (".npy",))
-    feats = load_npy(args.features, "features")
+    feats = _one_motion(load_npy(args.features, "features"), args.features, 2, args.index, "joints")
     joints = features_to_joints(feats, skeleton=args.skeleton)
     save_npy(args.out, joints)
     print(f"wrote {args.out}: joints {tuple(joints.shape)} {joints.dtype} from features {tuple(feats.shape)}")
@@ -118,7 +132,8 @@ def _cmd_demo(args) -> int:
 def _cmd_render(args) -> int:
     from t2mlab.viz.render3d import cli_render
 
-    return cli_render(args.motion, args.out, caption=args.caption, renderer=args.renderer, fps=args.fps, frame=args.frame)
+    return cli_render(args.motion, args.out, caption=args.caption, renderer=args.renderer, fps=args.fps, frame=args.frame,
+                      index=args.index)
 
 
 # --------------------------------------------------------------------------- the parser
@@ -150,6 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
     feats.add_argument("--skeleton", default="t2m", choices=["t2m", "kit"])
     feats.add_argument("--dtype", default="float32", choices=["float32", "float64"],
                        help="computation and output precision (the shipped HumanML3D files are float32)")
+    feats.add_argument("--index", type=int, default=None,
+                       help="for a batch (n, T, J, 3) as generate writes: convert motion K, cropped to its length")
     feats.add_argument("--tgt-offsets", type=Path, default=None,
                        help="(J, 3) target-skeleton offsets .npy; required for kit (see README)")
     feats.set_defaults(handler=_cmd_features)
@@ -158,6 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
     joints.add_argument("features", type=Path, help=".npy file of features (T, 263) or (T, 251)")
     joints.add_argument("--out", required=True, help="output .npy of joint positions")
     joints.add_argument("--skeleton", default="t2m", choices=["t2m", "kit"])
+    joints.add_argument("--index", type=int, default=None,
+                        help="for a batch (n, T, D) as generate writes: convert motion K, cropped to its length")
     joints.set_defaults(handler=_cmd_joints)
 
     train = sub.add_parser("train", help="train all stages (or one) of a T2M run")
@@ -214,13 +233,15 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(handler=_cmd_demo)
 
     render = sub.add_parser("render", help="render a motion to PNG/GIF/MP4 (or export BVH)")
-    render.add_argument("motion", type=Path, help=".npy of joints (T, 22, 3) or de-normalised features (T, 263)")
+    render.add_argument("motion", type=Path, help=".npy of joints (T, 22, 3) or de-normalised features (T, 263), "
+                        "or a batch of them as generate writes (side by side, cropped to OUT_lengths.npy)")
     render.add_argument("--out", required=True, help="OUT.png, OUT.gif, OUT.mp4 or OUT.bvh")
-    render.add_argument("--caption", default=None, help="title drawn above the motion")
+    render.add_argument("--caption", default=None, help="title drawn above the motion (not for .bvh)")
     render.add_argument("--renderer", default="pyvista", choices=["pyvista", "raster"],
                         help="pyvista (OpenGL, off-screen) or raster (scikit-image, no OpenGL)")
-    render.add_argument("--fps", type=float, default=None, help="output frame rate (default: the data's 20 fps)")
-    render.add_argument("--frame", type=int, default=None, help="for .png: which frame to draw (default: a keyframe)")
+    render.add_argument("--fps", type=float, default=None, help="output frame rate, 0.1-100 (default: the data's 20 fps)")
+    render.add_argument("--frame", type=int, default=None, help="only for .png: which frame to draw (default: the middle one)")
+    render.add_argument("--index", type=int, default=None, help="for a batch: render only motion K (required for .bvh)")
     render.set_defaults(handler=_cmd_render)
     return parser
 

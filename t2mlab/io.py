@@ -193,3 +193,30 @@ def generation_lengths(path: str | os.PathLike, n: int, T: int) -> np.ndarray | 
         raise T2MLabError(f"{lengths_path} (shape {lengths.shape}) does not fit the batch in {path} ({n} motions of "
                           f"at most {T} frames); regenerate both with `python -m t2mlab generate` or delete it.")
     return lengths.astype(np.int64)
+
+
+def pick_motions(array: np.ndarray, path: str | os.PathLike, single_ndim: int, index: int | None = None,
+                 *, what: str = "this command") -> list[np.ndarray]:
+    """One motion, or the motions of a batch as ``generate`` writes it, as a list.
+
+    ``single_ndim`` is 3 for joints (T, J, 3) and 2 for features (T, D); an array with one
+    more axis is a batch of n padded motions, each cropped to its length when
+    ``OUT_lengths.npy`` is beside ``path`` (``generation_lengths``). ``index`` picks one motion
+    of a batch. Shapes: (T, ...) | (n, T, ...) -> list of (T_k, ...)
+    """
+    if index is not None and (isinstance(index, bool) or not isinstance(index, (int, np.integer))):
+        raise T2MLabError(f"--index must be a whole number, got {index!r}.")
+    if array.ndim == single_ndim:
+        if index not in (None, 0):
+            raise T2MLabError(f"--index {index} picks a motion of a batch, but {path} holds one motion {tuple(array.shape)}; drop --index.")
+        return [array]
+    if array.ndim != single_ndim + 1:
+        raise T2MLabError(f"{path} has shape {tuple(array.shape)}, neither one motion nor a batch (n, T, ...); {what} cannot use it.")
+    n, T = array.shape[:2]
+    if n == 0 or T == 0:
+        raise T2MLabError(f"{path} holds an empty batch {tuple(array.shape)}; regenerate it.")
+    if index is not None and not 0 <= int(index) < n:
+        raise T2MLabError(f"--index {index} is outside the batch in {path} ({n} motions); pick 0 to {n - 1}.")
+    lengths = generation_lengths(path, n, T)
+    motions = [array[k, : lengths[k]] if lengths is not None else array[k] for k in range(n)]
+    return motions if index is None else [motions[int(index)]]

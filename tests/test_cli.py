@@ -77,3 +77,27 @@ def test_a_bad_out_path_is_refused_before_any_work(tmp_path, monkeypatch, capsys
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and message in err and "\n" not in err
     assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written, no stray temp files
+
+
+def test_features_and_joints_refuse_a_batch_unless_index_picks_one_cropped_to_its_length(tmp_path, hml3d_fixture, capsys):
+    """Both directions treat generate's batches alike: an error naming --index, or motion K cropped by OUT_lengths.npy."""
+    clip = np.load(hml3d_fixture / "process_input_012314.npy")[:40].astype(np.float32)  # (40, 22, 3)
+    feats = joints_to_features(clip, dtype="float32")  # (39, 263)
+    joints_batch = np.stack([clip, np.concatenate([clip[:30], np.repeat(clip[29:30], 10, 0)])])  # (2, 40, 22, 3)
+    feats_batch = np.zeros((2, 40, 263), np.float32)
+    feats_batch[0, :39], feats_batch[1, :20] = feats, feats[:20]
+    np.save(tmp_path / "walk.npy", joints_batch)
+    np.save(tmp_path / "walk_features.npy", feats_batch)
+    np.save(tmp_path / "walk_lengths.npy", np.array([40, 30]))
+    for argv in (["features", str(tmp_path / "walk.npy")], ["joints", str(tmp_path / "walk_features.npy")]):
+        assert main(argv + ["--out", str(tmp_path / "x.npy")]) == 2
+        err = capsys.readouterr().err
+        assert "holds a batch of 2 motions" in err and "--index K" in err and "\n" not in err.strip()
+    assert not (tmp_path / "x.npy").exists()
+    assert main(["features", str(tmp_path / "walk.npy"), "--index", "1", "--out", str(tmp_path / "f1.npy")]) == 0
+    np.testing.assert_array_equal(np.load(tmp_path / "f1.npy"), joints_to_features(clip[:30], dtype="float32"))
+    np.save(tmp_path / "walk_lengths.npy", np.array([39, 20]))
+    assert main(["joints", str(tmp_path / "walk_features.npy"), "--index", "1", "--out", str(tmp_path / "j1.npy")]) == 0
+    np.testing.assert_array_equal(np.load(tmp_path / "j1.npy"), features_to_joints(feats[:20]))
+    assert main(["joints", str(tmp_path / "walk_features.npy"), "--index", "5", "--out", str(tmp_path / "j5.npy")]) == 2
+    assert "outside the batch" in capsys.readouterr().err

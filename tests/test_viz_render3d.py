@@ -86,7 +86,7 @@ def test_cli_render_rejects_other_shapes_suffixes_and_missing_files(tmp_path):
     np.save(bad, np.zeros((10, 7)))
     with pytest.raises(T2MLabError, match=r"joints \(T, 22, 3\) or features \(T, 263\)"):
         cli_render(bad, tmp_path / "x.png")
-    with pytest.raises(T2MLabError, match=r"\.png, \.gif or \.mp4"):
+    with pytest.raises(T2MLabError, match=r"\.png, \.gif, \.mp4 or \.bvh"):
         cli_render(bad, tmp_path / "x.jpg")
     with pytest.raises(T2MLabError, match="does not exist"):
         cli_render(tmp_path / "missing.npy", tmp_path / "x.png")
@@ -146,3 +146,65 @@ def test_interactive_jupyter_backend_shows_a_live_widget_not_a_picture(tmp_path)
     )
     views = [out for out in nb.cells[0].outputs if "application/vnd.jupyter.widget-view+json" in out.get("data", {})]
     assert views, f"the trame backend produced no interactive widget: {nb.cells[0].outputs}"
+
+
+def _batch(tmp_path, lengths=(5, 3)):
+    """A batch as ``generate`` writes it: joints (n, T, 22, 3) holding the last pose, and OUT_lengths.npy."""
+    T = max(lengths)
+    joints = np.stack([np.concatenate([walking(L), np.repeat(walking(L)[-1:], T - L, 0)]) for L in lengths])
+    np.save(tmp_path / "walk.npy", joints.astype(np.float32))
+    np.save(tmp_path / "walk_lengths.npy", np.array(lengths, dtype=np.int64))
+    return tmp_path / "walk.npy"
+
+
+def test_cli_render_draws_a_generate_batch_side_by_side_cropped_to_its_lengths(tmp_path, monkeypatch):
+    seen = {}
+    monkeypatch.setattr(render3d, "render_motion", lambda m, out, cap, **kw: seen.update(m=m, kw=kw)
+                        or {"path": str(out), "frames": 1, "seconds": 1.0, "frames_per_second": 1.0})
+    path = _batch(tmp_path)
+    assert cli_render(path, tmp_path / "b.gif", renderer="raster") == 0
+    assert [len(m) for m in seen["m"]] == [5, 3]  # cropped, not the padded 5 and 5
+    assert cli_render(path, tmp_path / "one.png", renderer="raster", index=1) == 0
+    assert seen["m"].shape == (3, 22, 3)
+    with pytest.raises(T2MLabError, match="--index K"):
+        cli_render(path, tmp_path / "b.bvh")
+    assert cli_render(path, tmp_path / "b.bvh", index=1) == 0 and len(bvh_to_joints(tmp_path / "b.bvh")) == 3
+    with pytest.raises(T2MLabError, match="outside the batch"):
+        cli_render(path, tmp_path / "b.png", index=2)
+
+
+def test_cli_render_batch_really_renders(tmp_path):
+    info_path = tmp_path / "b.gif"
+    assert cli_render(_batch(tmp_path), info_path, renderer="raster") == 0
+    assert Image.open(info_path).n_frames == 5
+
+
+@pytest.mark.parametrize("fps", [float("nan"), 1e-9, float("inf"), 0, -5, 1000, "20", True])
+@pytest.mark.parametrize("suffix", [".gif", ".bvh"])
+def test_bad_fps_is_a_clear_error_and_writes_nothing(tmp_path, fps, suffix):
+    np.save(tmp_path / "m.npy", walking(4))
+    with pytest.raises(T2MLabError, match="fps"):
+        cli_render(tmp_path / "m.npy", tmp_path / f"x{suffix}", renderer="raster", fps=fps)
+    if suffix == ".gif":
+        with pytest.raises(T2MLabError, match="fps"):
+            render_motion(walking(4), tmp_path / "y.gif", renderer="raster", fps=fps)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.npy"]
+
+
+def test_options_that_do_not_apply_to_the_output_are_errors(tmp_path):
+    np.save(tmp_path / "m.npy", walking(4))
+    with pytest.raises(T2MLabError, match="--frame picks the one frame of a .png"):
+        cli_render(tmp_path / "m.npy", tmp_path / "x.gif", renderer="raster", frame=2)
+    with pytest.raises(T2MLabError, match="frame=2 picks the one frame of a .png"):
+        render_motion(walking(4), tmp_path / "x.mp4", renderer="raster", frame=2)
+    with pytest.raises(T2MLabError, match="no place for a caption"):
+        cli_render(tmp_path / "m.npy", tmp_path / "x.bvh", caption="a walk")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.npy"]
+
+
+def test_frame_help_says_what_the_code_draws():
+    from t2mlab.cli import build_parser
+
+    render = build_parser()._subparsers._group_actions[0].choices["render"]
+    help_text = render.format_help()
+    assert "middle" in help_text and "keyframe" not in help_text

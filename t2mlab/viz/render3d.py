@@ -33,7 +33,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from t2mlab.errors import T2MLabError
-from t2mlab.viz.style import GROUND_COLOUR, TRAJECTORY_COLOUR, as_joints, atomic_output, bone_colours, joint_colours, resolve_skeleton, skeleton_bones
+from t2mlab.viz.style import GROUND_COLOUR, TRAJECTORY_COLOUR, as_joints, atomic_output, bone_colours, check_fps, joint_colours, resolve_skeleton, skeleton_bones
 
 OUTPUT_SUFFIXES = (".png", ".gif", ".mp4")
 APT_HINT = "sudo apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri"
@@ -336,21 +336,28 @@ def render_motion(
 
     ``motion`` is joints (T, 22, 3), features (T, 263) (decoded with
     ``features_to_joints``), or a list of those (side by side, one caption each). A PNG shows
-    frame ``frame`` (default: the middle one). ``fps`` defaults to the skeleton's (20 for
-    HumanML3D). ``renderer="raster"`` uses ``t2mlab.viz.raster`` (no OpenGL needed).
+    frame ``frame`` (default: the middle one; a GIF or MP4 has every frame, so ``frame`` is an
+    error there). ``fps`` (0.1 to 100) defaults to the skeleton's (20 for HumanML3D).
+    ``renderer="raster"`` uses ``t2mlab.viz.raster`` (no OpenGL needed).
     Returns ``{"path", "frames", "seconds", "frames_per_second"}`` (output frames per
     second of wall time, rendering plus encoding).
 
     Shapes: motion (T, J, 3) | (T, D) | list of them
     """
     out = _check_out(out)
+    if renderer not in ("raster", "pyvista"):
+        raise T2MLabError(f"unknown renderer {renderer!r}; use 'pyvista' or 'raster'.")
+    if frame is not None and out.suffix.lower() != ".png":
+        raise T2MLabError(f"frame={frame} picks the one frame of a .png, but {out.name} shows every frame; drop frame or write a .png.")
+    if fps is not None:
+        fps = check_fps(fps)
     motions, captions = _prepare(motion, caption, skeleton)
     skel = resolve_skeleton(skeleton, motions[0].shape[1])
     fps = float(fps if fps is not None else getattr(skel, "fps", 20.0))
-    if fps <= 0:
-        raise T2MLabError(f"fps must be positive; got {fps}.")
     num_frames = max(len(m) for m in motions)
     if out.suffix.lower() == ".png":
+        if frame is not None and (isinstance(frame, bool) or not float(frame).is_integer()):
+            raise T2MLabError(f"frame {frame!r} is not a whole frame number; pick one from 0 to {num_frames - 1}.")
         indices = [num_frames // 2 if frame is None else int(frame)]
         if not 0 <= indices[0] < num_frames:
             raise T2MLabError(f"frame {frame} is outside the motion (0..{num_frames - 1}); pick a frame inside it.")
@@ -422,31 +429,50 @@ def cli_render(
     renderer: str = "pyvista",
     fps: float | None = None,
     frame: int | None = None,
+    index: int | None = None,
 ) -> int:
     """``python -m t2mlab render MOTION.npy --out OUT.(png|gif|mp4|bvh)``: render a saved motion.
 
-    Accepts joints (T, 22, 3) / (T, 21, 3) or features (T, 263) / (T, 251). An ``.bvh``
-    output exports the motion with ``t2mlab.viz.bvh.write_bvh`` instead of rendering it.
+    Accepts joints (T, 22, 3) / (T, 21, 3) or features (T, 263) / (T, 251), or a batch of them
+    as ``generate`` writes (n, T, J, 3) / (n, T, D): the motions go side by side, each cropped
+    to its length when ``OUT_lengths.npy`` is beside the file; ``index`` picks one. An ``.bvh``
+    output exports one motion with ``t2mlab.viz.bvh.write_bvh`` instead of rendering it.
+    Options that do not apply to the output (``frame`` except for .png, ``caption`` for
+    .bvh) are errors. Every option and the output path are checked before loading the motion.
     """
-    from t2mlab.io import load_npy
+    from t2mlab.io import check_output_file, load_npy, pick_motions
 
-    out = Path(out)
-    if out.suffix.lower() != ".bvh":
-        out = _check_out(out)
+    out = check_output_file(out, "--out", OUTPUT_SUFFIXES + (".bvh",))
+    bvh = out.suffix.lower() == ".bvh"
+    if fps is not None:
+        fps = check_fps(fps, "--fps")
+    if renderer not in ("raster", "pyvista"):
+        raise T2MLabError(f"unknown renderer {renderer!r}; use 'pyvista' or 'raster'.")
+    if frame is not None and out.suffix.lower() != ".png":
+        raise T2MLabError(f"--frame picks the one frame of a .png, but {out.name} holds every frame; drop --frame or write a .png.")
+    if caption is not None and bvh:
+        raise T2MLabError(f"a .bvh file has no place for a caption; drop --caption or render to .png, .gif or .mp4.")
     motion = load_npy(motion_path, "motion")
     shape = tuple(motion.shape)
-    if not ((len(shape) == 3 and shape[1:] in ((22, 3), (21, 3))) or (len(shape) == 2 and shape[1] in (263, 251))):
+    kind = 3 if shape[-2:] in ((22, 3), (21, 3)) else 2 if shape and shape[-1] in (263, 251) else 0
+    if kind == 0 or len(shape) not in (kind, kind + 1):
         raise T2MLabError(
-            f"{motion_path} holds an array of shape {shape}; render needs joints (T, 22, 3) or features (T, 263)."
+            f"{motion_path} holds an array of shape {shape}; render needs joints (T, 22, 3) or features (T, 263), "
+            "or a batch of them (n, T, 22, 3) / (n, T, 263) as generate writes."
         )
-    if out.suffix.lower() == ".bvh":
+    motions = pick_motions(motion, motion_path, kind, index, what="render")
+    if bvh:
+        if len(motions) > 1:
+            raise T2MLabError(f"{motion_path} holds {len(motions)} motions but a .bvh file holds one; pick one with "
+                              f"--index K (0 to {len(motions) - 1}).")
         from t2mlab.viz.bvh import write_bvh
 
-        kit = shape[-1] == 251 or (len(shape) == 3 and shape[1] == 21)
+        kit = shape[-1] == 251 or (kind == 3 and shape[-2] == 21)
         # KIT has no shipped target skeleton: its BVH uses the clip's mean bone lengths (IK).
-        info = write_bvh(motion, out, skeleton="kit" if kit else "t2m", fps=fps, **({"source": "ik", "offsets": "mean"} if kit else {}))
+        info = write_bvh(motions[0], out, skeleton="kit" if kit else "t2m", fps=fps, **({"source": "ik", "offsets": "mean"} if kit else {}))
         print(f"wrote {info['path']}: {info['frames']} frames from {info['source']} (largest rigid-fit residual {info['residual_m'] * 1000:.2f} mm)")
         return 0
-    info = render_motion(motion, out, caption, fps=fps, frame=frame, renderer=renderer)
-    print(f"wrote {info['path']}: {info['frames']} frame(s) in {info['seconds']:.2f} s ({info['frames_per_second']:.1f} frames/s)")
+    info = render_motion(motions if len(motions) > 1 else motions[0], out, caption, fps=fps, frame=frame, renderer=renderer)
+    print(f"wrote {info['path']}: {len(motions)} motion(s), {info['frames']} frame(s) in {info['seconds']:.2f} s "
+          f"({info['frames_per_second']:.1f} frames/s)")
     return 0
