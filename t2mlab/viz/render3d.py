@@ -451,7 +451,7 @@ def cli_render(
     if frame is not None and out.suffix.lower() != ".png":
         raise T2MLabError(f"--frame picks the one frame of a .png, but {out.name} holds every frame; drop --frame or write a .png.")
     if caption is not None and bvh:
-        raise T2MLabError(f"a .bvh file has no place for a caption; drop --caption or render to .png, .gif or .mp4.")
+        raise T2MLabError("a .bvh file has no place for a caption; drop --caption or render to .png, .gif or .mp4.")
     motion = load_npy(motion_path, "motion")
     shape = tuple(motion.shape)
     kind = 3 if shape[-2:] in ((22, 3), (21, 3)) else 2 if shape and shape[-1] in (263, 251) else 0
