@@ -39,6 +39,79 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             tmp_path.unlink()
 
 
+def _one_of(items) -> str:
+    items = list(items)
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " or " + items[-1]
+
+
+def _nearest_existing(path: Path) -> Path:
+    """The path itself or its closest ancestor that exists (what creating ``path`` would start from)."""
+    probe = path
+    while not os.path.lexists(probe) and probe.parent != probe:
+        probe = probe.parent
+    return probe
+
+
+def _check_writable_folder(folder: Path, what: str, path: Path) -> None:
+    """Probe-write a temporary file in an existing ``folder`` (works as root and on read-only mounts)."""
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".t2mlab-write-check.", suffix=".tmp")
+    except OSError as err:
+        raise T2MLabError(f"{what} {path} cannot be written: folder {folder} is not writable ({err.strerror}); "
+                          "pick a folder you can write to.") from None
+    os.close(fd)
+    os.unlink(tmp)
+
+
+def _check_parent(path: Path, what: str) -> None:
+    base = _nearest_existing(path.parent if str(path.parent) else Path("."))
+    if not base.is_dir():
+        raise T2MLabError(f"{what} {path} cannot be created: {base} is a file, not a folder; pick another path.")
+    _check_writable_folder(base, what, path)
+
+
+def check_output_file(path: str | os.PathLike, what: str = "--out", suffixes: tuple[str, ...] | None = None) -> Path:
+    """Check, before any work, that ``path`` can be written as a file; returns it as a ``Path``.
+
+    Refuses (``T2MLabError``, one sentence) an empty path, a name ending in a path separator
+    or naming an existing folder, a suffix not in ``suffixes`` (lower-case, with the dot; None:
+    any), a parent path that runs through a file, and a folder that cannot be written (probed
+    with a temporary file, so it also holds for root and read-only file systems). Nothing is
+    created: missing parent folders are made only when the file is written.
+    """
+    raw = os.fspath(path) if isinstance(path, (str, os.PathLike)) else path
+    if not isinstance(raw, str) or not raw.strip():
+        raise T2MLabError(f"{what} needs a file name, got {path!r}; give a path such as out{(suffixes or ('.npy',))[0]}.")
+    p = Path(raw)
+    if raw.endswith(("/", os.sep)) and not p.is_dir():
+        raise T2MLabError(f"{what} {raw} ends in a path separator, so it names a folder; give a file name, e.g. {p / ('out' + (suffixes or ('.npy',))[0])}.")
+    if p.is_dir():
+        raise T2MLabError(f"{what} {raw} is a folder, not a file name; give a file inside it, e.g. {p / ('out' + (suffixes or ('.npy',))[0])}.")
+    if suffixes is not None and p.suffix.lower() not in suffixes:
+        raise T2MLabError(f"{what} {raw} must end in {_one_of(suffixes)}; rename it.")
+    _check_parent(p, what)
+    return p
+
+
+def check_output_folder(path: str | os.PathLike, what: str = "--out") -> Path:
+    """Check, before any work, that ``path`` is or can become a writable folder; returns it as a ``Path``.
+
+    Refuses an empty path, an existing file, a parent path that runs through a file and a
+    folder that cannot be written. Nothing is created.
+    """
+    raw = os.fspath(path) if isinstance(path, (str, os.PathLike)) else path
+    if not isinstance(raw, str) or not raw.strip():
+        raise T2MLabError(f"{what} needs a folder name, got {path!r}; give a path such as runs/lab.")
+    p = Path(raw)
+    if os.path.lexists(p) and not p.is_dir():
+        raise T2MLabError(f"{what} {raw} is an existing file, not a folder; give a folder name (it is created).")
+    if p.is_dir():
+        _check_writable_folder(p, what, p)
+    else:
+        _check_parent(p, what)
+    return p
+
+
 def save_npy(path: str | os.PathLike, array: np.ndarray) -> None:
     """Write ``array`` to ``path`` (.npy) atomically."""
     with atomic_path(path) as tmp:
@@ -84,3 +157,66 @@ def read_json(path: str | os.PathLike, what: str = "JSON") -> Any:
         return json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise T2MLabError(f"{path} is not valid JSON ({err}); fix or delete it.") from None
+
+
+# --------------------------------------------------------------------------- generate's files
+GENERATION_ARRAYS = {"joints": ".npy", "features": "_features.npy", "lengths": "_lengths.npy",
+                     "attention": "_attention.npy", "info": ".json"}
+
+
+def generation_paths(out: str | os.PathLike) -> dict[str, Path]:
+    """The files ``generate`` writes for ``out`` (OUT.npy or OUT.png/.gif/.mp4, or OUT): joints
+    ``OUT.npy``, ``OUT_features.npy``, ``OUT_lengths.npy``, ``OUT_attention.npy``, ``OUT.json``."""
+    out = Path(out)
+    stem = out.with_suffix("") if out.suffix.lower() in (".npy", ".png", ".gif", ".mp4") else out
+    return {k: stem.with_name(stem.name + v) for k, v in GENERATION_ARRAYS.items()}
+
+
+def generation_lengths(path: str | os.PathLike, n: int, T: int) -> np.ndarray | None:
+    """The ``(n,)`` frame counts ``generate`` wrote beside a batch file, or None if there is none.
+
+    ``path`` is one of generate's arrays (``OUT.npy``, ``OUT_features.npy`` or
+    ``OUT_attention.npy``); the lengths file is ``OUT_lengths.npy``. A lengths file that does
+    not fit the batch (n motions of at most T frames) is a ``T2MLabError``.
+    """
+    path = Path(path)
+    name = path.name
+    for tail in ("_features.npy", "_attention.npy", ".npy"):
+        if name.endswith(tail):
+            name = name[: -len(tail)]
+            break
+    lengths_path = path.with_name(name + "_lengths.npy")
+    if not lengths_path.is_file():
+        return None
+    lengths = load_npy(lengths_path, "lengths")
+    if lengths.shape != (n,) or not np.issubdtype(lengths.dtype, np.integer) or lengths.min() < 1 or lengths.max() > T:
+        raise T2MLabError(f"{lengths_path} (shape {lengths.shape}) does not fit the batch in {path} ({n} motions of "
+                          f"at most {T} frames); regenerate both with `python -m t2mlab generate` or delete it.")
+    return lengths.astype(np.int64)
+
+
+def pick_motions(array: np.ndarray, path: str | os.PathLike, single_ndim: int, index: int | None = None,
+                 *, what: str = "this command") -> list[np.ndarray]:
+    """One motion, or the motions of a batch as ``generate`` writes it, as a list.
+
+    ``single_ndim`` is 3 for joints (T, J, 3) and 2 for features (T, D); an array with one
+    more axis is a batch of n padded motions, each cropped to its length when
+    ``OUT_lengths.npy`` is beside ``path`` (``generation_lengths``). ``index`` picks one motion
+    of a batch. Shapes: (T, ...) | (n, T, ...) -> list of (T_k, ...)
+    """
+    if index is not None and (isinstance(index, bool) or not isinstance(index, (int, np.integer))):
+        raise T2MLabError(f"--index must be a whole number, got {index!r}.")
+    if array.ndim == single_ndim:
+        if index not in (None, 0):
+            raise T2MLabError(f"--index {index} picks a motion of a batch, but {path} holds one motion {tuple(array.shape)}; drop --index.")
+        return [array]
+    if array.ndim != single_ndim + 1:
+        raise T2MLabError(f"{path} has shape {tuple(array.shape)}, neither one motion nor a batch (n, T, ...); {what} cannot use it.")
+    n, T = array.shape[:2]
+    if n == 0 or T == 0:
+        raise T2MLabError(f"{path} holds an empty batch {tuple(array.shape)}; regenerate it.")
+    if index is not None and not 0 <= int(index) < n:
+        raise T2MLabError(f"--index {index} is outside the batch in {path} ({n} motions); pick 0 to {n - 1}.")
+    lengths = generation_lengths(path, n, T)
+    motions = [array[k, : lengths[k]] if lengths is not None else array[k] for k in range(n)]
+    return motions if index is None else [motions[int(index)]]

@@ -45,3 +45,59 @@ def test_a_pickled_npy_is_refused_not_unpickled(tmp_path, capsys):
 def test_train_rejects_a_zero_thread_count(tmp_path, capsys):
     assert main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "run"), "--threads", "0"]) == 2
     assert "--threads must be at least 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "make, argv, message",
+    [
+        ("dir:evd.json", ["evaluate", "NO_RUN", "--data", "NO_DATA", "--out", "evd.json"], "is a folder"),
+        ("", ["evaluate", "NO_RUN", "--data", "NO_DATA", "--out", "one_j.npy/r.json"], "is a file, not a folder"),
+        ("dir:bd.json", ["bench", "--quick", "--out", "bd.json"], "is a folder"),
+        ("", ["features", "one_j.npy", "--out", "/proc/x.npy"], "not writable"),
+        ("dir:feats.npy", ["features", "one_j.npy", "--out", "feats.npy"], "is a folder"),
+        ("", ["features", "one_j.npy", "--out", "one_j.npy/f.npy"], "is a file, not a folder"),
+        ("", ["joints", "one_f.npy", "--out", "ydir/"], "names a folder"),
+        ("", ["joints", "one_f.npy", "--out", "y.txt"], "must end in .npy"),
+        ("", ["train", "--data", "NO_DATA", "--out", "one_j.npy/run"], "is a file, not a folder"),
+        ("", ["train", "--data", "NO_DATA", "--out", "one_j.npy"], "existing file"),
+    ],
+)
+def test_a_bad_out_path_is_refused_before_any_work(tmp_path, monkeypatch, capsys, make, argv, message):
+    """Every writing sub-command checks --out first: one line, exit 2, nothing written (bench would run minutes)."""
+    import t2mlab.bench
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(t2mlab.bench, "run_bench", lambda plan: pytest.fail("bench ran before --out was checked"))
+    np.save(tmp_path / "one_j.npy", np.zeros((10, 22, 3), np.float32))
+    np.save(tmp_path / "one_f.npy", np.zeros((10, 263), np.float32))
+    if make.startswith("dir:"):
+        (tmp_path / make[4:]).mkdir()
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and message in err and "\n" not in err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written, no stray temp files
+
+
+def test_features_and_joints_refuse_a_batch_unless_index_picks_one_cropped_to_its_length(tmp_path, hml3d_fixture, capsys):
+    """Both directions treat generate's batches alike: an error naming --index, or motion K cropped by OUT_lengths.npy."""
+    clip = np.load(hml3d_fixture / "process_input_012314.npy")[:40].astype(np.float32)  # (40, 22, 3)
+    feats = joints_to_features(clip, dtype="float32")  # (39, 263)
+    joints_batch = np.stack([clip, np.concatenate([clip[:30], np.repeat(clip[29:30], 10, 0)])])  # (2, 40, 22, 3)
+    feats_batch = np.zeros((2, 40, 263), np.float32)
+    feats_batch[0, :39], feats_batch[1, :20] = feats, feats[:20]
+    np.save(tmp_path / "walk.npy", joints_batch)
+    np.save(tmp_path / "walk_features.npy", feats_batch)
+    np.save(tmp_path / "walk_lengths.npy", np.array([40, 30]))
+    for argv in (["features", str(tmp_path / "walk.npy")], ["joints", str(tmp_path / "walk_features.npy")]):
+        assert main(argv + ["--out", str(tmp_path / "x.npy")]) == 2
+        err = capsys.readouterr().err
+        assert "holds a batch of 2 motions" in err and "--index K" in err and "\n" not in err.strip()
+    assert not (tmp_path / "x.npy").exists()
+    assert main(["features", str(tmp_path / "walk.npy"), "--index", "1", "--out", str(tmp_path / "f1.npy")]) == 0
+    np.testing.assert_array_equal(np.load(tmp_path / "f1.npy"), joints_to_features(clip[:30], dtype="float32"))
+    np.save(tmp_path / "walk_lengths.npy", np.array([39, 20]))
+    assert main(["joints", str(tmp_path / "walk_features.npy"), "--index", "1", "--out", str(tmp_path / "j1.npy")]) == 0
+    np.testing.assert_array_equal(np.load(tmp_path / "j1.npy"), features_to_joints(feats[:20]))
+    assert main(["joints", str(tmp_path / "walk_features.npy"), "--index", "5", "--out", str(tmp_path / "j5.npy")]) == 2
+    assert "outside the batch" in capsys.readouterr().err
