@@ -46,8 +46,9 @@ class Generation:
     ``features[k]`` (T_k, D) de-normalised, ``joints[k]`` (T_k, J, 3), ``lengths`` (n,) frames,
     ``attention[k]`` (L, S_k) or None (w/o attention), ``tokens`` the caption's word/POS tokens
     the model saw (the first ``text.max_text_len``, 20), ``cut_tokens`` those cut off after them
-    (empty unless the caption was longer), ``length_probs`` (n_bins,) the estimator's
-    distribution (None for a given length).
+    (empty unless the caption was longer), ``dropped_words`` words with letters that the
+    HumanML3D token filter dropped ("walks_forward"), ``length_probs`` (n_bins,) the
+    estimator's distribution (None for a given length).
     """
 
     text: str
@@ -61,6 +62,7 @@ class Generation:
     seed: int = 0
     unknown_words: list[str] = field(default_factory=list)
     cut_tokens: list[str] = field(default_factory=list)
+    dropped_words: list[str] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.features)
@@ -287,7 +289,7 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
     return Generation(text=text, tokens=used, features=feats, joints=joints,
                       lengths=np.array([len(f) for f in feats], dtype=np.int64), attention=atts, normalized=norm,
                       length_probs=probs, seed=seed, unknown_words=[w for w in enc.unknown_words if w in seen],
-                      cut_tokens=cut)
+                      cut_tokens=cut, dropped_words=list(enc.dropped_words))
 
 
 # ------------------------------------------------------------------------------ the CLI
@@ -311,7 +313,7 @@ def save_generation(gen: Generation, out) -> dict:
     if "attention" in paths:
         save_npy(paths["attention"], gen.padded("attention"))
     write_json(paths["info"], {"text": gen.text, "tokens": gen.tokens, "cut_tokens": gen.cut_tokens,
-                               "lengths": gen.lengths.tolist(), "seed": gen.seed, "unknown_words": gen.unknown_words})
+                               "dropped_words": gen.dropped_words, "lengths": gen.lengths.tolist(), "seed": gen.seed, "unknown_words": gen.unknown_words})
     order = ("joints", "features", "lengths", "attention", "info")
     return {k: str(paths[k]) for k in order if k in paths}
 
@@ -347,6 +349,9 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
               f"code); the other {len(gen.cut_tokens)} were not used (cut_tokens in the .json)")
     if gen.unknown_words:
         print(f"words not in the run's vocabulary (encoded as unk): {', '.join(sorted(set(gen.unknown_words)))}")
+    if gen.dropped_words:
+        print(f"words dropped because they are not purely alphabetic (as in HumanML3D): {', '.join(gen.dropped_words)}; "
+              "write them as separate plain words")
     for k, p in paths.items():
         print(f"  {k}: {p}")
     if image:

@@ -177,6 +177,14 @@ def test_a_long_caption_is_cut_to_20_tokens_and_says_so(run, tmp_path, capsys):
     assert len(info["tokens"]) == 20 and len(info["cut_tokens"]) == 80
 
 
+def test_words_the_token_filter_drops_are_reported(run, tmp_path, capsys):
+    g = generate(run, "a person walks_forward and waves", n=1, length=48)
+    assert g.dropped_words == ["walks_forward"] and not any(t.startswith("walk") for t in g.tokens)
+    assert cli_generate(run, "a person walks_forward", n=1, length=48, out=tmp_path / "d.npy") == 0
+    assert "not purely alphabetic" in capsys.readouterr().out
+    assert json.loads((tmp_path / "d.json").read_text())["dropped_words"] == ["walks_forward"]
+
+
 @pytest.mark.parametrize(
     "out, make, message",
     [

@@ -150,7 +150,7 @@ def encode_text(
         warnings.warn(f"words dropped because they are not purely alphabetic (as in HumanML3D): {', '.join(dropped)}; "
                       "write them as separate plain words", stacklevel=2)
     word_emb, pos_onehot, cap_len = encode_caption(tokens, vectors, max_text_len=max_text_len, pos_tags=pos_tags)
-    return EncodedText(word_emb, pos_onehot, cap_len, tokens, unknown, cropped=len(tokens) >= max_text_len,
+    return EncodedText(word_emb, pos_onehot, cap_len, tokens, unknown, cropped=len(tokens) > max_text_len,
                        dropped_words=dropped)
 
 
