@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import re
 import typing
 from dataclasses import dataclass, field, fields, replace
@@ -392,7 +393,6 @@ def validate(cfg: RunConfig) -> None:
                                     "stride-2 convolutions fix it.")
     need(cfg.data.max_motion_length % cfg.data.unit_length == 0,
          "data.max_motion_length must be a multiple of data.unit_length.")
-    need(cfg.data.feat_bias > 0, "data.feat_bias must be positive.")
     v = cfg.text.vectors
     need(v == "ppmi" or v.startswith("glove:") or v.startswith("our_vab:"),
          f"text.vectors must be 'ppmi', 'glove:PATH' or 'our_vab:DIR', got {v!r}.")
@@ -420,6 +420,49 @@ def validate(cfg: RunConfig) -> None:
     for key, val in positive:
         need(val > 0, f"config key {key!r} must be positive, got {val}.")
     need(0.0 <= cfg.vae.tf_ratio <= 1.0, f"vae.tf_ratio must lie in [0, 1], got {cfg.vae.tf_ratio}.")
+    need(cfg.preset in PRESETS, f"config key 'preset' must be one of {', '.join(PRESETS)}, got {cfg.preset!r}; "
+                                "pick one with --preset.")
+    need(cfg.data.min_motion_len >= 2 * cfg.data.unit_length,
+         f"config key 'data.min_motion_len' must be at least 2 * data.unit_length = {2 * cfg.data.unit_length}, "
+         f"got {cfg.data.min_motion_len}.")
+    need(cfg.data.max_motion_len > cfg.data.min_motion_len,
+         f"config key 'data.max_motion_len' must exceed data.min_motion_len ({cfg.data.min_motion_len}), "
+         f"got {cfg.data.max_motion_len}.")
+    need(cfg.data.max_motion_length >= cfg.data.unit_length,
+         f"config key 'data.max_motion_length' must be at least data.unit_length, got {cfg.data.max_motion_length}.")
+    rates = [("autoencoder.lr", cfg.autoencoder.lr), ("length.lr", cfg.length.lr), ("vae.lr", cfg.vae.lr),
+             ("evaluator.lr", cfg.evaluator.lr), ("data.feat_bias", cfg.data.feat_bias)]
+    for key, val in rates:  # learning rates: torch's Adam refuses <= 0 only after the earlier stages trained
+        need(math.isfinite(val) and val > 0, f"config key {key!r} must be a finite number > 0, got {val}.")
+    weights = [("autoencoder.lambda_sparsity", cfg.autoencoder.lambda_sparsity),
+               ("autoencoder.lambda_smooth", cfg.autoencoder.lambda_smooth), ("length.clip", cfg.length.clip),
+               ("vae.lambda_kld", cfg.vae.lambda_kld), ("vae.lambda_rec_mot", cfg.vae.lambda_rec_mot),
+               ("vae.lambda_rec_code", cfg.vae.lambda_rec_code), ("vae.dec_lr_scale", cfg.vae.dec_lr_scale),
+               ("vae.clip", cfg.vae.clip), ("evaluator.clip", cfg.evaluator.clip),
+               ("evaluator.margin", cfg.evaluator.margin)]
+    for key, val in weights:  # 0 is meaningful (no clip, no term, frozen decoder); nan and inf are not
+        need(math.isfinite(val) and val >= 0, f"config key {key!r} must be a finite number >= 0, got {val}.")
+    need(0.0 <= cfg.autoencoder.dropout < 1.0,
+         f"config key 'autoencoder.dropout' must lie in [0, 1), got {cfg.autoencoder.dropout}.")
+    at_least_one = [
+        ("autoencoder.batch_size", cfg.autoencoder.batch_size), ("autoencoder.epochs", cfg.autoencoder.epochs),
+        ("length.batch_size", cfg.length.batch_size), ("length.epochs", cfg.length.epochs),
+        ("vae.max_sub_epoch", cfg.vae.max_sub_epoch), ("evaluator.batch_size", cfg.evaluator.batch_size),
+        ("evaluator.epochs", cfg.evaluator.epochs), ("train.log_every", cfg.train.log_every),
+    ]
+    for key, val in at_least_one:
+        need(val >= 1, f"config key {key!r} must be an integer >= 1, got {val}.")
+    not_negative = [
+        ("vae.patience", cfg.vae.patience), ("generate.min_mov_length", cfg.generate.min_mov_length),
+        ("generate.resample", cfg.generate.resample),
+        ("train.autoencoder_max_steps", cfg.train.autoencoder_max_steps),
+        ("train.length_max_steps", cfg.train.length_max_steps),
+        ("train.vae_max_steps_per_stage", cfg.train.vae_max_steps_per_stage),
+        ("train.vae_max_steps", cfg.train.vae_max_steps), ("train.evaluator_max_steps", cfg.train.evaluator_max_steps),
+    ]
+    for key, val in not_negative:  # step budgets: 0 = unbounded, a negative one meant nothing
+        need(val >= 0, f"config key {key!r} must be an integer >= 0, got {val}.")
+    need(0 <= cfg.train.seed < 2**63, f"config key 'train.seed' must be an integer in [0, 2**63), got {cfg.train.seed}.")
     need(1 <= cfg.vae.curriculum_start <= cfg.vae.curriculum_end,
          "vae.curriculum_start must be at least 1 and at most vae.curriculum_end.")
     need(cfg.vae.curriculum_end <= cfg.data.max_motion_length // cfg.data.unit_length,

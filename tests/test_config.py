@@ -136,3 +136,32 @@ def test_device_auto_resolves_to_an_available_device():
     if not torch.cuda.is_available():
         with pytest.raises(T2MLabError, match="CUDA"):
             resolve_device(preset("smoke", ["train.device=cuda"]))
+
+
+@pytest.mark.parametrize("item", ["vae.lr=nan", "vae.lr=-1", "autoencoder.lr=inf", "length.lr=0",
+                                  "evaluator.lr=-1e-4", "train.seed=-1", "train.autoencoder_max_steps=-5",
+                                  "train.vae_max_steps=-1", "vae.batch_size=0", "length.batch_size=-3",
+                                  "vae.clip=nan", "length.clip=-1", "vae.lambda_kld=inf",
+                                  "autoencoder.lambda_smooth=-0.1", "vae.tf_ratio=nan", "vae.tf_ratio=-0.1",
+                                  "evaluator.margin=nan", "autoencoder.dropout=1", "data.feat_bias=inf",
+                                  "vae.max_sub_epoch=0", "vae.patience=-1", "generate.resample=-1",
+                                  "preset=banana", "data.max_motion_len=10"])
+def test_out_of_range_values_are_one_sentence_errors_naming_the_key(item):
+    # each of these used to train stages and then fail inside torch/numpy, or train silently wrong
+    key = item.split("=")[0]
+    with pytest.raises(T2MLabError) as err:
+        apply_overrides(preset("smoke"), [item])
+    msg = str(err.value)
+    assert key in msg and "\n" not in msg
+
+
+def test_presets_and_shared_overrides_still_validate_with_unchanged_hashes():
+    from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES, NOTEBOOK_SMOKE_OVERRIDES
+
+    assert config_hash(preset("smoke")) == "d7463f1f2c63"
+    assert config_hash(preset("lab")) == "0da9f5a01950"
+    preset("smoke", list(NOTEBOOK_SMOKE_OVERRIDES) + list(NOTEBOOK_SMOKE_EVAL_OVERRIDES))
+    for name in PRESETS:
+        preset(name, ["data.dataset=kit"])
+    # the boundaries that mean something stay allowed: no clip, no KL term, unbounded budgets
+    preset("smoke", ["vae.clip=0", "vae.lambda_kld=0", "train.vae_max_steps=0", "vae.tf_ratio=1", "vae.patience=0"])
