@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import pickle
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ import torch
 
 from t2mlab.config import RunConfig, from_json, to_json
 from t2mlab.errors import T2MLabError
+from t2mlab.io import atomic_path
 
 _PLAIN = (int, float, str, bool, type(None))
 
@@ -43,18 +43,13 @@ def _check_state(obj: Any, where: str) -> None:
 
 
 def _atomic_write_bytes(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
+    # t2mlab.io.atomic_path: temp file beside the target (mode as the umask allows, not
+    # mkstemp's 0600), renamed into place only if the write succeeds
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def save_config(folder: str | os.PathLike, cfg: RunConfig) -> Path:

@@ -57,3 +57,21 @@ def test_missing_corrupt_and_unsafe_files_are_clear_errors(tmp_path):
         load_checkpoint(unsafe)
     with pytest.raises(T2MLabError, match="config.json"):
         load_config(tmp_path)
+
+
+def test_written_files_follow_the_umask_not_mkstemps_private_mode(tmp_path):
+    # checkpoints, config.json, word vectors and the tagger used to come out 0600 (mkstemp)
+    import numpy as np
+
+    from t2mlab.text.tagger import Tagger
+    from t2mlab.text.vectors import WordVectors
+
+    old = os.umask(0o022)
+    try:
+        save_checkpoint(tmp_path / "stage" / "checkpoint.pt", {"x": torch.zeros(2)}, preset("smoke"))
+        WordVectors(["sos", "eos", "unk", "walk"], np.ones((4, 3), np.float32)).save(tmp_path, "vectors")
+        Tagger.fit([("a man walks.", ["a/DET", "man/NOUN", "walk/VERB"])]).save(tmp_path / "tagger.json")
+    finally:
+        os.umask(old)
+    for rel in ("stage/checkpoint.pt", "stage/config.json", "vectors.npy", "vectors.json", "tagger.json"):
+        assert (tmp_path / rel).stat().st_mode & 0o777 == 0o644, rel

@@ -33,8 +33,6 @@ from __future__ import annotations
 
 import difflib
 import json
-import os
-import tempfile
 from collections import Counter, defaultdict
 from functools import lru_cache
 from pathlib import Path
@@ -43,6 +41,7 @@ from typing import Iterable
 import numpy as np
 
 from t2mlab.errors import T2MLabError
+from t2mlab.io import atomic_path
 from t2mlab.text.lexicon import CLOSED_CLASS_OPTIONS, NOT_LY_ADVERBS, lemma_candidates, rule_lemma, rule_tag_guess
 from t2mlab.text.tokenize import check_caption, format_token, surface_tokens
 
@@ -406,14 +405,8 @@ class Tagger:
         """Write the tagger as JSON (atomically: temp file, then ``os.replace``)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                json.dump(self.to_dict(), fh, separators=(",", ":"))
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_path(path) as tmp:  # readable as the umask allows, not mkstemp's 0600
+            tmp.write_text(json.dumps(self.to_dict(), separators=(",", ":")), encoding="utf-8")
         return path
 
     @classmethod

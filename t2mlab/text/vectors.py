@@ -27,13 +27,13 @@ import io
 import json
 import os
 import pickle
-import tempfile
 from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
 
 from t2mlab.errors import T2MLabError
+from t2mlab.io import atomic_path
 
 SPECIALS = ("sos", "eos", "unk")
 # Typical per-entry scale of glove.6B.300d (row norms about 0.4 * sqrt(300) ~ 7); the
@@ -161,14 +161,9 @@ class WordVectors:
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    # temp file beside the target, then os.replace; readable as the umask allows (not 0600)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def _with_specials(words: list[str], rows: list[np.ndarray], seed: int) -> tuple[list[str], np.ndarray, list[str]]:
