@@ -86,11 +86,13 @@ def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], cfg: RunConf
     return path
 
 
-def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
+def load_checkpoint(path: str | os.PathLike, fix: str = "re-save or re-download it") -> dict[str, Any]:
     """Load a checkpoint with ``weights_only=True`` onto the CPU.
 
     A missing file, a corrupt or truncated file, or a pickle that holds arbitrary objects
-    raises ``T2MLabError``.
+    raises ``T2MLabError``; ``fix`` is the remedy its sentence ends with (a run's stage names
+    the ``train --stage`` command). Torch's own message is not passed on: it suggests
+    loading with ``weights_only=False``, which can run code from the file.
     """
     path = Path(path)
     if not path.is_file():
@@ -101,15 +103,15 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
         if "allowed global" in str(exc) or "Unsupported global" in str(exc):
             raise T2MLabError(f"checkpoint {path} holds objects other than tensors and plain "
                               "containers, so it is not loaded (weights_only=True); re-save its "
-                              "state dicts only.") from None
-        raise T2MLabError(f"checkpoint {path} is corrupt or not a torch file ({exc}); "
-                          "re-save or re-download it.") from None
-    except (RuntimeError, EOFError, OSError, ValueError, AttributeError, KeyError) as exc:
-        raise T2MLabError(f"checkpoint {path} is corrupt or not a torch file "
-                          f"({type(exc).__name__}); re-save or re-download it.") from None
+                              f"state dicts only, or {fix}.") from None
+        raise T2MLabError(f"checkpoint {path} is corrupt or not a t2mlab/torch checkpoint "
+                          f"(unreadable pickle); {fix}.") from None
+    except (RuntimeError, EOFError, OSError, ValueError, AttributeError, KeyError, IndexError) as exc:
+        raise T2MLabError(f"checkpoint {path} is corrupt or not a t2mlab/torch checkpoint "
+                          f"({type(exc).__name__}); {fix}.") from None
     if not isinstance(state, dict):
-        raise T2MLabError(f"checkpoint {path} does not hold a dict of named entries; "
-                          "it was not written by t2mlab or the official T2M code.")
+        raise T2MLabError(f"checkpoint {path} does not hold a dict of named entries, so it was not written "
+                          f"by t2mlab or the official T2M code; {fix}.")
     return state
 
 

@@ -75,3 +75,19 @@ def test_written_files_follow_the_umask_not_mkstemps_private_mode(tmp_path):
         os.umask(old)
     for rel in ("stage/checkpoint.pt", "stage/config.json", "vectors.npy", "vectors.json", "tagger.json"):
         assert (tmp_path / rel).stat().st_mode & 0o777 == 0o644, rel
+
+
+def test_garbage_stage_checkpoint_names_the_file_and_the_retrain_fix_without_unsafe_advice(tmp_path):
+    from t2mlab.train.loop import load_stage
+
+    (tmp_path / "vae").mkdir()
+    (tmp_path / "vae" / "checkpoint.pt").write_text("garbage\n")  # `echo garbage > run/vae/checkpoint.pt`
+    with pytest.raises(T2MLabError) as err:
+        load_stage(tmp_path, "vae")
+    msg = str(err.value)
+    assert str(tmp_path / "vae" / "checkpoint.pt") in msg and "corrupt" in msg
+    assert "--stage vae" in msg and f"delete {tmp_path / 'vae'}" in msg
+    assert "\n" not in msg and "weights_only` set to `False" not in msg and "False" not in msg
+    with pytest.raises(T2MLabError) as err:
+        load_checkpoint(tmp_path / "vae" / "checkpoint.pt")
+    assert "\n" not in str(err.value) and "False" not in str(err.value)

@@ -215,10 +215,17 @@ def load_stage(run_dir: Path, stage: str) -> dict | None:
     path = stage_checkpoint(run_dir, stage)
     if not path.is_file():
         return None
-    state = load_checkpoint(path)
+    fix = retrain_hint(run_dir, stage)
+    state = load_checkpoint(path, fix=fix)
     if state.get("format") != CHECKPOINT_FORMAT or state.get("stage") != stage:
-        raise T2MLabError(f"{path} is not a t2mlab {stage} checkpoint; delete {path.parent} to retrain the stage")
+        raise T2MLabError(f"{path} is not a t2mlab {stage} checkpoint; {fix}")
     return state
+
+
+def retrain_hint(run_dir: Path, stage: str) -> str:
+    """The fix for a damaged stage: delete its folder and train it again (same flags as before)."""
+    return (f"retrain the stage: delete {Path(run_dir) / stage} and rerun `python -m t2mlab train --data DIR "
+            f"--out {run_dir} --stage {stage}` with the same --preset/--set flags as before")
 
 
 def restore(state: dict, models: dict, optimizers: dict) -> None:
