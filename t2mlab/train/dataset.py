@@ -27,6 +27,7 @@ Batches are dicts (``collate``) sorted by ``cap_len``, longest first, as the off
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -81,7 +82,22 @@ class _FeatureCache:
         return self._headers[motion_id]
 
     def rows(self, motion_id: str, start: int, stop: int) -> np.ndarray:
-        """Frames ``[start, stop)`` of a motion (clipped to its length). Shapes: -> (stop - start, D)."""
+        """Frames ``[start, stop)`` of a motion (clipped to its length). Shapes: -> (stop - start, D).
+
+        Raises T2MLabError naming the file when the frames hold NaN or inf: one such value
+        turns every loss and weight of a training stage into NaN.
+        """
+        frames = self._rows(motion_id, start, stop)
+        if not np.isfinite(frames).all():
+            bad = np.argwhere(~np.isfinite(frames))[0]
+            path = self.folder.root / "new_joint_vecs" / f"{motion_id}.npy"
+            raise T2MLabError(
+                f"{path} holds non-finite feature values (NaN or inf, first at frame {max(0, start) + int(bad[0])}, "
+                f"column {int(bad[1])}), which would train a NaN model; fix or remove that clip "
+                f"(`python -m t2mlab data check {self.folder.root}` lists every such file)")
+        return frames
+
+    def _rows(self, motion_id: str, start: int, stop: int) -> np.ndarray:
         if self.in_memory:
             arr = self._cache.get(motion_id)
             if arr is None:
@@ -132,15 +148,23 @@ class MotionWindowDataset(Dataset):
         self._features = _FeatureCache(folder, in_memory)
         self.ids: list[str] = []
         counts: list[int] = []
+        unreadable: list[str] = []
         for motion_id in (folder.split_ids(split) if ids is None else ids):
             try:
                 n_frames = folder.num_frames(motion_id)
             except T2MLabError:
-                continue  # official: unreadable files are skipped
+                unreadable.append(motion_id)  # official: unreadable files are skipped
+                continue
             if n_frames < self.window:
                 continue
             self.ids.append(motion_id)
             counts.append(n_frames - self.window)
+        if unreadable:  # as build_items: skipped like the official loader, but not silently
+            warnings.warn(
+                f"MotionWindowDataset skipped {len(unreadable)} ids of split {split!r} whose features are missing or "
+                f"unreadable (first: {unreadable[0]}); run `python -m t2mlab data check {folder.root}`",
+                stacklevel=2,
+            )
         self.cumsum = np.cumsum([0] + counts)  # (N + 1,)
         if self.cumsum[-1] == 0:
             raise T2MLabError(f"split {split!r} of {folder.root} has no motion longer than the autoencoder window of "

@@ -24,6 +24,7 @@ import io
 import math
 import random
 import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -85,6 +86,17 @@ def set_rng_state(state: dict) -> None:
     np.random.set_state(("MT19937", n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["gauss"]))
     p = state["python"]
     random.setstate((p[0], tuple(p[1]), p[2]))
+
+
+# ---------------------------------------------------------------------- non-finite loss
+def check_finite_loss(stage: str, step: int, values: dict, run_dir: Path) -> None:
+    """Stop a stage whose training loss became NaN or inf, before it is checkpointed or marked DONE."""
+    loss = values.get("loss")
+    if loss is not None and not math.isfinite(loss):
+        raise T2MLabError(
+            f"the {stage} training loss became {loss} at step {step}, so the stage stopped without saving the "
+            f"broken weights; lower {stage}.lr or check the data (`python -m t2mlab data check DIR`), then train "
+            f"into a new --out or delete {Path(run_dir) / stage} and rerun")
 
 
 # ------------------------------------------------------------------------------- budgets
@@ -243,10 +255,24 @@ def mark_done(run_dir: Path, stage: str, stage_hash: str, summary: dict) -> None
 
 
 def done_hash(run_dir: Path, stage: str) -> str | None:
+    """The stage hash in ``RUN/<stage>/DONE``, or None when the stage is not done.
+
+    A DONE marker without its ``checkpoint.pt`` (deleted or lost) does not count: the stage is
+    trained again (with a warning) instead of being "reused" with no weights to load.
+    """
     from t2mlab.io import read_json
 
     path = Path(run_dir) / stage / "DONE"
-    return read_json(path, "stage marker").get("hash") if path.is_file() else None
+    if not path.is_file():
+        return None
+    info = read_json(path, "stage marker")
+    if not isinstance(info, dict):
+        raise T2MLabError(f"stage marker {path} is not a JSON object; {retrain_hint(run_dir, stage)}")
+    if not stage_checkpoint(run_dir, stage).is_file():
+        warnings.warn(f"{path} is there but {stage_checkpoint(run_dir, stage)} is missing, so the {stage} stage "
+                      "counts as not trained and trains again", stacklevel=2)
+        return None
+    return info.get("hash")
 
 
 # ------------------------------------------------------------------------------ progress
@@ -307,7 +333,7 @@ Hook = Callable[[str, int, dict], None]
 __all__ = [
     "STAGES", "StageStopped", "mix_seed", "step_generator", "seed_everything", "rng_state", "set_rng_state",
     "budget_left", "clip_per_network", "LossLog", "read_losses", "stage_checkpoint", "save_stage", "load_stage",
-    "restore", "mark_done", "done_hash", "progress_bar", "StepTimer", "Hook", "stage_text_datasets", "resume_stage",
+    "restore", "mark_done", "done_hash", "check_finite_loss", "retrain_hint", "progress_bar", "StepTimer", "Hook", "stage_text_datasets", "resume_stage",
 ]
 
 
@@ -349,6 +375,7 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, seed: int, mo
                 timer.start()
                 last = train_step(batch, prog["step"])
                 timer.stop()
+                check_finite_loss(stage, prog["step"] + 1, last, run_dir)
                 prog["step"] += 1
                 prog["batch"] += 1
                 log.add_train(prog["step"], prog["epoch"], length, last)

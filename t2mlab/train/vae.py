@@ -42,7 +42,7 @@ from t2mlab.models import build_temporal_vae, drop_contacts, start_code, vae_los
 from t2mlab.models.precision import precision_context
 from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
-    LossLog, StepTimer, budget_left, clip_per_network, done_hash, load_stage, mark_done, mix_seed, progress_bar,
+    LossLog, StepTimer, budget_left, check_finite_loss, clip_per_network, done_hash, load_stage, mark_done, mix_seed, progress_bar,
     resume_stage, reused_summary, save_stage, seed_everything, stage_text_datasets, step_generator,
 )
 
@@ -101,6 +101,27 @@ def build_vae_for_training(cfg, run_dir, device):
         p.requires_grad_(False)  # frozen (official: not in any optimiser)
     vae.set_start_code(start_code(encoder).cpu())  # codes of 4 mean-pose frames (§8 item 4)
     return vae.to(device), encoder, decoder
+
+
+def require_a_full_batch(cfg, train_ds) -> None:
+    """Raise unless some curriculum length has at least ``vae.batch_size`` train items.
+
+    A length with fewer items than a batch is skipped (official ``drop_last``: no batch); when
+    every length is, the stage would train zero steps and mark an untrained VAE done. The
+    autoencoder and length stages refuse the same situation (``make_loader``).
+    """
+    v, unit = cfg.vae, cfg.data.unit_length
+    counts = {}
+    for L in range(v.curriculum_start, v.curriculum_end + 1):
+        train_ds.reset_max_len(L * unit)
+        counts[L] = len(train_ds)
+    train_ds.reset_max_len(v.curriculum_start * unit)
+    if max(counts.values()) < v.batch_size:
+        raise T2MLabError(
+            f"the temporal VAE would train 0 steps: vae.batch_size={v.batch_size} but the train split has only "
+            f"{counts[v.curriculum_start]} items of at least {v.curriculum_start * unit} frames (curriculum lengths "
+            f"{v.curriculum_start}-{v.curriculum_end}), so no length has a full batch; lower vae.batch_size or "
+            "vae.curriculum_start, or use a bigger corpus")
 
 
 def curriculum_datasets(cfg, ctx) -> dict:
@@ -187,6 +208,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
             n += 1
         return {k: x / (n + 1) for k, x in sums.items()}  # official divides by len(val_loader) + 1
 
+    require_a_full_batch(cfg, train_ds)
     budgeted = t.vae_max_steps > 0 or t.vae_max_steps_per_stage > 0
     val_cap = VAL_BATCHES if budgeted else None
     log = LossLog(run_dir / STAGE / "losses.csv", LOSS_COLUMNS, t.log_every)
@@ -230,6 +252,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
                     timer.start()
                     last = train_step(batch, prog["step"])
                     timer.stop()
+                    check_finite_loss(STAGE, prog["step"] + 1, last, run_dir)
                     prog["step"] += 1
                     prog["batch"] += 1
                     prog["length_steps"] += 1

@@ -1,0 +1,102 @@
+"""Bad input to training: broken data, a diverging loss, an impossible batch, lost or damaged run files.
+
+Each is one ``T2MLabError`` sentence naming the problem and the fix (or, for a clip the
+official loader would skip, a visible warning), never a NaN model marked done.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from t2mlab.config import preset
+from t2mlab.errors import T2MLabError
+from t2mlab.train import train_run
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    from t2mlab.data.synthetic import generate_corpus
+
+    root = tmp_path_factory.mktemp("corpus40")
+    generate_corpus(root, motions=40, seed=0, progress=False)
+    return root
+
+
+@pytest.fixture()
+def data(corpus, tmp_path):
+    """A private copy of the corpus that a test may damage."""
+    return shutil.copytree(corpus, tmp_path / "data")
+
+
+def _train_ids(data):
+    return [line.strip() for line in (data / "train.txt").read_text().splitlines() if line.strip()]
+
+
+def test_nan_features_stop_training_with_the_file_and_data_check(data, tmp_path):
+    # audit: NaN in column 5 of every train clip trained a NaN model, "run folder ready", rc 0
+    for motion_id in _train_ids(data):
+        path = data / "new_joint_vecs" / f"{motion_id}.npy"
+        x = np.load(path)
+        x[:, 5] = np.nan
+        np.save(path, x)
+    with pytest.raises(T2MLabError) as err:
+        train_run(preset("smoke"), data, tmp_path / "run", progress=False)
+    msg = str(err.value)
+    assert "new_joint_vecs" in msg and "non-finite" in msg and "column 5" in msg and "data check" in msg
+    assert not (tmp_path / "run" / "autoencoder" / "DONE").exists()
+
+
+def test_a_truncated_clip_is_skipped_with_a_warning_naming_it(data, tmp_path):
+    victim = _train_ids(data)[0]
+    path = data / "new_joint_vecs" / f"{victim}.npy"
+    path.write_bytes(path.read_bytes()[:400])  # cut short: the header promises more rows
+    with pytest.warns(UserWarning, match=rf"MotionWindowDataset skipped 1 ids .*first: {victim}"):
+        train_run(preset("smoke"), data, tmp_path / "run", stages=("autoencoder",), progress=False)
+
+
+@pytest.mark.parametrize("stage", ["autoencoder", "vae"])
+def test_a_non_finite_loss_stops_the_stage_without_done(corpus, tmp_path, monkeypatch, stage):
+    import t2mlab.train.autoencoder as ae_mod
+    import t2mlab.train.vae as vae_mod
+
+    run = tmp_path / "run"
+    if stage == "vae":
+        train_run(preset("smoke"), corpus, run, stages=("autoencoder",), progress=False)
+        real = vae_mod.vae_losses
+        monkeypatch.setattr(vae_mod, "vae_losses", lambda *a, **k: {n: x * np.inf for n, x in real(*a, **k).items()})
+    else:
+        real = ae_mod.autoencoder_loss
+        monkeypatch.setattr(ae_mod, "autoencoder_loss",
+                            lambda *a, **k: {n: x * torch.tensor(np.nan) for n, x in real(*a, **k).items()})
+    with pytest.raises(T2MLabError) as err:
+        train_run(preset("smoke"), corpus, run, stages=(stage,), progress=False)
+    msg = str(err.value)
+    assert f"{stage} training loss became" in msg and f"{stage}.lr" in msg and "step 1" in msg
+    assert not (run / stage / "DONE").exists()
+
+
+def test_a_vae_batch_larger_than_every_curriculum_length_is_an_error_not_an_untrained_done(corpus, tmp_path):
+    # audit: vae.batch_size=100000 gave "vae: 0 steps", vae/DONE, and generate used an untrained VAE
+    run = tmp_path / "run"
+    train_run(preset("smoke"), corpus, run, stages=("autoencoder",), progress=False)
+    with pytest.raises(T2MLabError) as err:
+        train_run(preset("smoke", ["vae.batch_size=100000"]), corpus, run, stages=("vae",), progress=False)
+    msg = str(err.value)
+    assert "vae.batch_size=100000" in msg and "items" in msg and "0 steps" in msg
+    assert not (run / "vae").exists()
+
+
+def test_a_done_marker_without_its_checkpoint_retrains_the_stage(corpus, tmp_path):
+    # audit: rm run/vae/checkpoint.pt -> train said "vae: reused" and generate stayed broken
+    run = tmp_path / "run"
+    train_run(preset("smoke"), corpus, run, stages=("autoencoder", "vae"), progress=False)
+    (run / "vae" / "checkpoint.pt").unlink()
+    with pytest.warns(UserWarning, match="checkpoint.pt is missing"):
+        again = train_run(preset("smoke"), corpus, run, stages=("autoencoder", "vae"), progress=False)
+    assert again["autoencoder"]["reused"] and not again["vae"].get("reused")
+    assert again["vae"]["steps"] == preset("smoke").train.vae_max_steps
+    assert (run / "vae" / "checkpoint.pt").is_file()
