@@ -100,3 +100,41 @@ def test_a_done_marker_without_its_checkpoint_retrains_the_stage(corpus, tmp_pat
     assert again["autoencoder"]["reused"] and not again["vae"].get("reused")
     assert again["vae"]["steps"] == preset("smoke").train.vae_max_steps
     assert (run / "vae" / "checkpoint.pt").is_file()
+
+
+@pytest.fixture(scope="module")
+def trained(corpus, tmp_path_factory):
+    run = tmp_path_factory.mktemp("runs") / "smoke"
+    train_run(preset("smoke"), corpus, run, progress=False)
+    return run
+
+
+@pytest.mark.parametrize("damage,match", [
+    (lambda run: np.save(run / "meta" / "std.npy", np.ones(10, np.float32)), r"shape \(10,\), expected \(263,\)"),
+    (lambda run: np.save(run / "meta" / "mean.npy", np.full(263, np.nan, np.float32)), "non-finite"),
+    (lambda run: np.save(run / "meta" / "std.npy", np.zeros(263, np.float32)), "non-positive"),
+    (lambda run: (run / "vectors.json").write_text("[]"), "word vectors .* damaged"),
+])
+def test_damaged_run_files_are_one_sentence_errors_for_generate_and_train(trained, corpus, tmp_path, damage, match):
+    from t2mlab.generate import load_run
+
+    run = shutil.copytree(trained, tmp_path / "run")
+    damage(run)
+    with pytest.raises(T2MLabError, match=match) as err:
+        load_run(run)
+    assert "\n" not in str(err.value)
+    with pytest.raises(T2MLabError, match=match):
+        train_run(preset("smoke"), corpus, run, progress=False)
+
+
+def test_deleting_assets_json_rebuilds_damaged_meta_stats_as_the_error_says(trained, corpus, tmp_path):
+    run = shutil.copytree(trained, tmp_path / "run")
+    good, vectors = np.load(run / "meta" / "std.npy"), (run / "vectors.npy").read_bytes()
+    np.save(run / "meta" / "std.npy", np.ones(10, np.float32))
+    with pytest.raises(T2MLabError, match="assets.json"):
+        train_run(preset("smoke"), corpus, run, progress=False)
+    (run / "assets.json").unlink()
+    again = train_run(preset("smoke"), corpus, run, progress=False)
+    assert all(s["reused"] for s in again.values())
+    np.testing.assert_array_equal(np.load(run / "meta" / "std.npy"), good)
+    assert (run / "vectors.npy").read_bytes() == vectors  # the rebuild is deterministic: stages stay valid

@@ -152,12 +152,24 @@ class WordVectors:
         npy, js = folder / f"{name}.npy", folder / f"{name}.json"
         if not npy.is_file() or not js.is_file():
             raise T2MLabError(f"no saved word vectors {name}.npy/.json in {folder}; save them with WordVectors.save")
+        damaged = T2MLabError(f"the saved word vectors {name}.npy/.json in {folder} are damaged; delete both files "
+                              "and recompute them (a run folder's are rebuilt by rerunning `python -m t2mlab train`)")
         try:
             info = json.loads(js.read_text(encoding="utf-8"))
             matrix = np.load(npy, allow_pickle=False)
-        except (ValueError, OSError, UnicodeDecodeError):
-            raise T2MLabError(f"the saved word vectors in {folder} are damaged; delete {name}.npy/.json and recompute") from None
-        return cls(info["words"], matrix, source=info.get("source", ""), meta=info.get("meta", {}))
+        except (ValueError, OSError, EOFError, UnicodeDecodeError):
+            raise damaged from None
+        # the JSON must be save's object: a list of words, its source and meta (e.g. not `[]`)
+        if (not isinstance(info, dict) or not isinstance(info.get("words"), list)
+                or not isinstance(info.get("source", ""), str) or not isinstance(info.get("meta", {}), dict)
+                or not isinstance(matrix, np.ndarray) or matrix.ndim != 2
+                or not np.issubdtype(matrix.dtype, np.number) or matrix.shape[0] != len(info["words"])):
+            raise damaged
+        try:
+            return cls(info["words"], matrix, source=info.get("source", ""), meta=info.get("meta", {}))
+        except T2MLabError as err:
+            raise T2MLabError(f"the saved word vectors {name}.npy/.json in {folder} are damaged ({err}); delete "
+                              "both files and recompute them") from None
 
 
 def _atomic_write(path: Path, data: bytes) -> None:

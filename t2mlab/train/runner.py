@@ -200,10 +200,7 @@ def prepare_run(cfg: RunConfig, data, run_dir, *, data_fingerprint: str | None =
     have = assets_file.is_file() and read_json(assets_file, "assets record").get("hash") == hashes["assets"] and all(
         (run_dir / p).is_file() for p in ("meta/mean.npy", "meta/std.npy", "tagger.json", "vectors.npy", "vectors.json"))
     if have:
-        from t2mlab.io import load_npy
-
-        ctx.mean = load_npy(run_dir / "meta" / "mean.npy", "meta mean")
-        ctx.std = load_npy(run_dir / "meta" / "std.npy", "meta std")
+        ctx.mean, ctx.std = load_meta_stats(run_dir, cfg)
         ctx.vectors = WordVectors.load(run_dir, "vectors")
         ctx.tagger = Tagger.load(run_dir / "tagger.json")
     else:
@@ -223,6 +220,32 @@ def prepare_run(cfg: RunConfig, data, run_dir, *, data_fingerprint: str | None =
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     })
     return ctx
+
+
+def load_meta_stats(run_dir, cfg: RunConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The run's ``meta/mean.npy`` and ``meta/std.npy``, checked against ``cfg.data.dim_pose``.
+
+    A damaged file (wrong shape, NaN or inf, a zero or negative std) is a ``T2MLabError``
+    with the fix: deleting ``RUN/assets.json`` makes the next ``train`` rebuild the run's
+    statistics, tagger and vectors from the data (trained stages are kept). Shapes: -> (D,), (D,).
+    """
+    from t2mlab.io import load_npy
+
+    run_dir = Path(run_dir)
+    fix = (f"delete {run_dir / 'assets.json'} and rerun `python -m t2mlab train --data DIR --out {run_dir}` with "
+           "the same flags to rebuild it from the data")
+    out = []
+    for name in ("mean", "std"):
+        path = run_dir / "meta" / f"{name}.npy"
+        arr = load_npy(path, f"meta {name}", missing_hint=fix)
+        if arr.shape != (cfg.data.dim_pose,):
+            raise T2MLabError(f"{path} has shape {arr.shape}, expected ({cfg.data.dim_pose},) for "
+                              f"data.dataset={cfg.data.dataset}, so the run folder is damaged; {fix}")
+        if not np.issubdtype(arr.dtype, np.floating) or not np.isfinite(arr).all() or (name == "std" and (arr <= 0).any()):
+            raise T2MLabError(f"{path} holds non-finite{' or non-positive' if name == 'std' else ''} values, so the "
+                              f"run folder is damaged; {fix}")
+        out.append(np.asarray(arr, dtype=np.float32))
+    return out[0], out[1]
 
 
 def _stat_signature(root: Path) -> str:
@@ -304,4 +327,4 @@ def cli_train(data, out, preset_name: str = "lab", stage: str | None = None, ove
     return 0
 
 
-__all__ = ["RunContext", "stage_hashes", "prepare_run", "open_data", "train_run", "cli_train"]
+__all__ = ["RunContext", "stage_hashes", "prepare_run", "load_meta_stats", "open_data", "train_run", "cli_train"]

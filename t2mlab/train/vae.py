@@ -307,7 +307,15 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
 
 
 def load_vae(cfg, run_dir, device: str = "cpu"):
-    """(TemporalVAE, movement decoder or None) of a trained run, in eval mode."""
+    """(TemporalVAE, movement decoder or None) of a trained run, in eval mode.
+
+    Also checks the run's ``meta/{mean,std}.npy`` (``load_meta_stats``): every user of the
+    VAE (generation, the evaluation protocol) de-normalises its output with them.
+    """
+    from t2mlab.train.runner import load_meta_stats
+
+    if (Path(run_dir) / "meta").is_dir():
+        load_meta_stats(run_dir, cfg)
     state = load_stage(Path(run_dir), STAGE)
     if state is None:
         raise T2MLabError(f"{run_dir} has no trained temporal VAE; run `python -m t2mlab train --stage vae` first")
