@@ -470,3 +470,14 @@ def test_caption_accepts_lists_and_ints_and_stores_tuples_and_floats():
     assert c.tokens == ("walk/VERB",) and (c.start, c.end) == (1.0, 3.0)
     assert format_caption_line(c) == "walks.#walk/VERB#1.0#3.0"
     assert hash(c) == hash(parse_caption_line("walks.#walk/VERB#1.0#3.0"))
+
+
+@pytest.mark.parametrize("name", ["Mean.npy", "Std.npy"])
+def test_non_finite_mean_or_std_is_a_clear_error(tmp_path, rng, name):
+    write_small(tmp_path, rng, n_base=3)
+    x = np.load(tmp_path / name)
+    x[3] = np.nan
+    np.save(tmp_path / name, x)
+    folder = HumanML3DFolder(tmp_path)
+    with pytest.raises(T2MLabError, match=rf"{name} holds NaN or inf values; recompute"):
+        folder.mean if name == "Mean.npy" else folder.std

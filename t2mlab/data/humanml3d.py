@@ -135,6 +135,8 @@ class HumanML3DFolder:
                 f"{self.root / name} has shape {arr.shape}, expected ({self.dim},) for {self.dataset}; "
                 "recompute it with t2mlab.data.normalize.mean_std"
             )
+        if not np.isfinite(arr).all():  # would normalise every motion to NaN and train a NaN model
+            raise T2MLabError(f"{self.root / name} holds NaN or inf values; recompute it with t2mlab.data.normalize.mean_std")
         return arr.astype(np.float32)
 
     @cached_property
