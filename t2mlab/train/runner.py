@@ -15,10 +15,10 @@ Run folder layout (everything needed to rebuild and use the run, nothing else)::
 
 Each stage has a hash of the config fields it depends on (``stage_hashes``; the VAE's also
 covers the autoencoder it fine-tunes). Rerunning with the same config reuses DONE stages and
-resumes unfinished ones from their checkpoint; a config that changes what a stage already
-present in the folder was trained with is refused with the fix (a new ``--out``, the same
-flags, or deleting ``RUN/<stage>``). Changing only stages not yet trained is allowed and
-``config.json`` is updated.
+resumes unfinished ones from their checkpoint (a DONE whose checkpoint.pt is gone is trained again);
+a config that changes what a stage already present in the folder was trained with is refused
+with the fix (a new ``--out``, the same flags, or deleting ``RUN/<stage>``). Changing only
+stages not yet trained is allowed and ``config.json`` is updated.
 
 The pipeline order is the official one (§1.1): snippet autoencoder, text2length, temporal
 VAE (the VAE needs the autoencoder; the length estimator is independent).
