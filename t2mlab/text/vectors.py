@@ -27,13 +27,13 @@ import io
 import json
 import os
 import pickle
-import tempfile
 from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
 
 from t2mlab.errors import T2MLabError
+from t2mlab.io import atomic_path
 
 SPECIALS = ("sos", "eos", "unk")
 # Typical per-entry scale of glove.6B.300d (row norms about 0.4 * sqrt(300) ~ 7); the
@@ -152,23 +152,30 @@ class WordVectors:
         npy, js = folder / f"{name}.npy", folder / f"{name}.json"
         if not npy.is_file() or not js.is_file():
             raise T2MLabError(f"no saved word vectors {name}.npy/.json in {folder}; save them with WordVectors.save")
+        damaged = T2MLabError(f"the saved word vectors {name}.npy/.json in {folder} are damaged; delete both files "
+                              "and recompute them (a run folder's are rebuilt by rerunning `python -m t2mlab train`)")
         try:
             info = json.loads(js.read_text(encoding="utf-8"))
             matrix = np.load(npy, allow_pickle=False)
-        except (ValueError, OSError, UnicodeDecodeError):
-            raise T2MLabError(f"the saved word vectors in {folder} are damaged; delete {name}.npy/.json and recompute") from None
-        return cls(info["words"], matrix, source=info.get("source", ""), meta=info.get("meta", {}))
+        except (ValueError, OSError, EOFError, UnicodeDecodeError):
+            raise damaged from None
+        # the JSON must be save's object: a list of words, its source and meta (e.g. not `[]`)
+        if (not isinstance(info, dict) or not isinstance(info.get("words"), list)
+                or not isinstance(info.get("source", ""), str) or not isinstance(info.get("meta", {}), dict)
+                or not isinstance(matrix, np.ndarray) or matrix.ndim != 2
+                or not np.issubdtype(matrix.dtype, np.number) or matrix.shape[0] != len(info["words"])):
+            raise damaged
+        try:
+            return cls(info["words"], matrix, source=info.get("source", ""), meta=info.get("meta", {}))
+        except T2MLabError as err:
+            raise T2MLabError(f"the saved word vectors {name}.npy/.json in {folder} are damaged ({err}); delete "
+                              "both files and recompute them") from None
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    # temp file beside the target, then os.replace; readable as the umask allows (not 0600)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def _with_specials(words: list[str], rows: list[np.ndarray], seed: int) -> tuple[list[str], np.ndarray, list[str]]:
