@@ -123,10 +123,10 @@ def load_run(run, device: str = "cpu") -> Run:
         raise T2MLabError(f"run must be a run folder path (or a Run from load_run), got {type(run).__name__}; "
                           "pass the folder made by `python -m t2mlab train`")
     from t2mlab.checkpoint import load_config
-    from t2mlab.io import load_npy
     from t2mlab.text.tagger import Tagger
     from t2mlab.text.vectors import WordVectors
     from t2mlab.train.length import load_length_estimator
+    from t2mlab.train.runner import load_meta_stats
     from t2mlab.train.vae import load_vae
 
     path = Path(run)
@@ -148,8 +148,7 @@ def load_run(run, device: str = "cpu") -> Run:
     vae, decoder = load_vae(cfg, path, device)
     estimator = load_length_estimator(cfg, path, device) if (path / "length" / "DONE").is_file() else None
     loaded = Run(path, cfg, Tagger.load(path / "tagger.json"), WordVectors.load(path, "vectors"),
-                 load_npy(path / "meta" / "mean.npy", "meta mean"), load_npy(path / "meta" / "std.npy", "meta std"),
-                 vae, decoder, estimator, device)
+                 *load_meta_stats(path, cfg), vae, decoder, estimator, device)
     _CACHE[key] = (stamp, loaded)
     return loaded
 
