@@ -185,3 +185,16 @@ def test_corrupted_cached_weights_are_refused(smoke_evaluator, tmp_path):
     with pytest.raises(T2MLabError, match="checksum"):
         E.load_evaluator(entry)
     assert E.load_evaluator(smoke_evaluator.path).checksum == smoke_evaluator.checksum
+
+
+def test_a_damaged_cache_entry_mean_is_one_clear_error_naming_the_file_and_the_fix(smoke_evaluator):
+    entry = smoke_evaluator.path
+    damaged = entry.parent / "damaged-entry"
+    shutil.copytree(entry, damaged)
+    mean = damaged / "meta" / "mean.npy"
+    mean.write_bytes(mean.read_bytes()[:20])  # truncated inside the header
+    with pytest.raises(T2MLabError, match=r"mean\.npy.*delete .*damaged-entry"):
+        E.load_cached_evaluator(damaged, preset("smoke", SMOKE))
+    mean.unlink()
+    with pytest.raises(T2MLabError, match=r"mean\.npy does not exist.*delete .*damaged-entry"):
+        E.load_cached_evaluator(damaged, preset("smoke", SMOKE))

@@ -60,7 +60,7 @@ from t2mlab.config import RunConfig, to_dict
 from t2mlab.data.humanml3d import HumanML3DFolder
 from t2mlab.data.items import build_items
 from t2mlab.errors import T2MLabError
-from t2mlab.io import read_json, save_npy, write_json
+from t2mlab.io import load_npy, read_json, save_npy, write_json
 from t2mlab.models import build_evaluator, contrastive_loss
 from t2mlab.models.snippet_autoencoder import MovementConvEncoder, drop_contacts
 from t2mlab.provenance import code_revision, data_fingerprint
@@ -553,11 +553,22 @@ def load_cached_evaluator(entry, cfg: RunConfig) -> EvaluatorHandle:
                           "delete that folder so the evaluator is retrained")
     text, motion, mov = load_official_evaluator(entry / WEIGHTS_FILE, cfg)
     vectors = WordVectors.load(entry, VECTORS_NAME)
-    mean = np.load(entry / "meta" / "mean.npy", allow_pickle=False)
-    std = np.load(entry / "meta" / "std.npy", allow_pickle=False)
+    hint = f"delete {entry} so the evaluator is retrained"
+    mean = _load_meta(entry / "meta" / "mean.npy", "evaluator mean", hint)
+    std = _load_meta(entry / "meta" / "std.npy", "evaluator std", hint)
     return EvaluatorHandle(text, motion, mov, checksum, "cache", vectors=vectors, mean=mean, std=std, path=entry,
                            key=info.get("key"), unit_length=cfg.data.unit_length,
                            max_motion_length=cfg.data.max_motion_length, info=info)
+
+
+def _load_meta(path: Path, what: str, hint: str) -> np.ndarray:
+    """One normalisation array of a cache entry, read with the checked loader; a bad file names the fix."""
+    try:
+        return load_npy(path, what, missing_hint=hint)
+    except T2MLabError:
+        if not path.is_file():
+            raise  # load_npy's message already names the file and the hint
+        raise T2MLabError(f"{path} is not a readable .npy file (truncated or damaged); {hint}.") from None
 
 
 def load_evaluator(path, cfg: RunConfig | None = None, *, vectors: WordVectors | None = None,
