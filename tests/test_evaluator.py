@@ -14,6 +14,7 @@ from t2mlab.errors import T2MLabError
 from t2mlab.eval import evaluator as E
 from t2mlab.models import build_evaluator, build_movement_autoencoder
 from t2mlab.provenance import data_fingerprint
+from t2mlab.train import StageStopped
 from t2mlab.train.dataset import make_loader, text_datasets
 
 SMOKE = ["train.device=cpu"]
@@ -198,3 +199,46 @@ def test_a_damaged_cache_entry_mean_is_one_clear_error_naming_the_file_and_the_f
     mean.unlink()
     with pytest.raises(T2MLabError, match=r"mean\.npy does not exist.*delete .*damaged-entry"):
         E.load_cached_evaluator(damaged, preset("smoke", SMOKE))
+
+
+RESUME = SMOKE + ["train.evaluator_max_steps=12", "evaluator.batch_size=16"]  # 3 epochs of 4 steps: validations, best state
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(corpus, tmp_path_factory):
+    return E.train_evaluator(preset("smoke", RESUME), corpus, tmp_path_factory.mktemp("uninterrupted"),
+                             progress=False)
+
+
+@pytest.mark.parametrize("stop_stage, stop_step, error", [("autoencoder", 2, KeyboardInterrupt),
+                                                          ("evaluator", 5, StageStopped),
+                                                          ("evaluator", 10, StageStopped)])
+def test_interrupted_evaluator_resumes_to_bit_identical_weights(uninterrupted, corpus, tmp_path, stop_stage,
+                                                                stop_step, error):
+    cfg = preset("smoke", RESUME)
+    key = uninterrupted.key
+    stale = tmp_path / f".evaluator-{key}.k3x9q_2a"  # what older versions left behind after a kill
+    (stale / "autoencoder").mkdir(parents=True)
+
+    def stop(stage, step, losses):
+        if (stage, step) == (stop_stage, stop_step):
+            raise error(f"simulated kill at {stage} step {step}")
+
+    with pytest.raises(error):
+        E.train_evaluator(cfg, corpus, tmp_path, progress=False, checkpoint_every=2, hook=stop)
+    partial = tmp_path / f".evaluator-{key}{E.PARTIAL_SUFFIX}"
+    assert partial.is_dir() and not (tmp_path / f"evaluator-{key}").exists()  # kept, not published
+    assert (partial / E.FIT_CHECKPOINT).is_file() == (stop_stage == "evaluator")
+    seen = []
+    again = E.train_evaluator(cfg, corpus, tmp_path, progress=False, checkpoint_every=2,
+                              hook=lambda stage, step, losses: seen.append((stage, step)))
+    assert again.source == "trained" and again.checksum == uninterrupted.checksum  # bit-identical weights
+    assert again.info["train_log"]["loss"] == uninterrupted.info["train_log"]["loss"]
+    assert again.info["train_log"]["val_loss"] == uninterrupted.info["train_log"]["val_loss"]
+    resumed_at = stop_step - stop_step % 2 + 1  # the step after the last checkpoint
+    first = [s for st, s in seen if st == stop_stage][0]
+    assert first == resumed_at  # finished steps are not redone
+    if stop_stage == "evaluator":
+        assert not [s for st, s in seen if st == "autoencoder"]  # the finished autoencoder is reused
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"evaluator-{key}"]  # no temp folder is left
+    assert sorted(p.name for p in again.path.iterdir()) == sorted(p.name for p in uninterrupted.path.iterdir())

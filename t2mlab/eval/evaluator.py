@@ -47,8 +47,8 @@ import json
 import math
 import os
 import shutil
-import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -60,6 +60,7 @@ from t2mlab.config import RunConfig, to_dict
 from t2mlab.data.humanml3d import HumanML3DFolder
 from t2mlab.data.items import build_items
 from t2mlab.errors import T2MLabError
+from t2mlab.checkpoint import load_checkpoint, save_checkpoint
 from t2mlab.io import load_npy, read_json, save_npy, write_json
 from t2mlab.models import build_evaluator, contrastive_loss
 from t2mlab.models.snippet_autoencoder import MovementConvEncoder, drop_contacts
@@ -72,6 +73,11 @@ VECTORS_NAME = "vectors"
 #: the evaluator belongs to the dataset, not to a run: its seed is fixed, not ``train.seed``
 EVALUATOR_SEED = 0
 EMBED_BATCH = 256  # rows per forward pass when embedding (memory only; results do not depend on it)
+PARTIAL_SUFFIX = ".partial"  # cache_root/.evaluator-<key>.partial: the resumable work folder
+FIT_CHECKPOINT = "fit_checkpoint.pt"  # the encoders' training state inside the work folder
+FIT_FORMAT = "t2mlab-evaluator-fit-1"
+LOCK_FILE = "LOCK"
+CHECKPOINT_EVERY = 200  # steps between checkpoints (as the training stages)
 
 
 # ----------------------------------------------------------------------------- the handle
@@ -350,17 +356,19 @@ def _eval_datasets(folder, cfg, vectors, mean, std, splits, seed):
     return text_datasets(folder, items, vectors, mean, std, cfg, kind="eval", seed=seed)
 
 
-def _train_movement_encoder(cfg: RunConfig, folder, work: Path, progress: bool, seed: int) -> MovementConvEncoder:
+def _train_movement_encoder(cfg: RunConfig, folder, work: Path, progress: bool, seed: int, *,
+                            checkpoint_every: int = CHECKPOINT_EVERY, hook=None) -> MovementConvEncoder:
     """A snippet autoencoder for the evaluator, trained by the training stage's own function.
 
-    It is trained in a scratch run folder (removed afterwards: only the frozen encoder is
-    kept, inside the evaluator's weights), with the evaluator's seed and ``vae.snippets`` on
-    whatever variant ``cfg`` describes.
+    It is trained in a scratch run folder (removed once the evaluator is published: only the
+    frozen encoder is kept, inside the evaluator's weights), with the evaluator's seed and
+    ``vae.snippets`` on whatever variant ``cfg`` describes; the stage resumes from its own
+    checkpoint there, or is reused when it is done.
     """
     from t2mlab.train.autoencoder import load_autoencoder, train_autoencoder
 
     ae_cfg = replace(cfg, vae=replace(cfg.vae, snippets=True), train=replace(cfg.train, seed=seed))
-    train_autoencoder(ae_cfg, folder, work, progress=progress)
+    train_autoencoder(ae_cfg, folder, work, progress=progress, checkpoint_every=checkpoint_every, hook=hook)
     encoder, _ = load_autoencoder(ae_cfg, work)
     return encoder.cpu().eval()
 
@@ -391,8 +399,17 @@ def _val_loss(nets, loader_batches, cfg, unit, device) -> float:
     return total / max(n, 1)
 
 
-def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress: bool) -> tuple[dict, dict]:
-    """Train the two encoders; return the best-val state dicts and the training log."""
+def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress: bool, *,
+         work: Path | None = None, checkpoint_every: int = CHECKPOINT_EVERY, hook=None) -> tuple[dict, dict]:
+    """Train the two encoders; return the best-val state dicts and the training log.
+
+    With ``work`` a checkpoint (``work/FIT_CHECKPOINT``: both encoders, both optimisers, the
+    shift generator, the counters, the log and the best state so far) is written atomically
+    every ``checkpoint_every`` steps, and a later call with the same ``work`` continues from
+    it: the data order is a function of (seed, epoch, batch) and the shifts come from the
+    saved generator, so the result is bit-identical to an uninterrupted run. ``hook(stage,
+    step, losses)`` runs after every step (tests raise ``StageStopped`` in it).
+    """
     from t2mlab.config import resolve_device
     from t2mlab.train.dataset import make_loader
 
@@ -419,43 +436,101 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
     unit = cfg.data.unit_length
     log = {"step": [], "loss": [], "pos": [], "neg": [], "val_step": [], "val_loss": []}
     best = {"val_loss": math.inf, "step": 0, "epoch": 0, "state": None}
+    step, epoch, batch_i, seconds0 = 0, 0, 0, 0.0
+    ckpt = None if work is None else Path(work) / FIT_CHECKPOINT
+    if ckpt is not None and ckpt.is_file():
+        state = load_checkpoint(ckpt)
+        if state.get("format") != FIT_FORMAT or state.get("max_steps") != max_steps or state.get("bs") != bs:
+            raise T2MLabError(f"{ckpt} is not a checkpoint of this evaluator; delete {ckpt.parent} to retrain it")
+        text.load_state_dict(state["text_encoder"])
+        motion.load_state_dict(state["motion_encoder"])
+        opt_t.load_state_dict(state["opt_text"])
+        opt_m.load_state_dict(state["opt_motion"])
+        shift_gen.set_state(state["shift_gen"])
+        step, epoch, batch_i, seconds0 = state["step"], state["epoch"], state["batch"], state["seconds"]
+        log = state["log"]
+        best = dict(state["best"])
+        if best["state"] is not None:
+            best["state"] = (best["state"]["text"], best["state"]["motion"])
     bar = _bar(max_steps, "evaluator", progress)
+    if bar is not None and step:
+        bar.update(step)
     t0 = time.perf_counter()
-    step, epoch = 0, 0
-    while step < max_steps:
-        for batch in make_loader(train_ds, bs, seed=seed, epoch=epoch):
-            t, m, _ = co_embed(text, motion, mov, *_batch_tensors(batch, device), unit=unit)
-            losses = contrastive_loss(t, m, e.margin, generator=shift_gen)
-            opt_t.zero_grad()
-            opt_m.zero_grad()
-            losses["loss"].backward()
-            nn.utils.clip_grad_norm_(text.parameters(), e.clip)  # official: 0.5 per network
-            nn.utils.clip_grad_norm_(motion.parameters(), e.clip)
-            opt_t.step()
-            opt_m.step()
-            step += 1
-            for k in ("loss", "pos", "neg"):
-                log[k].append(float(losses[k].detach()))
-            log["step"].append(step)
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(loss=f"{log['loss'][-1]:.3f}")
-            if step >= max_steps:
-                break
-        val = _val_loss((text, motion, mov), val_batches, cfg, unit, device)  # per epoch, as official
-        log["val_step"].append(step)
-        log["val_loss"].append(val)
-        if val < best["val_loss"]:  # official finest.tar: the lowest val loss so far
-            best = {"val_loss": val, "step": step, "epoch": epoch,
-                    "state": (copy.deepcopy(text.state_dict()), copy.deepcopy(motion.state_dict()))}
-        epoch += 1
-    if bar is not None:
-        bar.close()
-    log.update(seconds=time.perf_counter() - t0, steps=step, epochs=epoch, best_val_loss=best["val_loss"],
-               best_step=best["step"], best_epoch=best["epoch"], batch_size=bs)
+
+    def save():
+        b = dict(best)
+        if b["state"] is not None:
+            b["state"] = {"text": b["state"][0], "motion": b["state"][1]}
+        save_checkpoint(ckpt, {
+            "format": FIT_FORMAT, "max_steps": max_steps, "bs": bs,
+            "text_encoder": text.state_dict(), "motion_encoder": motion.state_dict(),
+            "opt_text": opt_t.state_dict(), "opt_motion": opt_m.state_dict(), "shift_gen": shift_gen.get_state(),
+            "step": step, "epoch": epoch, "batch": batch_i, "seconds": seconds0 + time.perf_counter() - t0,
+            "log": log, "best": b}, None)
+
+    try:
+        while step < max_steps:
+            for batch in make_loader(train_ds, bs, seed=seed, epoch=epoch, start_batch=batch_i):
+                t, m, _ = co_embed(text, motion, mov, *_batch_tensors(batch, device), unit=unit)
+                losses = contrastive_loss(t, m, e.margin, generator=shift_gen)
+                opt_t.zero_grad()
+                opt_m.zero_grad()
+                losses["loss"].backward()
+                nn.utils.clip_grad_norm_(text.parameters(), e.clip)  # official: 0.5 per network
+                nn.utils.clip_grad_norm_(motion.parameters(), e.clip)
+                opt_t.step()
+                opt_m.step()
+                step += 1
+                batch_i += 1
+                for k in ("loss", "pos", "neg"):
+                    log[k].append(float(losses[k].detach()))
+                log["step"].append(step)
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(loss=f"{log['loss'][-1]:.3f}")
+                # never at the last step: a resume from there would skip the final validation
+                if ckpt is not None and checkpoint_every and step % checkpoint_every == 0 and step < max_steps:
+                    save()
+                if hook is not None:
+                    hook("evaluator", step, {k: log[k][-1] for k in ("loss", "pos", "neg")})
+                if step >= max_steps:
+                    break
+            val = _val_loss((text, motion, mov), val_batches, cfg, unit, device)  # per epoch, as official
+            log["val_step"].append(step)
+            log["val_loss"].append(val)
+            if val < best["val_loss"]:  # official finest.tar: the lowest val loss so far
+                best = {"val_loss": val, "step": step, "epoch": epoch,
+                        "state": (copy.deepcopy(text.state_dict()), copy.deepcopy(motion.state_dict()))}
+            epoch += 1
+            batch_i = 0
+    finally:
+        if bar is not None:
+            bar.close()
+    log.update(seconds=seconds0 + time.perf_counter() - t0, steps=step, epochs=epoch,
+               best_val_loss=best["val_loss"], best_step=best["step"], best_epoch=best["epoch"], batch_size=bs)
     text_state, motion_state = best["state"]
     return {"text_encoder": text_state, "motion_encoder": motion_state,
             "movement_encoder": {k: v.detach().cpu() for k, v in mov.state_dict().items()}}, log
+
+
+@contextmanager
+def _locked(path: Path):
+    """An exclusive ``flock`` on ``path`` for the block (blocks while another process holds it)."""
+    import fcntl
+
+    with open(path, "a") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
+def _remove_stale_work(cache_root: Path, key: str) -> None:
+    """Delete ``.evaluator-<key>.<random>`` folders that older versions left (they cannot be resumed)."""
+    for old in cache_root.glob(f".evaluator-{key}.*"):
+        if old.is_dir() and old.name != f".evaluator-{key}{PARTIAL_SUFFIX}":
+            shutil.rmtree(old, ignore_errors=True)
 
 
 def _bar(total: int, desc: str, progress: bool):
@@ -466,8 +541,42 @@ def _bar(total: int, desc: str, progress: bool):
     return tqdm(total=total, desc=desc, leave=False)
 
 
+def _train_into(work: Path, cfg: RunConfig, folder, movement_encoder, seed: int, progress: bool,
+                checkpoint_every: int, hook, *, key: str, fingerprint: str, part: dict) -> None:
+    """Train (or resume) the autoencoder and the encoders in ``work``; write the entry's files, info last."""
+    from t2mlab.train.dataset import run_mean_std
+
+    t0 = time.perf_counter()
+    ae_seconds = 0.0
+    if movement_encoder is None:
+        movement_encoder = _train_movement_encoder(cfg, folder, work / "autoencoder", progress, seed,
+                                                   checkpoint_every=checkpoint_every, hook=hook)
+        ae_seconds = time.perf_counter() - t0
+    movement_encoder = copy.deepcopy(movement_encoder).cpu()
+    vectors = evaluator_vectors(folder, cfg, seed)
+    mean, std = run_mean_std(folder, cfg)
+    ds = _eval_datasets(folder, cfg, vectors, mean, std, ("train", "val"), seed)
+    state, log = _fit(cfg, ds["train"], ds["val"], movement_encoder, seed, progress, work=work,
+                      checkpoint_every=checkpoint_every, hook=hook)
+    # not through a temporary name: torch.save names the archive after the file (part of the checksum);
+    # a kill here leaves no info file, so the next call rewrites it from the checkpoint
+    torch.save(state, work / WEIGHTS_FILE)  # official finest.tar layout (no optimizer states)
+    vectors.save(work, VECTORS_NAME)
+    save_npy(work / "meta" / "mean.npy", mean)
+    save_npy(work / "meta" / "std.npy", std)
+    info = {
+        "key": key, "data_fingerprint": fingerprint, "data": str(folder.root), "config_part": part,
+        "checksum": file_sha256(work / WEIGHTS_FILE), "code_revision": code_revision(),
+        "autoencoder_seconds": ae_seconds, "evaluator_seconds": log["seconds"],
+        "total_seconds": time.perf_counter() - t0, "train_log": log,
+        "n_train": len(ds["train"]), "n_val": len(ds["val"]),
+    }
+    write_json(work / INFO_FILE, info)
+
+
 def train_evaluator(cfg: RunConfig, folder, cache_root=None, *, movement_encoder: MovementConvEncoder | None = None,
-                    progress: bool = True, seed: int = EVALUATOR_SEED) -> EvaluatorHandle:
+                    progress: bool = True, seed: int = EVALUATOR_SEED, checkpoint_every: int = CHECKPOINT_EVERY,
+                    hook=None) -> EvaluatorHandle:
     """The dataset's evaluator: loaded from ``cache_root`` when it exists, else trained and cached.
 
     ``folder`` is a HumanML3D-layout dataset; ``cfg`` supplies the evaluator, autoencoder,
@@ -475,6 +584,13 @@ def train_evaluator(cfg: RunConfig, folder, cache_root=None, *, movement_encoder
     epochs). ``movement_encoder`` is frozen and used as given (it becomes part of the key);
     without it a snippet autoencoder is trained first with ``train.autoencoder_max_steps``.
     ``cache_root`` defaults to ``default_cache_root()``.
+
+    Training is resumable: it runs in ``cache_root/.evaluator-<key>.partial`` (the snippet
+    autoencoder as a training-stage run folder, the encoders with their own checkpoint, both
+    every ``checkpoint_every`` steps), which a killed or interrupted call leaves in place; the
+    next call continues from the last checkpoint and ends with the same weights, to the bit,
+    as an uninterrupted run. Only the final rename publishes ``evaluator-<key>``. ``hook``
+    (stage, step, losses) runs after every training step of both parts.
     """
     if not isinstance(cfg, RunConfig):
         raise T2MLabError("train_evaluator needs a RunConfig (t2mlab.config.preset('lab') for instance)")
@@ -491,44 +607,30 @@ def train_evaluator(cfg: RunConfig, folder, cache_root=None, *, movement_encoder
     if (entry / INFO_FILE).is_file():
         return load_cached_evaluator(entry, cfg)
 
-    from t2mlab.train.dataset import run_mean_std
-
     cache_root.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".evaluator-{key}.", dir=cache_root))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(work, 0o777 & ~umask)  # mkdtemp makes it private; a cache entry is an ordinary folder
-    try:
-        t0 = time.perf_counter()
-        ae_seconds = 0.0
-        if movement_encoder is None:
-            movement_encoder = _train_movement_encoder(cfg, folder, work / "autoencoder", progress, seed)
-            ae_seconds = time.perf_counter() - t0
-        movement_encoder = copy.deepcopy(movement_encoder).cpu()
-        vectors = evaluator_vectors(folder, cfg, seed)
-        mean, std = run_mean_std(folder, cfg)
-        ds = _eval_datasets(folder, cfg, vectors, mean, std, ("train", "val"), seed)
-        state, log = _fit(cfg, ds["train"], ds["val"], movement_encoder, seed, progress)
-        torch.save(state, work / WEIGHTS_FILE)  # official finest.tar layout (no optimizer states)
-        vectors.save(work, VECTORS_NAME)
-        save_npy(work / "meta" / "mean.npy", mean)
-        save_npy(work / "meta" / "std.npy", std)
-        shutil.rmtree(work / "autoencoder", ignore_errors=True)  # scratch run: the encoder is in the weights
-        info = {
-            "key": key, "data_fingerprint": fingerprint, "data": str(folder.root), "config_part": part,
-            "checksum": file_sha256(work / WEIGHTS_FILE), "code_revision": code_revision(),
-            "autoencoder_seconds": ae_seconds, "evaluator_seconds": log["seconds"],
-            "total_seconds": time.perf_counter() - t0, "train_log": log,
-            "n_train": len(ds["train"]), "n_val": len(ds["val"]),
-        }
-        write_json(work / INFO_FILE, info)
+    work = cache_root / f".evaluator-{key}{PARTIAL_SUFFIX}"  # deterministic: a rerun resumes in it
+    work.mkdir(exist_ok=True)
+    with _locked(work / LOCK_FILE):  # one trainer per key; a twin waits here, then loads its result
+        if (entry / INFO_FILE).is_file():  # a twin published it meanwhile
+            (work / LOCK_FILE).unlink(missing_ok=True)
+            try:
+                work.rmdir()  # the empty folder this call made (a non-empty one is left alone)
+            except OSError:
+                pass
+            return load_cached_evaluator(entry, cfg)
+        _remove_stale_work(cache_root, key)
+        if not (work / INFO_FILE).is_file():  # else complete but not yet published: publish it
+            _train_into(work, cfg, folder, movement_encoder, seed, progress, checkpoint_every, hook,
+                        key=key, fingerprint=fingerprint, part=part)
+        # the scratch run and the checkpoint go only now: the weights hold what they made
+        shutil.rmtree(work / "autoencoder", ignore_errors=True)
+        (work / FIT_CHECKPOINT).unlink(missing_ok=True)
+        (work / LOCK_FILE).unlink(missing_ok=True)  # still held through the open descriptor
         try:
             os.replace(work, entry)  # atomic publish of the whole folder
         except OSError:
             if not (entry / INFO_FILE).is_file():  # not a concurrent twin: a real error
                 raise
-    finally:
-        if work.exists():
             shutil.rmtree(work, ignore_errors=True)
     handle = load_cached_evaluator(entry, cfg)
     handle.source = "trained"
