@@ -82,7 +82,9 @@ def _cmd_evaluate(args) -> int:
 
     return cli_evaluate(args.run, args.data, replications=args.replications, out=args.out,
                         length_protocol=args.length_protocol, seed=args.seed, evaluator=args.evaluator,
-                        workers=args.workers, progress=not args.no_progress)
+                        workers=args.workers, progress=not args.no_progress,
+                        **{k: v for k in ("batch_size", "mm_num_samples", "diversity_times")
+                           if (v := getattr(args, k)) is not None})
 
 
 def _cmd_ablate(args) -> int:
@@ -185,6 +187,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="text2length samples (the paper's 'Ours') or ground-truth lengths; default: the run's config")
     ev.add_argument("--evaluator", default=None, help="an evaluator cache folder or the official text_mot_match finest.tar")
     ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--batch-size", type=int, default=None, help="R-precision pool size (default: the official 32)")
+    ev.add_argument("--mm-num-samples", type=int, default=None, help="MultiModality texts (default: the official 100)")
+    ev.add_argument("--diversity-times", type=int, default=None, help="Diversity pairs (default: the official 300)")
     ev.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                     help="worker processes for the replications (results do not depend on it)")
     ev.add_argument("--no-progress", action="store_true")

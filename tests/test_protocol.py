@@ -203,3 +203,44 @@ def test_real_motions_alone_give_the_same_row_as_beside_a_model(setup, result):
     assert {r["model"] for r in alone.records} == {P.GT_NAME}
     for metric in ("top1", "top3", "fid", "mm_dist", "diversity"):
         assert _values(alone, P.GT_NAME, metric) == _values(result, P.GT_NAME, metric)
+
+
+def test_protocol_sizes_are_checked_together_before_the_evaluator_is_trained(setup, monkeypatch, capsys):
+    monkeypatch.setattr(P, "train_evaluator", lambda *a, **k: pytest.fail("trained before checking the sizes"))
+    n = len(build_items(HumanML3DFolder(setup["corpus"]), "test"))  # 12 of the 40-motion corpus
+    with pytest.raises(T2MLabError) as err:
+        P.evaluate(setup["run"], setup["corpus"], None, replications=1, progress=False,
+                   cache_root=setup["root"] / "unused")  # the official 32 / 100 / 300
+    msg = str(err.value)
+    assert f"has {n} items" in msg and "at least 320" in msg
+    for need in ("batch_size=32", "mm_num_samples=100", "diversity_times=300"):  # every unmet size at once
+        assert need in msg, need
+    assert "data synth --motions 1064" in msg  # the bigger corpus, in motions to synthesise
+    assert f"--batch-size {n}" in msg and f"batch_size={n}" in msg  # the smaller sizes, CLI and Python
+    # the relation of motions to test items holds for a generated corpus: 40 motions give n, no more
+    assert P.synth_motions_for(n) <= 40 < P.synth_motions_for(n + 1)
+    # MultiModality's own pair: reported before any work too
+    with pytest.raises(T2MLabError, match="mm_num_repeats=4"):
+        P.evaluate(setup["run"], setup["corpus"], None, replications=1, **{**SMALL, "mm_times": 4})
+    # the CLI flags exist and reach the protocol; its error names them
+    from t2mlab.cli import main
+
+    rc = main(["evaluate", str(setup["run"]), "--data", str(setup["corpus"]), "--out", str(setup["root"] / "x.json"),
+               "--evaluator", str(setup["ev"].path), "--replications", "1", "--workers", "1", "--no-progress"])
+    assert rc == 2 and "--mm-num-samples" in capsys.readouterr().err
+    monkeypatch.undo()
+    rc = main(["evaluate", str(setup["run"]), "--data", str(setup["corpus"]), "--out", str(setup["root"] / "x.json"),
+               "--evaluator", str(setup["ev"].path), "--replications", "1", "--workers", "1", "--no-progress",
+               "--batch-size", "4", "--mm-num-samples", "5", "--diversity-times", "5"])
+    assert rc == 0
+    prot = json.loads((setup["root"] / "x.json").read_text())["provenance"]["protocol"]
+    assert (prot["batch_size"], prot["mm_num_samples"], prot["diversity_times"]) == (4, 5, 5)
+
+
+def test_estimated_lengths_without_a_length_stage_fail_first_naming_the_cli_flag(setup, monkeypatch):
+    from dataclasses import replace
+
+    gen = replace(P.MotionGenerator.from_run(setup["run"]), length_estimator=None)
+    monkeypatch.setattr(P, "train_evaluator", lambda *a, **k: pytest.fail("trained before checking the protocol"))
+    with pytest.raises(T2MLabError, match=r"--length-protocol real.*length_protocol='real'"):
+        P.evaluate(gen, setup["corpus"], None, replications=1, length_protocol="estimated", **SMALL)

@@ -141,8 +141,7 @@ class MotionGenerator:
         from t2mlab.models.length_estimator import sample_snippet_lengths
 
         if self.length_estimator is None:
-            raise T2MLabError(f"run {self.name!r} has no trained length estimator; train it "
-                              "(--stage length) or evaluate with length_protocol='real'")
+            raise T2MLabError(_no_estimator_message(self.name))
         g = self.cfg.generate
         dev = self.device
         with torch.inference_mode():
@@ -183,6 +182,11 @@ class MotionGenerator:
                 n = min(int(s) * unit, T)
                 motion[rows, :n] = frames[:, :n].float().cpu().numpy()  # official: then zero padding to 196
         return motion
+
+
+def _no_estimator_message(name: str) -> str:
+    return (f"run {name!r} has no trained length estimator; train it (`python -m t2mlab train --stage length`) "
+            "or evaluate with ground-truth lengths (`--length-protocol real`; in Python length_protocol='real')")
 
 
 def _as_generators(run_or_generator) -> list[MotionGenerator]:
@@ -375,6 +379,78 @@ class EvalResult:
 # ----------------------------------------------------------------------------- protocol
 
 
+#: protocol sizes: (Python argument, CLI flag of ``python -m t2mlab evaluate``)
+_FLAGS = {"batch_size": "--batch-size", "mm_num_samples": "--mm-num-samples", "diversity_times": "--diversity-times"}
+
+
+def min_test_items(pool: int, mm_n: int, diversity_times: int) -> int:
+    """The fewest test items the protocol sizes allow: one full pool, ``mm_n`` MultiModality
+    texts, and more than ``diversity_times`` embeddings in the full pools (the last partial
+    pool is dropped)."""
+    return max(pool, mm_n, (diversity_times // pool + 1) * pool)
+
+
+def synth_motions_for(test_items: int) -> int | None:
+    """The fewest base motions of ``data synth --motions N`` whose test split has ``test_items`` items.
+
+    The synthetic corpus splits its base ids 0.8 / 0.05 / 0.15 (``make_splits``) and puts each
+    mirror beside its original, so the test split holds 2 x round(0.15 N) motions (all of them
+    pass the length filter). None when even the largest corpus is too small.
+    """
+    from t2mlab.data.humanml3d import make_splits
+    from t2mlab.data.synthetic.corpus import MAX_MOTIONS
+
+    def n_test(n):
+        return len(make_splits([str(i) for i in range(n)], 0)["test"])
+
+    lo, hi = 20, min(MAX_MOTIONS, 4 * int(test_items) + 100)  # about 0.3 N test items: 4x is plenty
+    if n_test(hi) < test_items:
+        return None
+    while lo < hi:  # n_test grows with n
+        mid = (lo + hi) // 2
+        lo, hi = (mid + 1, hi) if n_test(mid) < test_items else (lo, mid)
+    return lo
+
+
+def check_protocol_sizes(n_items: int, where, *, pool: int, mm_n: int, mm_k: int, diversity_times: int,
+                         mm_times: int) -> None:
+    """Every size of the protocol against the test split, at once, before any work.
+
+    One ``T2MLabError`` lists every unmet requirement with the minimum number of test items
+    and both fixes: a bigger corpus (how many ``data synth`` motions give it) or sizes that
+    fit this split, as CLI flags and as Python arguments.
+    """
+    if mm_k <= mm_times:
+        raise T2MLabError(f"MultiModality needs more than mm_times={mm_times} samples per text, but "
+                          f"mm_num_repeats={mm_k}; pass a larger mm_num_repeats or a smaller mm_times")
+    unmet = []
+    if n_items < pool:
+        unmet.append(f"one full pool of batch_size={pool}")
+    if mm_n > n_items:
+        unmet.append(f"mm_num_samples={mm_n} distinct texts")
+    if (n_items // pool) * pool <= diversity_times:
+        unmet.append(f"more than diversity_times={diversity_times} embeddings in full pools of {pool} "
+                     f"(it has {(n_items // pool) * pool})")
+    if not unmet:
+        return
+    need = min_test_items(pool, mm_n, diversity_times)
+    motions = synth_motions_for(need)
+    bigger = ("a bigger corpus" if motions is None else
+              f"a bigger corpus (`python -m t2mlab data synth --motions {motions}` gives {need} test items)")
+    if n_items >= 2:
+        p2 = min(pool, n_items)
+        fit = {"batch_size": p2, "mm_num_samples": min(mm_n, n_items),
+               "diversity_times": min(diversity_times, (n_items // p2) * p2 - 1)}
+        fit = {k: v for k, v, old in zip(fit, fit.values(), (pool, mm_n, diversity_times)) if v != old}
+        smaller = ("smaller sizes that fit (" + " ".join(f"{_FLAGS[k]} {v}" for k, v in fit.items())
+                   + "; in Python " + ", ".join(f"{k}={v}" for k, v in fit.items()) + ")")
+    else:
+        smaller = None
+    fixes = bigger if smaller is None else f"{bigger} or {smaller}"
+    raise T2MLabError(f"the test split of {where} has {n_items} items, too few for the protocol, which needs at "
+                      f"least {need} ({'; '.join(unmet)}); use {fixes}")
+
+
 def _check_int(name: str, value, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
         raise T2MLabError(f"{name} must be an integer of at least {low}, got {value!r}")
@@ -515,6 +591,8 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     pool = _check_int("batch_size", batch_size, 2)
     mm_n = _check_int("mm_num_samples", mm_num_samples, 1)
     mm_k = _check_int("mm_num_repeats", mm_num_repeats, 2)
+    diversity_times = _check_int("diversity_times", diversity_times, 1)
+    mm_times = _check_int("mm_times", mm_times, 1)
     seed = _check_int("seed", seed, 0)
     workers = _check_int("workers", workers, 1)
     folder = folder if isinstance(folder, HumanML3DFolder) else HumanML3DFolder(folder)
@@ -526,6 +604,14 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
         if g.cfg.data.dim_pose != folder.dim:
             raise T2MLabError(f"run {g.name!r} is for {g.cfg.data.dim_pose}-d motions but {folder.root} holds "
                               f"{folder.dim}-d ones; evaluate it on its own dataset")
+    for g in gens:
+        if protocols[g.name] == "estimated" and g.length_estimator is None:
+            raise T2MLabError(_no_estimator_message(g.name))
+    # every size against the test split before any work (the evaluator may take minutes to train)
+    items = build_items(folder, "test", min_len=cfg0.data.min_motion_len, max_len=cfg0.data.max_motion_len,
+                        unit_length=cfg0.data.unit_length)
+    check_protocol_sizes(len(items), folder.root, pool=pool, mm_n=mm_n, mm_k=mm_k, diversity_times=diversity_times,
+                         mm_times=mm_times)
     if evaluator is None:
         evaluator = train_evaluator(cfg0, folder, cache_root, progress=progress)
     elif not isinstance(evaluator, EvaluatorHandle):
@@ -536,7 +622,6 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     from t2mlab.train.dataset import TextMotionEvalDataset
 
     d = cfg0.data
-    items = build_items(folder, "test", min_len=d.min_motion_len, max_len=d.max_motion_len, unit_length=d.unit_length)
     if gens:
         ev_vectors = ev.vectors if ev.vectors is not None else gens[0].vectors
         ev_mean = ev.mean if ev.mean is not None else gens[0].mean
@@ -554,12 +639,7 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
                                      max_motion_length=d.max_motion_length)
 
     gt_ds = dataset(ev_vectors, ev_mean, ev_std)
-    n_items = len(gt_ds)
-    if n_items < pool:
-        raise T2MLabError(f"the test split of {folder.root} has {n_items} items, fewer than one pool of {pool}; "
-                          "use a bigger corpus or pass a smaller batch_size")
-    if mm_n > n_items:
-        raise T2MLabError(f"mm_num_samples={mm_n} exceeds the {n_items} test items; pass a smaller mm_num_samples")
+    n_items = len(gt_ds)  # == len(items): checked against every protocol size above
     ev_sha = vectors_sha256(ev_vectors)
     run_ds = {}  # datasets with each run's own word vectors, when they differ from the evaluator's
     for g in gens:
@@ -625,7 +705,8 @@ def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: s
 
     Prints the summary table and writes records, summary and provenance to ``out``.
     ``evaluator`` (a cache folder or an official ``finest.tar``) and ``options`` (the
-    protocol sizes of ``evaluate``) are for library callers; the CLI keeps the official ones.
+    protocol sizes of ``evaluate``; the CLI passes ``--batch-size``, ``--mm-num-samples`` and
+    ``--diversity-times`` when given, the official constants otherwise).
     """
     if out is None or str(out) == "":
         raise T2MLabError("evaluate needs --out RESULTS.json to write the results to")
