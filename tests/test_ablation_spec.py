@@ -144,3 +144,48 @@ def test_the_command_line_reports_a_bad_spec_in_one_line_with_status_2(tmp_path,
     assert main([str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "unknown variant 'wo_typo'" in err
+
+
+def _toml(tmp_path, text):
+    f = tmp_path / "grid.toml"
+    f.write_text('preset = "smoke"\nvariants = ["full", "wo_snc"]\n' + text)
+    return f
+
+
+@pytest.mark.parametrize("text,match", [
+    # the corpus generator's own bounds, named by the spec key (ablate has no --motions flag)
+    ("[data]\nmotions = 12\n", r"grid\.toml: \[data\] motions must be an integer of at least 20, got 12"),
+    # read by the report after every cell: checked when the spec is loaded, with its section
+    ("[data]\nmotions = 40\n[protocol]\nbatch_size = 4\nmm_num_samples = 5\nmm_num_repeats = 4\nmm_times = 2\n"
+     "diversity_times = 5\n[bayes]\nn_steps = 10\nburn_in = 20\n",
+     r"grid\.toml: \[bayes\] burn_in = 20 must be below n_steps = 10; lower burn_in or raise n_steps"),
+    ("[bayes]\nn_walkers = 13\n", r"grid\.toml: \[bayes\] n_walkers must be even"),
+    # the official sizes on a 40-motion corpus (12 test items): every unmet size and both fixes, at load
+    ("[data]\nmotions = 40\n", r"grid\.toml: \[protocol\]: the test split of the embedded corpus of 40 motions has "
+                               r"12 items.*batch_size=32.*mm_num_samples=100.*diversity_times=300.*"
+                               r"\[data\] motions = 1064.*\[protocol\] batch_size = 12"),
+])
+def test_spec_values_are_checked_when_the_spec_is_loaded_naming_file_and_section(tmp_path, text, match):
+    with pytest.raises(T2MLabError, match=match):
+        load_spec(_toml(tmp_path, text))
+
+
+def test_a_data_path_that_is_not_a_dataset_is_one_error_at_load(tmp_path, capsys):
+    from t2mlab.ablation.__main__ import main
+
+    (tmp_path / "empty").mkdir()
+    f = _toml(tmp_path, '[data]\npath = "empty"\n')
+    with pytest.raises(T2MLabError, match=r"grid\.toml: \[data\] path: .*empty has no new_joint_vecs"):
+        load_spec(f)
+    assert main([str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "[data] path" in err
+
+
+def test_ablate_rejects_zero_threads_as_train_and_bench_do(tmp_path, capsys, monkeypatch):
+    from t2mlab.ablation import runner
+    from t2mlab.ablation.__main__ import main
+
+    monkeypatch.setattr(runner, "make_plan", lambda *a, **k: pytest.fail("planned before checking --threads"))
+    assert main([str(SPECS / "smoke.toml"), "--threads", "0"]) == 2
+    assert "--threads must be at least 1, got 0" in capsys.readouterr().err

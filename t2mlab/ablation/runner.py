@@ -519,6 +519,8 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
     workers = (spec.workers or default_workers()) if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise T2MLabError(f"workers must be a positive integer, got {workers!r}.")
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+        raise T2MLabError(f"--threads must be at least 1, got {threads!r}.")  # as train and bench
     if threads is None:
         # local: share this machine's cores; a cluster job gets its own (the [slurm] cpus_per_task)
         threads = max(1, (os.cpu_count() or 1) // workers) if executor == "local" else 1

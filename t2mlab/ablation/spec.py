@@ -255,7 +255,11 @@ def parse_spec(raw: dict, source: str | Path | None = None) -> AblationSpec:
         path = str((base / path).resolve()) if not Path(path).is_absolute() else path
     motions = data.get("motions")
     if motions is not None:
-        motions = _int(where, "[data] motions", motions, 10)
+        from t2mlab.data.synthetic.corpus import MAX_MOTIONS
+
+        motions = _int(where, "[data] motions", motions, 20)  # generate_corpus's bounds
+        if motions > MAX_MOTIONS:
+            raise _fail(where, f"[data] motions must be at most {MAX_MOTIONS}, got {motions}.")
     data_seed = _int(where, "[data] seed", data.get("seed", 0), 0)
 
     def numbers(section: str, defaults: dict, low: int) -> dict:
@@ -265,6 +269,7 @@ def parse_spec(raw: dict, source: str | Path | None = None) -> AblationSpec:
 
     protocol = numbers("protocol", PROTOCOL_KEYS, 1)
     bayes = numbers("bayes", BAYES_KEYS, 1)
+    _check_bayes(where, bayes)
     plots = numbers("plots", PLOTS_KEYS, 10)
     slurm = raw.get("slurm", {})
     if not isinstance(slurm, dict) or not all(isinstance(v, (str, int, float, bool)) for v in slurm.values()):
@@ -291,7 +296,54 @@ def parse_spec(raw: dict, source: str | Path | None = None) -> AblationSpec:
             spec.cell_config(v.name, seeds[0])
         except T2MLabError as err:
             raise _fail(where, f"variant {v.name!r}: {err}") from None
+    _check_data(where, spec)
     return spec
+
+
+def _check_bayes(where: str, bayes: dict) -> None:
+    """The [bayes] settings as ``stats.SamplerSettings`` will take them (read when the report is written)."""
+    from t2mlab.eval.stats import SamplerSettings
+
+    if bayes["burn_in"] >= bayes["n_steps"]:
+        raise _fail(where, f"[bayes] burn_in = {bayes['burn_in']} must be below n_steps = {bayes['n_steps']}; "
+                           "lower burn_in or raise n_steps.")
+    try:
+        SamplerSettings(n_walkers=bayes["n_walkers"], n_steps=bayes["n_steps"], burn_in=bayes["burn_in"])
+    except T2MLabError as err:
+        raise _fail(where, f"[bayes] {err}; fix it in [bayes].") from None
+
+
+def _check_data(where: str, spec: AblationSpec) -> None:
+    """The data against the spec, before any work: a [data] path must be a dataset of the
+    preset's kind, and the test split must be large enough for every [protocol] size."""
+    from t2mlab.data.humanml3d import HumanML3DFolder
+    from t2mlab.data.items import build_items
+    from t2mlab.data.synthetic.corpus import DEFAULT_MOTIONS
+    from t2mlab.eval.protocol import check_protocol_sizes, synth_test_items
+
+    p = spec.protocol
+    sizes = dict(pool=p["batch_size"], mm_n=p["mm_num_samples"], mm_k=p["mm_num_repeats"],
+                 diversity_times=p["diversity_times"], mm_times=p["mm_times"], spec=True)
+    if spec.data_path is None:  # the embedded corpus: its test split follows from its size
+        motions = DEFAULT_MOTIONS if spec.data_motions is None else spec.data_motions
+        n, what = synth_test_items(motions), f"the embedded corpus of {motions} motions"
+    else:
+        d = spec.base_config().data
+        try:
+            folder = HumanML3DFolder(spec.data_path)
+            if folder.dim != d.dim_pose:
+                raise T2MLabError(f"{spec.data_path} holds {folder.dim}-d motions but the preset is for "
+                                  f"data.dataset={d.dataset} ({d.dim_pose}-d); add \"data.dataset={folder.dataset}\" "
+                                  "to overrides")
+            n = len(build_items(folder, "test", min_len=d.min_motion_len, max_len=d.max_motion_len,
+                                unit_length=d.unit_length))
+        except T2MLabError as err:
+            raise _fail(where, f"[data] path: {err}") from None
+        what = spec.data_path
+    try:
+        check_protocol_sizes(n, what, **sizes)
+    except T2MLabError as err:
+        raise _fail(where, f"[protocol]: {err}") from None
 
 
 def load_spec(path: str | Path) -> AblationSpec:

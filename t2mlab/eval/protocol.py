@@ -390,35 +390,40 @@ def min_test_items(pool: int, mm_n: int, diversity_times: int) -> int:
     return max(pool, mm_n, (diversity_times // pool + 1) * pool)
 
 
-def synth_motions_for(test_items: int) -> int | None:
-    """The fewest base motions of ``data synth --motions N`` whose test split has ``test_items`` items.
+def synth_test_items(motions: int) -> int:
+    """Test items of the synthetic corpus of ``motions`` base motions (``data synth --motions N``).
 
-    The synthetic corpus splits its base ids 0.8 / 0.05 / 0.15 (``make_splits``) and puts each
-    mirror beside its original, so the test split holds 2 x round(0.15 N) motions (all of them
-    pass the length filter). None when even the largest corpus is too small.
+    Its base ids are split 0.8 / 0.05 / 0.15 (``make_splits``), each mirror beside its
+    original, so the test split holds 2 x round(0.15 N) motions; every synthetic clip (40..196
+    frames) passes the length filter.
     """
     from t2mlab.data.humanml3d import make_splits
+
+    return len(make_splits([str(i) for i in range(int(motions))], 0)["test"])
+
+
+def synth_motions_for(test_items: int) -> int | None:
+    """The fewest base motions of ``data synth --motions N`` whose test split has ``test_items`` items
+    (None when even the largest corpus is too small)."""
     from t2mlab.data.synthetic.corpus import MAX_MOTIONS
 
-    def n_test(n):
-        return len(make_splits([str(i) for i in range(n)], 0)["test"])
-
     lo, hi = 20, min(MAX_MOTIONS, 4 * int(test_items) + 100)  # about 0.3 N test items: 4x is plenty
-    if n_test(hi) < test_items:
+    if synth_test_items(hi) < test_items:
         return None
-    while lo < hi:  # n_test grows with n
+    while lo < hi:  # the test split grows with N
         mid = (lo + hi) // 2
-        lo, hi = (mid + 1, hi) if n_test(mid) < test_items else (lo, mid)
+        lo, hi = (mid + 1, hi) if synth_test_items(mid) < test_items else (lo, mid)
     return lo
 
 
 def check_protocol_sizes(n_items: int, where, *, pool: int, mm_n: int, mm_k: int, diversity_times: int,
-                         mm_times: int) -> None:
+                         mm_times: int, spec: bool = False) -> None:
     """Every size of the protocol against the test split, at once, before any work.
 
     One ``T2MLabError`` lists every unmet requirement with the minimum number of test items
     and both fixes: a bigger corpus (how many ``data synth`` motions give it) or sizes that
-    fit this split, as CLI flags and as Python arguments.
+    fit this split, as CLI flags and as Python arguments -- or, with ``spec=True`` (an
+    ablation spec), as its ``[data] motions`` and ``[protocol]`` keys.
     """
     if mm_k <= mm_times:
         raise T2MLabError(f"MultiModality needs more than mm_times={mm_times} samples per text, but "
@@ -435,17 +440,23 @@ def check_protocol_sizes(n_items: int, where, *, pool: int, mm_n: int, mm_k: int
         return
     need = min_test_items(pool, mm_n, diversity_times)
     motions = synth_motions_for(need)
-    bigger = ("a bigger corpus" if motions is None else
-              f"a bigger corpus (`python -m t2mlab data synth --motions {motions}` gives {need} test items)")
+    if motions is None:
+        bigger = "a bigger corpus"
+    elif spec:
+        bigger = f"a bigger corpus ([data] motions = {motions} gives {need} test items)"
+    else:
+        bigger = f"a bigger corpus (`python -m t2mlab data synth --motions {motions}` gives {need} test items)"
+    smaller = None
     if n_items >= 2:
         p2 = min(pool, n_items)
         fit = {"batch_size": p2, "mm_num_samples": min(mm_n, n_items),
                "diversity_times": min(diversity_times, (n_items // p2) * p2 - 1)}
         fit = {k: v for k, v, old in zip(fit, fit.values(), (pool, mm_n, diversity_times)) if v != old}
-        smaller = ("smaller sizes that fit (" + " ".join(f"{_FLAGS[k]} {v}" for k, v in fit.items())
-                   + "; in Python " + ", ".join(f"{k}={v}" for k, v in fit.items()) + ")")
-    else:
-        smaller = None
+        if spec:
+            smaller = "smaller sizes that fit ([protocol] " + ", ".join(f"{k} = {v}" for k, v in fit.items()) + ")"
+        else:
+            smaller = ("smaller sizes that fit (" + " ".join(f"{_FLAGS[k]} {v}" for k, v in fit.items())
+                       + "; in Python " + ", ".join(f"{k}={v}" for k, v in fit.items()) + ")")
     fixes = bigger if smaller is None else f"{bigger} or {smaller}"
     raise T2MLabError(f"the test split of {where} has {n_items} items, too few for the protocol, which needs at "
                       f"least {need} ({'; '.join(unmet)}); use {fixes}")
