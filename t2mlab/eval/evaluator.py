@@ -17,6 +17,10 @@ What this module adds around the networks of ``t2mlab.models.evaluator``:
   one is given. A second call with the same data and config loads the cache; changing either
   gives another key (a new evaluator). Every model evaluated on that dataset thus uses the
   same instrument, and results record its ``checksum`` (sha256 of the weights file).
+- Training resumes: it runs in ``cache_root/.evaluator-<key>.partial`` (the snippet
+  autoencoder as a training-stage run folder, the encoders with a checkpoint every 200
+  steps); a killed or interrupted call leaves it, the next continues from the last
+  checkpoint to the same weights, bit for bit, and only the final rename publishes the entry.
 - The official evaluator loads the decomp autoencoder's movement encoder. The evaluator is
   shared by every ablation variant (also "w/o SnC", which has no autoencoder), so here it
   gets its own snippet autoencoder, trained on the same data with the training helper's
