@@ -242,3 +242,14 @@ def test_interrupted_evaluator_resumes_to_bit_identical_weights(uninterrupted, c
         assert not [s for st, s in seen if st == "autoencoder"]  # the finished autoencoder is reused
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"evaluator-{key}"]  # no temp folder is left
     assert sorted(p.name for p in again.path.iterdir()) == sorted(p.name for p in uninterrupted.path.iterdir())
+
+
+def test_twins_training_the_same_evaluator_train_it_once(uninterrupted, corpus, tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    cfg = preset("smoke", RESUME)
+    with ThreadPoolExecutor(2) as pool:  # flock: separate opens exclude each other, threads too
+        handles = list(pool.map(lambda _: E.train_evaluator(cfg, corpus, tmp_path, progress=False), range(2)))
+    assert sorted(h.source for h in handles) == ["cache", "trained"]
+    assert {h.checksum for h in handles} == {uninterrupted.checksum}
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"evaluator-{uninterrupted.key}"]

@@ -519,13 +519,21 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
 
 @contextmanager
 def _locked(path: Path):
-    """An exclusive ``flock`` on ``path`` for the block (blocks while another process holds it)."""
+    """An exclusive ``flock`` on ``path`` for the block (blocks while another process holds it).
+
+    Yields False, holding nothing, when the folder of ``path`` is gone (a twin published it).
+    """
     import fcntl
 
-    with open(path, "a") as fh:
+    try:
+        fh = open(path, "a")
+    except FileNotFoundError:
+        yield False
+        return
+    with fh:
         fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
         try:
-            yield
+            yield True
         finally:
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
@@ -614,7 +622,9 @@ def train_evaluator(cfg: RunConfig, folder, cache_root=None, *, movement_encoder
     cache_root.mkdir(parents=True, exist_ok=True)
     work = cache_root / f".evaluator-{key}{PARTIAL_SUFFIX}"  # deterministic: a rerun resumes in it
     work.mkdir(exist_ok=True)
-    with _locked(work / LOCK_FILE):  # one trainer per key; a twin waits here, then loads its result
+    with _locked(work / LOCK_FILE) as held:  # one trainer per key; a twin waits here, then loads its result
+        if not held and not (entry / INFO_FILE).is_file():
+            raise T2MLabError(f"{work} was removed while this call started; run it again")
         if (entry / INFO_FILE).is_file():  # a twin published it meanwhile
             (work / LOCK_FILE).unlink(missing_ok=True)
             try:
