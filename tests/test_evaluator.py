@@ -253,3 +253,11 @@ def test_twins_training_the_same_evaluator_train_it_once(uninterrupted, corpus, 
     assert sorted(h.source for h in handles) == ["cache", "trained"]
     assert {h.checksum for h in handles} == {uninterrupted.checksum}
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"evaluator-{uninterrupted.key}"]
+
+
+def test_a_mistake_before_any_training_leaves_no_work_folder(corpus, tmp_path):
+    cfg = preset("smoke", SMOKE + ["text.vectors=glove:/nonexistent/glove.txt"])
+    enc, _ = build_movement_autoencoder(cfg)  # given: nothing is trained before the vectors are read
+    with pytest.raises(T2MLabError, match="does not exist"):
+        E.train_evaluator(cfg, corpus, tmp_path, movement_encoder=enc, progress=False)
+    assert list(tmp_path.iterdir()) == []

@@ -538,6 +538,16 @@ def _locked(path: Path):
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
+def _remove_if_empty(work: Path) -> None:
+    """Remove a work folder that holds nothing but its lock file."""
+    try:
+        if [p.name for p in work.iterdir()] == [LOCK_FILE]:
+            (work / LOCK_FILE).unlink(missing_ok=True)
+        work.rmdir()  # fails, leaving it alone, when it holds anything else
+    except OSError:  # gone already (a twin published it) or not empty
+        pass
+
+
 def _remove_stale_work(cache_root: Path, key: str) -> None:
     """Delete ``.evaluator-<key>.<random>`` folders that older versions left (they cannot be resumed)."""
     for old in cache_root.glob(f".evaluator-{key}.*"):
@@ -626,16 +636,16 @@ def train_evaluator(cfg: RunConfig, folder, cache_root=None, *, movement_encoder
         if not held and not (entry / INFO_FILE).is_file():
             raise T2MLabError(f"{work} was removed while this call started; run it again")
         if (entry / INFO_FILE).is_file():  # a twin published it meanwhile
-            (work / LOCK_FILE).unlink(missing_ok=True)
-            try:
-                work.rmdir()  # the empty folder this call made (a non-empty one is left alone)
-            except OSError:
-                pass
+            _remove_if_empty(work)
             return load_cached_evaluator(entry, cfg)
         _remove_stale_work(cache_root, key)
         if not (work / INFO_FILE).is_file():  # else complete but not yet published: publish it
-            _train_into(work, cfg, folder, movement_encoder, seed, progress, checkpoint_every, hook,
-                        key=key, fingerprint=fingerprint, part=part)
+            try:
+                _train_into(work, cfg, folder, movement_encoder, seed, progress, checkpoint_every, hook,
+                            key=key, fingerprint=fingerprint, part=part)
+            except BaseException:
+                _remove_if_empty(work)  # nothing done yet: leave no folder; else keep it to resume
+                raise
         # the scratch run and the checkpoint go only now: the weights hold what they made
         shutil.rmtree(work / "autoencoder", ignore_errors=True)
         (work / FIT_CHECKPOINT).unlink(missing_ok=True)
