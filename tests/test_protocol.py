@@ -244,3 +244,12 @@ def test_estimated_lengths_without_a_length_stage_fail_first_naming_the_cli_flag
     monkeypatch.setattr(P, "train_evaluator", lambda *a, **k: pytest.fail("trained before checking the protocol"))
     with pytest.raises(T2MLabError, match=r"--length-protocol real.*length_protocol='real'"):
         P.evaluate(gen, setup["corpus"], None, replications=1, length_protocol="estimated", **SMALL)
+
+
+def test_the_table_shows_an_undefined_interval_for_one_replication():
+    from t2mlab.eval.protocol import EvalResult
+
+    one = {"variant": "m", "metric": "top1", "mean": 0.25, "ci95": 0.0, "n": 1}
+    many = {"variant": "r", "metric": "top1", "mean": 0.5, "ci95": 0.01, "n": 20}
+    table = EvalResult([], [one, many], {}, []).table()
+    assert "0.250 ±n/a" in table and "0.500 ±0.010" in table and "±0.000" not in table

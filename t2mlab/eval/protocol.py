@@ -106,9 +106,9 @@ class MotionGenerator:
     @classmethod
     def from_run(cls, run_dir, *, name: str | None = None, device: str | None = None) -> "MotionGenerator":
         """Load the temporal VAE (+ decoder) and, when trained, the length estimator of a run folder."""
-        from t2mlab.io import load_npy
         from t2mlab.train.length import load_length_estimator
         from t2mlab.train.loop import done_hash, load_stage
+        from t2mlab.train.runner import load_meta_stats
         from t2mlab.train.vae import load_vae
 
         run_dir = Path(run_dir)
@@ -122,8 +122,7 @@ class MotionGenerator:
         info = {"config_hash": config_hash(cfg), "stages_done": {s: done_hash(run_dir, s) is not None
                                                                  for s in ("autoencoder", "length", "vae")}}
         return cls(name or run_dir.name, cfg, vae, decoder, est, WordVectors.load(run_dir, "vectors"),
-                   load_npy(run_dir / "meta" / "mean.npy", "meta mean"),
-                   load_npy(run_dir / "meta" / "std.npy", "meta std"), run_dir, info)
+                   *load_meta_stats(run_dir, cfg), run_dir, info)
 
     @property
     def device(self) -> torch.device:
@@ -370,7 +369,14 @@ class EvalResult:
             row = [model]
             for m in METRICS:
                 c = cells.get((model, m))
-                row.append("-" if c is None else f"{c['mean']:.3f}" + ("" if c["ci95"] is None else f" ±{c['ci95']:.3f}"))
+                if c is None:
+                    row.append("-")
+                elif c["ci95"] is None:
+                    row.append(f"{c['mean']:.3f}")
+                elif c.get("n", 2) < 2:  # one replication: the interval is undefined, not zero
+                    row.append(f"{c['mean']:.3f} ±n/a")
+                else:
+                    row.append(f"{c['mean']:.3f} ±{c['ci95']:.3f}")
             lines.append(row)
         widths = [max(len(r[i]) for r in lines) for i in range(len(head))]
         return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in lines)
@@ -728,7 +734,8 @@ def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: s
     result.save(out)
     print(result.table())
     secs = result.provenance["seconds"]
-    print(f"{replications} replications in {secs:.0f} s; evaluator {result.provenance['evaluator_checksum'][:12]}; "
+    plural = "" if replications == 1 else "s"
+    print(f"{replications} replication{plural} in {secs:.0f} s; evaluator {result.provenance['evaluator_checksum'][:12]}; "
           f"results in {out}")
     return 0
 
