@@ -6,6 +6,7 @@ official loader would skip, a visible warning), never a NaN model marked done.
 
 from __future__ import annotations
 
+import re
 import shutil
 
 import numpy as np
@@ -54,8 +55,12 @@ def test_a_truncated_clip_is_skipped_with_a_warning_naming_it(data, tmp_path):
     victim = _train_ids(data)[0]
     path = data / "new_joint_vecs" / f"{victim}.npy"
     path.write_bytes(path.read_bytes()[:400])  # cut short: the header promises more rows
-    with pytest.warns(UserWarning, match=rf"MotionWindowDataset skipped 1 ids .*first: {victim}"):
+    with pytest.warns(UserWarning) as caught:
         train_run(preset("smoke"), data, tmp_path / "run", stages=("autoencoder",), progress=False)
+    messages = [str(w.message) for w in caught]
+    # the run's item list (build_items) and the autoencoder's windows each say what they skipped
+    assert any(re.search(rf"MotionWindowDataset skipped 1 ids .*first: {victim}", m) for m in messages)
+    assert any(re.search(rf"build_items skipped 1 ids .*first: {victim}", m) for m in messages)
 
 
 @pytest.mark.parametrize("stage", ["autoencoder", "vae"])
