@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from pathlib import Path
 
 from t2mlab.errors import T2MLabError
@@ -92,7 +93,7 @@ def _cmd_generate(args) -> int:
     from t2mlab.generate import cli_generate
 
     return cli_generate(args.run, args.text, n=args.n, length=args.length, out=args.out, seed=args.seed,
-                        renderer=args.renderer)
+                        renderer=args.renderer, device=args.device)
 
 
 def _cmd_evaluate(args) -> int:
@@ -201,6 +202,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--out", required=True, help="OUT.npy, or OUT.png/.gif/.mp4 (arrays saved beside it)")
     gen.add_argument("--renderer", default="raster", choices=["pyvista", "raster"])
+    gen.add_argument("--device", default="cpu",
+                     help="cpu (default: the same numbers on every machine), cuda, cuda:N or auto")
     gen.set_defaults(handler=_cmd_generate)
 
     ev = sub.add_parser("evaluate", help="the paper's evaluation protocol with replications and 95%% intervals")
@@ -251,11 +254,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as one ``warning: ...`` line on stderr (not Python's file:line + source form)."""
+    print(f"warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.handler(args) or 0)
+        with warnings.catch_warnings():  # restores the caller's showwarning on the way out
+            warnings.showwarning = _one_line_warning
+            return int(args.handler(args) or 0)
     except T2MLabError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -329,7 +329,7 @@ def check_generation_out(out) -> Path:
 
 
 def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", seed: int = 0,
-                 renderer: str = "raster") -> int:
+                 renderer: str = "raster", device: str = "cpu") -> int:
     """``python -m t2mlab generate --run RUN --text "..." [--n 3] [--length F] [--seed S] --out OUT``.
 
     ``OUT.npy`` etc. as ``save_generation``; if OUT ends in .png/.gif/.mp4 the n motions are
@@ -339,7 +339,8 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
     out = check_generation_out(out)
     if renderer not in ("raster", "pyvista"):
         raise T2MLabError(f"unknown renderer {renderer!r}; use 'pyvista' or 'raster'")
-    gen = generate(run, text, n=n, length=length, seed=seed)
+    device = check_device(device)
+    gen = generate(run, text, n=n, length=length, seed=seed, device=device)
     image = out.suffix.lower() in IMAGE_SUFFIXES
     paths = save_generation(gen, out.with_suffix(".npy") if image else out)
     print(f"generated {len(gen)} motions of {', '.join(str(x) for x in gen.lengths)} frames for {text!r}")

@@ -101,3 +101,25 @@ def test_features_and_joints_refuse_a_batch_unless_index_picks_one_cropped_to_it
     np.testing.assert_array_equal(np.load(tmp_path / "j1.npy"), features_to_joints(feats[:20]))
     assert main(["joints", str(tmp_path / "walk_features.npy"), "--index", "5", "--out", str(tmp_path / "j5.npy")]) == 2
     assert "outside the batch" in capsys.readouterr().err
+
+
+def test_warnings_print_as_one_line_on_stderr(monkeypatch, capsys, tmp_path):
+    import warnings
+
+    import t2mlab.cli as cli
+
+    def handler(args):
+        warnings.warn("build_items skipped 1 ids of split 'train' (first: 000000)", stacklevel=2)
+        return 0
+
+    monkeypatch.setattr(cli, "_cmd_data_check", handler)
+    assert main(["data", "check", str(tmp_path)]) == 0
+    assert capsys.readouterr().err == "warning: build_items skipped 1 ids of split 'train' (first: 000000)\n"
+
+
+def test_generate_takes_a_device_and_checks_it_before_any_work(tmp_path, capsys):
+    argv = ["generate", str(tmp_path / "NO_RUN"), "a person walks", "--out", str(tmp_path / "g.npy")]
+    assert main(argv + ["--device", "bogus"]) == 2
+    assert "unknown device 'bogus'" in capsys.readouterr().err
+    assert main(argv + ["--device", "cpu"]) == 2  # the device is fine; the run folder is not
+    assert "not a t2mlab run folder" in capsys.readouterr().err
