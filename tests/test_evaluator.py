@@ -261,3 +261,11 @@ def test_a_mistake_before_any_training_leaves_no_work_folder(corpus, tmp_path):
     with pytest.raises(T2MLabError, match="does not exist"):
         E.train_evaluator(cfg, corpus, tmp_path, movement_encoder=enc, progress=False)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_diverging_evaluator_loss_stops_without_publishing(corpus, tmp_path, monkeypatch):
+    real = E.contrastive_loss
+    monkeypatch.setattr(E, "contrastive_loss", lambda *a, **k: {n: x * float("nan") for n, x in real(*a, **k).items()})
+    with pytest.raises(T2MLabError, match=r"evaluator's training loss became nan at step 1, .*lower evaluator.lr"):
+        E.train_evaluator(preset("smoke", SMOKE), corpus, tmp_path, progress=False)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith("evaluator-")]  # nothing published

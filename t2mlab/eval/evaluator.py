@@ -477,6 +477,13 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
             for batch in make_loader(train_ds, bs, seed=seed, epoch=epoch, start_batch=batch_i):
                 t, m, _ = co_embed(text, motion, mov, *_batch_tensors(batch, device), unit=unit)
                 losses = contrastive_loss(t, m, e.margin, generator=shift_gen)
+                value = float(losses["loss"].detach())
+                if not math.isfinite(value):
+                    where = "" if work is None else f", delete {work} (its checkpoints hold the diverging run)"
+                    raise T2MLabError(
+                        f"the evaluator's training loss became {value} at step {step + 1}, so it stopped without "
+                        f"publishing its weights; lower evaluator.lr or check the data (`python -m t2mlab data check "
+                        f"DIR`){where} and rerun")
                 opt_t.zero_grad()
                 opt_m.zero_grad()
                 losses["loss"].backward()
