@@ -247,7 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--caption", default=None, help="title drawn above the motion (not for .bvh)")
     render.add_argument("--renderer", default="pyvista", choices=["pyvista", "raster"],
                         help="pyvista (OpenGL, off-screen) or raster (scikit-image, no OpenGL)")
-    render.add_argument("--fps", type=float, default=None, help="output frame rate, 0.1-100 (default: the data's 20 fps)")
+    render.add_argument("--fps", type=float, default=None, help="output frame rate, 0.1-500 (a .gif: at most 100; default: the data's rate, 20 fps, KIT-ML 12.5)")
     render.add_argument("--frame", type=int, default=None, help="only for .png: which frame to draw (default: the middle one)")
     render.add_argument("--index", type=int, default=None, help="for a batch: render only motion K (required for .bvh)")
     render.set_defaults(handler=_cmd_render)

@@ -1,6 +1,7 @@
 """The evaluator as an instrument: it learns to match, it is trained once and cached, it loads the official layout."""
 
 import hashlib
+import re
 import shutil
 
 import numpy as np
@@ -269,3 +270,21 @@ def test_a_diverging_evaluator_loss_stops_without_publishing(corpus, tmp_path, m
     with pytest.raises(T2MLabError, match=r"evaluator's training loss became nan at step 1, .*lower evaluator.lr"):
         E.train_evaluator(preset("smoke", SMOKE), corpus, tmp_path, progress=False)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith("evaluator-")]  # nothing published
+
+
+@pytest.mark.parametrize("stop_stage, damaged", [("evaluator", E.FIT_CHECKPOINT),
+                                                      ("autoencoder", "autoencoder/autoencoder/checkpoint.pt")])
+def test_a_damaged_checkpoint_in_the_evaluator_work_folder_says_to_delete_that_folder(corpus, tmp_path, stop_stage,
+                                                                                      damaged):
+    cfg = preset("smoke", RESUME)
+
+    def stop(stage, step, losses):
+        if (stage, step) == (stop_stage, 5 if stage == "evaluator" else 2):
+            raise StageStopped("simulated kill")
+
+    with pytest.raises(StageStopped):
+        E.train_evaluator(cfg, corpus, tmp_path, progress=False, checkpoint_every=2, hook=stop)
+    partial = next(tmp_path.glob(f".evaluator-*{E.PARTIAL_SUFFIX}"))
+    (partial / damaged).write_bytes(b"garbage")
+    with pytest.raises(T2MLabError, match=rf"delete {re.escape(str(partial))}.* retrain"):
+        E.train_evaluator(cfg, corpus, tmp_path, progress=False, checkpoint_every=2)

@@ -118,6 +118,7 @@ def test_encode_text_reports_words_the_alphabetic_filter_drops(tagger, vectors):
     assert enc.dropped_words == ["walks_forward", "x2"]  # "3" and "," are not words
     assert not any("walks" in t for t in enc.tokens)
     assert encode_text("a man's T-pose", tagger, vectors).dropped_words == []  # "'s" is a clitic
+    assert encode_text("he doesn't walk", tagger, vectors).dropped_words == []  # and so is "n't"
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         encode_text("a person walks_forward", tagger, vectors, warn_unknown=True)

@@ -15,7 +15,7 @@ import torch
 
 from t2mlab.config import preset
 from t2mlab.errors import T2MLabError
-from t2mlab.train import train_run
+from t2mlab.train import StageStopped, train_run
 
 
 @pytest.fixture(scope="module")
@@ -105,6 +105,20 @@ def test_a_done_marker_without_its_checkpoint_retrains_the_stage(corpus, tmp_pat
     assert again["autoencoder"]["reused"] and not again["vae"].get("reused")
     assert again["vae"]["steps"] == preset("smoke").train.vae_max_steps
     assert (run / "vae" / "checkpoint.pt").is_file()
+    # interrupted after its first checkpoint, the retrain must resume, not pass for finished
+    (run / "vae" / "checkpoint.pt").unlink()
+
+    def stop(stage, step, losses):
+        if stage == "vae" and step == 2:
+            raise StageStopped("simulated kill")
+
+    with pytest.warns(UserWarning, match="stale marker was removed") as caught, pytest.raises(StageStopped):
+        train_run(preset("smoke"), corpus, run, stages=("autoencoder", "vae"), progress=False, checkpoint_every=1,
+                  hook=stop)
+    assert len([w for w in caught if "stale marker" in str(w.message)]) == 1  # one warning, not one per check
+    assert not (run / "vae" / "DONE").exists() and (run / "vae" / "checkpoint.pt").is_file()
+    resumed = train_run(preset("smoke"), corpus, run, stages=("autoencoder", "vae"), progress=False)
+    assert not resumed["vae"].get("reused") and resumed["vae"]["steps"] == preset("smoke").train.vae_max_steps
 
 
 @pytest.fixture(scope="module")

@@ -191,6 +191,14 @@ def test_bad_fps_is_a_clear_error_and_writes_nothing(tmp_path, fps, suffix):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.npy"]
 
 
+def test_mocap_rates_suit_bvh_and_mp4_but_a_gif_stops_at_100_fps(tmp_path):
+    np.save(tmp_path / "m.npy", walking(4))
+    assert cli_render(tmp_path / "m.npy", tmp_path / "x.bvh", fps=120) == 0
+    assert "Frame Time: 0.008333" in (tmp_path / "x.bvh").read_text()
+    with pytest.raises(T2MLabError, match="outside 0.1 to 100 frames per second for a GIF"):
+        cli_render(tmp_path / "m.npy", tmp_path / "x.gif", renderer="raster", fps=120)
+
+
 def test_options_that_do_not_apply_to_the_output_are_errors(tmp_path):
     np.save(tmp_path / "m.npy", walking(4))
     with pytest.raises(T2MLabError, match="--frame picks the one frame of a .png"):

@@ -443,7 +443,7 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
     step, epoch, batch_i, seconds0 = 0, 0, 0, 0.0
     ckpt = None if work is None else Path(work) / FIT_CHECKPOINT
     if ckpt is not None and ckpt.is_file():
-        state = load_checkpoint(ckpt)
+        state = load_checkpoint(ckpt, fix=f"delete {ckpt.parent} to retrain the evaluator")
         if state.get("format") != FIT_FORMAT or state.get("max_steps") != max_steps or state.get("bs") != bs:
             raise T2MLabError(f"{ckpt} is not a checkpoint of this evaluator; delete {ckpt.parent} to retrain it")
         text.load_state_dict(state["text_encoder"])
@@ -454,8 +454,8 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
         step, epoch, batch_i, seconds0 = state["step"], state["epoch"], state["batch"], state["seconds"]
         log = state["log"]
         best = dict(state["best"])
-        if best["state"] is not None:
-            best["state"] = (best["state"]["text"], best["state"]["motion"])
+        if best["state"] is not None:  # back on the model's device, as a live copy is (the file records it)
+            best["state"] = tuple({k: v.to(device) for k, v in best["state"][net].items()} for net in ("text", "motion"))
     bar = _bar(max_steps, "evaluator", progress)
     if bar is not None and step:
         bar.update(step)

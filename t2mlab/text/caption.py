@@ -137,7 +137,7 @@ def encode_text(
     check_caption(text)
     tokens = tagger.tokenize(text)
     dropped = [t for t in surface_tokens(text) if not t.isalpha() and any(c.isalpha() for c in t)
-               and not t.startswith("'")]  # "'s", "n't"-style clitics are the filter's own business
+               and "'" not in t]  # "'s", "n't"-style clitics are the filter's own business
     if not tokens:
         raise T2MLabError(
             f"the caption {text!r} has no usable word (digits, punctuation and words joined by '_' or "

@@ -236,6 +236,9 @@ def load_stage(run_dir: Path, stage: str) -> dict | None:
 
 def retrain_hint(run_dir: Path, stage: str) -> str:
     """The fix for a damaged stage: delete its folder and train it again (same flags as before)."""
+    work = Path(run_dir).parent  # the evaluator trains its own autoencoder in <work>/autoencoder
+    if work.name.startswith(".evaluator-") and work.name.endswith(".partial"):
+        return f"delete {work} (an unfinished evaluator's work folder) and rerun to retrain that evaluator"
     return (f"retrain the stage: delete {Path(run_dir) / stage} and rerun `python -m t2mlab train --data DIR "
             f"--out {run_dir} --stage {stage}` with the same --preset/--set flags as before")
 
@@ -257,8 +260,10 @@ def mark_done(run_dir: Path, stage: str, stage_hash: str, summary: dict) -> None
 def done_hash(run_dir: Path, stage: str) -> str | None:
     """The stage hash in ``RUN/<stage>/DONE``, or None when the stage is not done.
 
-    A DONE marker without its ``checkpoint.pt`` (deleted or lost) does not count: the stage is
-    trained again (with a warning) instead of being "reused" with no weights to load.
+    A DONE marker without its ``checkpoint.pt`` (deleted or lost) does not count: it is removed
+    (with one warning) and the stage is trained again instead of being "reused" with no weights
+    to load; removing it means a retrain interrupted after its first checkpoint resumes rather
+    than passing for finished.
     """
     from t2mlab.io import read_json
 
@@ -269,8 +274,9 @@ def done_hash(run_dir: Path, stage: str) -> str | None:
     if not isinstance(info, dict):
         raise T2MLabError(f"stage marker {path} is not a JSON object; {retrain_hint(run_dir, stage)}")
     if not stage_checkpoint(run_dir, stage).is_file():
-        warnings.warn(f"{path} is there but {stage_checkpoint(run_dir, stage)} is missing, so the {stage} stage "
-                      "counts as not trained and trains again", stacklevel=2)
+        path.unlink()
+        warnings.warn(f"{path} was there but {stage_checkpoint(run_dir, stage)} is missing, so the stale marker was "
+                      f"removed and the {stage} stage counts as not trained (it trains again)", stacklevel=2)
         return None
     return info.get("hash")
 

@@ -350,7 +350,7 @@ def render_motion(
     if frame is not None and out.suffix.lower() != ".png":
         raise T2MLabError(f"frame={frame} picks the one frame of a .png, but {out.name} shows every frame; drop frame or write a .png.")
     if fps is not None:
-        fps = check_fps(fps)
+        fps = check_fps(fps, out=out)
     motions, captions = _prepare(motion, caption, skeleton)
     skel = resolve_skeleton(skeleton, motions[0].shape[1])
     fps = float(fps if fps is not None else getattr(skel, "fps", 20.0))
@@ -445,7 +445,7 @@ def cli_render(
     out = check_output_file(out, "--out", OUTPUT_SUFFIXES + (".bvh",))
     bvh = out.suffix.lower() == ".bvh"
     if fps is not None:
-        fps = check_fps(fps, "--fps")
+        fps = check_fps(fps, "--fps", out=out)
     if renderer not in ("raster", "pyvista"):
         raise T2MLabError(f"unknown renderer {renderer!r}; use 'pyvista' or 'raster'.")
     if frame is not None and out.suffix.lower() != ".png":

@@ -36,19 +36,23 @@ MM_THRESHOLD = 20.0  # a vertical extent above this many units means the joints 
 TRAJECTORY_COLOUR = (120, 120, 120)
 
 
-MIN_FPS, MAX_FPS = 0.1, 100.0  # GIF frame delays are whole hundredths of a second: 100 fps is the fastest
+MIN_FPS, MAX_FPS = 0.1, 500.0  # playback rates; 120-240 fps are ordinary mocap rates for BVH and MP4
+MAX_GIF_FPS = 100.0  # GIF frame delays are whole hundredths of a second: 100 fps is the fastest
 
 
-def check_fps(fps: Any, what: str = "fps") -> float:
-    """A playback frame rate: a finite number from ``MIN_FPS`` (0.1) to ``MAX_FPS`` (100); clear errors."""
+def check_fps(fps: Any, what: str = "fps", out=None) -> float:
+    """A playback frame rate: a finite number from ``MIN_FPS`` (0.1) to ``MAX_FPS`` (500), or to
+    ``MAX_GIF_FPS`` (100) when ``out`` is a .gif; clear errors."""
     import numbers
 
     if isinstance(fps, bool) or not isinstance(fps, numbers.Real):
         raise T2MLabError(f"{what} must be a number of frames per second, got {fps!r}; the data's own rate is 20 (KIT-ML 12.5).")
     value = float(fps)
-    if not np.isfinite(value) or not MIN_FPS <= value <= MAX_FPS:
-        raise T2MLabError(f"{what} {value:g} is outside {MIN_FPS:g} to {MAX_FPS:g} frames per second; give a rate in that range "
-                          "(the data's own rate is 20, KIT-ML 12.5).")
+    top = MAX_GIF_FPS if out is not None and str(out).lower().endswith(".gif") else MAX_FPS
+    if not np.isfinite(value) or not MIN_FPS <= value <= top:
+        kind = " for a GIF" if top == MAX_GIF_FPS else ""
+        raise T2MLabError(f"{what} {value:g} is outside {MIN_FPS:g} to {top:g} frames per second{kind}; give a rate in that "
+                          "range (the data's own rate is 20, KIT-ML 12.5).")
     return value
 
 
