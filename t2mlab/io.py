@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
@@ -218,5 +219,8 @@ def pick_motions(array: np.ndarray, path: str | os.PathLike, single_ndim: int, i
     if index is not None and not 0 <= int(index) < n:
         raise T2MLabError(f"--index {index} is outside the batch in {path} ({n} motions); pick 0 to {n - 1}.")
     lengths = generation_lengths(path, n, T)
+    if lengths is None:  # a batch padded to its longest motion: the padding would be drawn as motion
+        warnings.warn(f"{path} is a batch of {n} motions but has no lengths file beside it (generate writes "
+                      f"<name>_lengths.npy), so every motion is used with all {T} frames, padding included", stacklevel=2)
     motions = [array[k, : lengths[k]] if lengths is not None else array[k] for k in range(n)]
     return motions if index is None else [motions[int(index)]]

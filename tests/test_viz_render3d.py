@@ -173,6 +173,17 @@ def test_cli_render_draws_a_generate_batch_side_by_side_cropped_to_its_lengths(t
         cli_render(path, tmp_path / "b.png", index=2)
 
 
+def test_a_batch_without_its_lengths_file_is_drawn_whole_with_a_warning(tmp_path, monkeypatch):
+    seen = {}
+    monkeypatch.setattr(render3d, "render_motion", lambda m, out, cap, **kw: seen.update(m=m)
+                        or {"path": str(out), "frames": 1, "seconds": 1.0, "frames_per_second": 1.0})
+    path = _batch(tmp_path)
+    (tmp_path / path.name.replace(".npy", "_lengths.npy")).unlink()
+    with pytest.warns(UserWarning, match="no lengths file beside it .* padding included"):
+        assert cli_render(path, tmp_path / "b.gif", renderer="raster") == 0
+    assert [len(m) for m in seen["m"]] == [5, 5]
+
+
 def test_cli_render_batch_really_renders(tmp_path):
     info_path = tmp_path / "b.gif"
     assert cli_render(_batch(tmp_path), info_path, renderer="raster") == 0
