@@ -157,3 +157,14 @@ def test_deleting_assets_json_rebuilds_damaged_meta_stats_as_the_error_says(trai
     assert all(s["reused"] for s in again.values())
     np.testing.assert_array_equal(np.load(run / "meta" / "std.npy"), good)
     assert (run / "vectors.npy").read_bytes() == vectors  # the rebuild is deterministic: stages stay valid
+
+
+@pytest.mark.parametrize("damage", [lambda b: b"garbage\n", lambda b: b[: len(b) // 2]])
+def test_a_damaged_checkpoint_beside_done_is_not_reused(corpus, tmp_path, damage):
+    # audit: `echo garbage > run/vae/checkpoint.pt` then train said "vae: reused"
+    run = tmp_path / "run"
+    train_run(preset("smoke"), corpus, run, stages=("autoencoder",), progress=False)
+    ckpt = run / "autoencoder" / "checkpoint.pt"
+    ckpt.write_bytes(damage(ckpt.read_bytes()))
+    with pytest.raises(T2MLabError, match=r"checkpoint.pt is damaged .*cannot be reused; retrain the stage: delete"):
+        train_run(preset("smoke"), corpus, run, stages=("autoencoder",), progress=False)

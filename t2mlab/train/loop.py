@@ -25,6 +25,7 @@ import math
 import random
 import time
 import warnings
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -260,7 +261,9 @@ def mark_done(run_dir: Path, stage: str, stage_hash: str, summary: dict) -> None
 def done_hash(run_dir: Path, stage: str) -> str | None:
     """The stage hash in ``RUN/<stage>/DONE``, or None when the stage is not done.
 
-    A DONE marker without its ``checkpoint.pt`` (deleted or lost) does not count: it is removed
+    A DONE marker beside a damaged checkpoint (not a complete zip archive: garbage or cut short)
+    is a ``T2MLabError`` with the retrain fix. A DONE marker without its ``checkpoint.pt``
+    (deleted or lost) does not count: it is removed
     (with one warning) and the stage is trained again instead of being "reused" with no weights
     to load; removing it means a retrain interrupted after its first checkpoint resumes rather
     than passing for finished.
@@ -273,7 +276,11 @@ def done_hash(run_dir: Path, stage: str) -> str | None:
     info = read_json(path, "stage marker")
     if not isinstance(info, dict):
         raise T2MLabError(f"stage marker {path} is not a JSON object; {retrain_hint(run_dir, stage)}")
-    if not stage_checkpoint(run_dir, stage).is_file():
+    ckpt = stage_checkpoint(run_dir, stage)
+    if ckpt.is_file() and not zipfile.is_zipfile(ckpt):  # torch.save writes a zip archive; this reads only its end
+        raise T2MLabError(f"{ckpt} is damaged (not a complete torch archive), so the finished {stage} stage cannot be "
+                          f"reused; {retrain_hint(run_dir, stage)}")
+    if not ckpt.is_file():
         path.unlink()
         warnings.warn(f"{path} was there but {stage_checkpoint(run_dir, stage)} is missing, so the stale marker was "
                       f"removed and the {stage} stage counts as not trained (it trains again)", stacklevel=2)
