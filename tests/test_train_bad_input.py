@@ -93,6 +93,10 @@ def test_a_vae_batch_larger_than_every_curriculum_length_is_an_error_not_an_untr
     msg = str(err.value)
     assert "vae.batch_size=100000" in msg and "items" in msg and "0 steps" in msg
     assert not (run / "vae").exists()
+    fresh = tmp_path / "fresh"  # all stages asked for: refused before the first one trains
+    with pytest.raises(T2MLabError, match="vae.batch_size=100000"):
+        train_run(preset("smoke", ["vae.batch_size=100000"]), corpus, fresh, progress=False)
+    assert not (fresh / "autoencoder").exists() and not (fresh / "length").exists()
 
 
 def test_a_done_marker_without_its_checkpoint_retrains_the_stage(corpus, tmp_path):

@@ -298,6 +298,11 @@ def train_run(cfg: RunConfig, data_dir, run_dir, stages=STAGES, progress: bool =
     if unknown:
         raise T2MLabError(f"unknown stage {unknown[0]!r}; choose from {', '.join(STAGES)} (or leave --stage out for all)")
     ctx = prepare_run(cfg, data_dir if data_dir not in (None, "") else cfg.data.path, run_dir)
+    if "vae" in stages and done_hash(run_dir, "vae") != ctx.hashes["vae"]:
+        from t2mlab.train.vae import curriculum_datasets, require_a_full_batch
+
+        # an impossible VAE batch is refused before the autoencoder and length stages, not after them
+        require_a_full_batch(cfg, curriculum_datasets(cfg, ctx)["train"])
     fns = {"autoencoder": train_autoencoder, "length": train_length_estimator, "vae": train_vae}
     out = {}
     for stage in STAGES:  # pipeline order whatever the order asked
