@@ -153,7 +153,7 @@ plot_metric_bars([dict(r, variant=labels.get(r["variant"], r["variant"])) for r 
 # With one trained model per variant (the smoke grid), these intervals cover **evaluation
 # noise only** (replications of the protocol on the same weights), not the spread between
 # training runs; `training_seeds = [0, 1, 2]` adds that, and the comparison below switches to
-# a hierarchical model. The reference run has five seeds: compare the per-seed intervals
+# a hierarchical model. The reference run has six seeds: compare the per-seed intervals
 # above with the interval over seeds.
 #
 # ## 4. The Bayesian comparison
@@ -220,13 +220,13 @@ assert all(r["paper_delta"] is None or r["paper_delta"] < 0 for r in paper_rows 
 # In the paper every ablation lowers top-1 (w/o SnC the most, −8.5 points; w/o Att −5.9; PoS
 # and PoE about −1); a smoke grid cannot show that, and its credible intervals say so. The
 # reference run (this notebook without `T2MLAB_SMOKE`; the README discusses it) does show
-# the two tiers on average over its five seeds: about −11 and −12 points without snippet codes
-# or attention, −3.6 and −2.7 without POS tags or the positional encoding (the POS drop is not
-# credible: two seeds show none), with w/o Att the worst row in three of the five seeds where
+# the two tiers on average over its six seeds: about −10 and −12 points without snippet codes
+# or attention, −3.6 and −2.8 without POS tags or the positional encoding (the POS drop is not
+# credible: two seeds show none), with w/o Att the worst row in four of the six seeds where
 # the paper has w/o SnC. How
 # long the real thing takes on a 2-core CPU (ablations/README.md): `ablations/quick.toml`
 # (six rows at demo size, 5 replications) under 10 minutes; `ablations/table4.toml` (`lab`
-# size, default corpus, 20 replications, official protocol sizes) about an hour per training seed (five: 4 h 47 min), with
+# size, default corpus, 20 replications, official protocol sizes) about an hour per training seed (six: 5 h 32 min), with
 # `python -m t2mlab ablate ablations/table4.toml --workers 2`; a GPU or a Slurm cluster
 # (`--executor slurm`) shortens it.
 #
