@@ -397,7 +397,7 @@ def validate(cfg: RunConfig) -> None:
     need(v == "ppmi" or v.startswith("glove:") or v.startswith("our_vab:"),
          f"text.vectors must be 'ppmi', 'glove:PATH' or 'our_vab:DIR', got {v!r}.")
     d = cfg.train.device
-    need(d in ("auto", "cpu") or re.fullmatch(r"cuda(:\d+)?", d) is not None,
+    need(re.fullmatch(DEVICE_PATTERN, d) is not None,
          f"train.device must be 'auto', 'cpu' or 'cuda[:N]', got {d!r}.")
     need(cfg.train.precision in PRECISIONS,
          f"train.precision must be 'float32' (default) or 'bf16', got {cfg.train.precision!r}.")
@@ -523,21 +523,34 @@ def valid_keys() -> list[str]:
     return _valid_keys()
 
 
-def resolve_device(cfg: RunConfig) -> str:
-    """``train.device`` made concrete: "auto" becomes "cuda" when available, else "cpu"."""
+DEVICE_PATTERN = r"auto|cpu|cuda(:\d+)?"  # what train.device and generate's device accept
+
+
+def concrete_device(name: str, what: str = "train.device", fix: str = "set train.device=cpu or auto") -> str:
+    """A device name (``DEVICE_PATTERN``) made concrete: "auto" becomes "cuda" when available,
+    else "cpu"; "cuda[:N]" must exist on this machine (``fix`` ends the error otherwise)."""
     import torch
 
-    if cfg.train.device == "auto":
+    if name == "auto":
         return "cuda" if torch.cuda.is_available() else "cpu"
-    if cfg.train.device.startswith("cuda") and not torch.cuda.is_available():
-        raise T2MLabError(f"train.device is {cfg.train.device!r} but no CUDA device is available; "
-                          "set train.device=cpu or auto.")
-    return cfg.train.device
+    if name.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise T2MLabError(f"{what} asks for {name!r} but CUDA is not available in this torch build or machine; "
+                              f"{fix}.")
+        if ":" in name and int(name[5:]) >= torch.cuda.device_count():
+            raise T2MLabError(f"{what} asks for {name!r}, which does not exist (this machine has "
+                              f"{torch.cuda.device_count()} CUDA device(s)); use cuda:0 or auto.")
+    return name
+
+
+def resolve_device(cfg: RunConfig) -> str:
+    """``train.device`` made concrete (``concrete_device``)."""
+    return concrete_device(cfg.train.device)
 
 
 __all__ = [
     "DataConfig", "TextConfig", "AutoencoderConfig", "LengthConfig", "VAEConfig",
     "GenerateConfig", "EvaluatorConfig", "TrainConfig", "RunConfig", "PRESETS", "PRECISIONS", "SECTIONS",
     "preset", "apply_overrides", "validate", "to_dict", "from_dict", "to_json", "from_json",
-    "config_hash", "valid_keys", "resolve_device",
+    "config_hash", "valid_keys", "resolve_device", "concrete_device", "DEVICE_PATTERN",
 ]

@@ -184,26 +184,20 @@ def check_length(length, min_len: int = MIN_LENGTH, max_len: int = MAX_LENGTH, f
 
 # ------------------------------------------------------------------------ device and seed
 def check_device(device) -> str:
-    """A device name for generation, checked like ``config.resolve_device``: "cpu", "cuda[:N]"
-    (only where CUDA is available) or "auto" (cuda when available, else cpu)."""
+    """A device name for generation, as ``train.device`` takes them (``config.concrete_device``):
+    "cpu", "cuda[:N]" (only where that CUDA device exists) or "auto" (cuda when available)."""
+    import re
+
+    from t2mlab.config import DEVICE_PATTERN, concrete_device
+
     if isinstance(device, torch.device):
         device = str(device)
     if not isinstance(device, str):
         raise T2MLabError(f"device must be a string such as 'cpu' or 'cuda', got {device!r}")
     name = device.strip().lower()
-    if name == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    if name == "cpu":
-        return "cpu"
-    if name == "cuda" or (name.startswith("cuda:") and name[5:].isdigit()):
-        if not torch.cuda.is_available():
-            raise T2MLabError(f"device {device!r} was asked for but CUDA is not available in this torch build or "
-                              "machine; use device='cpu' (or 'auto')")
-        if ":" in name and int(name[5:]) >= torch.cuda.device_count():
-            raise T2MLabError(f"device {device!r} does not exist (this machine has {torch.cuda.device_count()} CUDA "
-                              "device(s)); use 'cuda:0' or 'auto'")
-        return name
-    raise T2MLabError(f"unknown device {device!r}; use 'cpu', 'cuda' (or 'cuda:N') or 'auto'")
+    if re.fullmatch(DEVICE_PATTERN, name) is None:
+        raise T2MLabError(f"unknown device {device!r}; use 'cpu', 'cuda' (or 'cuda:N') or 'auto'")
+    return concrete_device(name, "device", "use device='cpu' (or 'auto')")
 
 
 MAX_SEED = 2**63 - 1
@@ -339,8 +333,7 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
     out = check_generation_out(out)
     if renderer not in ("raster", "pyvista"):
         raise T2MLabError(f"unknown renderer {renderer!r}; use 'pyvista' or 'raster'")
-    device = check_device(device)
-    gen = generate(run, text, n=n, length=length, seed=seed, device=device)
+    gen = generate(run, text, n=n, length=length, seed=seed, device=device)  # checks device before any work
     image = out.suffix.lower() in IMAGE_SUFFIXES
     paths = save_generation(gen, out.with_suffix(".npy") if image else out)
     print(f"generated {len(gen)} motions of {', '.join(str(x) for x in gen.lengths)} frames for {text!r}")
