@@ -282,7 +282,7 @@ def done_hash(run_dir: Path, stage: str) -> str | None:
                           f"reused; {retrain_hint(run_dir, stage)}")
     if not ckpt.is_file():
         path.unlink()
-        warnings.warn(f"{path} was there but {stage_checkpoint(run_dir, stage)} is missing, so the stale marker was "
+        warnings.warn(f"{path} was there but {ckpt} is missing, so the stale marker was "
                       f"removed and the {stage} stage counts as not trained (it trains again)", stacklevel=2)
         return None
     return info.get("hash")

@@ -111,15 +111,12 @@ def require_a_full_batch(cfg, train_ds) -> None:
     autoencoder and length stages refuse the same situation (``make_loader``).
     """
     v, unit = cfg.vae, cfg.data.unit_length
-    counts = {}
-    for L in range(v.curriculum_start, v.curriculum_end + 1):
-        train_ds.reset_max_len(L * unit)
-        counts[L] = len(train_ds)
+    # reset_max_len(L) keeps the items of at least L snippets, so the first length has the most
     train_ds.reset_max_len(v.curriculum_start * unit)
-    if max(counts.values()) < v.batch_size:
+    if len(train_ds) < v.batch_size:
         raise T2MLabError(
             f"the temporal VAE would train 0 steps: vae.batch_size={v.batch_size} but the train split has only "
-            f"{counts[v.curriculum_start]} items of at least {v.curriculum_start * unit} frames (curriculum lengths "
+            f"{len(train_ds)} items of at least {v.curriculum_start * unit} frames (curriculum lengths "
             f"{v.curriculum_start}-{v.curriculum_end}), so no length has a full batch; lower vae.batch_size or "
             "vae.curriculum_start, or use a bigger corpus")
 
@@ -309,13 +306,9 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
 def load_vae(cfg, run_dir, device: str = "cpu"):
     """(TemporalVAE, movement decoder or None) of a trained run, in eval mode.
 
-    Also checks the run's ``meta/{mean,std}.npy`` (``load_meta_stats``): every user of the
-    VAE (generation, the evaluation protocol) de-normalises its output with them.
+    Its users that de-normalise the output (``generate.load_run``, the protocol's
+    ``MotionGenerator.from_run``) read the run's mean/std with ``train.runner.load_meta_stats``.
     """
-    from t2mlab.train.runner import load_meta_stats
-
-    if (Path(run_dir) / "meta").is_dir():
-        load_meta_stats(run_dir, cfg)
     state = load_stage(Path(run_dir), STAGE)
     if state is None:
         raise T2MLabError(f"{run_dir} has no trained temporal VAE; run `python -m t2mlab train --stage vae` first")
