@@ -179,7 +179,7 @@ def write_bvh(
     chest deforms (generated motions), at the price of 6 extra joints in the file.
     Returns ``{"path", "frames", "source", "residual_m"}`` where ``residual_m`` is the
     largest distance between a rigidly fitted and an observed child of a multi-child joint
-    (0 in "exact" mode). ``fps`` (0.1 to 100) defaults to the skeleton's; ``scale`` (finite,
+    (0 in "exact" mode). ``fps`` (0.1 to 500) defaults to the skeleton's; ``scale`` (finite,
     > 0) multiplies every length (100: centimetres). Bad arguments are a ``T2MLabError``
     before anything is written.
 

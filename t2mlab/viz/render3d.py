@@ -319,6 +319,20 @@ def _write_frames(out: Path, frames: Iterator[np.ndarray], fps: float) -> int:
     return n
 
 
+def _check_options(out: Path, renderer: str, frame, fps, *, cli: bool = False) -> float | None:
+    """The options of ``render_motion`` and ``cli_render`` against the output, before any work;
+    returns ``fps`` checked (``check_fps``) or None. ``cli`` names them as command-line flags."""
+    if fps is not None:
+        fps = check_fps(fps, "--fps" if cli else "fps", out=out)
+    if renderer not in ("raster", "pyvista"):
+        raise T2MLabError(f"unknown renderer {renderer!r}; use 'pyvista' or 'raster'.")
+    if frame is not None and out.suffix.lower() != ".png":
+        flag, drop = ("--frame", "--frame") if cli else (f"frame={frame}", "frame")
+        raise T2MLabError(f"{flag} picks the one frame of a .png, but {out.name} holds every frame; drop {drop} or "
+                          "write a .png.")
+    return fps
+
+
 def render_motion(
     motion: Any,
     out: str | os.PathLike,
@@ -337,7 +351,7 @@ def render_motion(
     ``motion`` is joints (T, 22, 3), features (T, 263) (decoded with
     ``features_to_joints``), or a list of those (side by side, one caption each). A PNG shows
     frame ``frame`` (default: the middle one; a GIF or MP4 has every frame, so ``frame`` is an
-    error there). ``fps`` (0.1 to 100) defaults to the skeleton's (20 for HumanML3D).
+    error there). ``fps`` (0.1 to 500; a GIF at most 100) defaults to the skeleton's (20 for HumanML3D).
     ``renderer="raster"`` uses ``t2mlab.viz.raster`` (no OpenGL needed).
     Returns ``{"path", "frames", "seconds", "frames_per_second"}`` (output frames per
     second of wall time, rendering plus encoding).
@@ -345,12 +359,7 @@ def render_motion(
     Shapes: motion (T, J, 3) | (T, D) | list of them
     """
     out = _check_out(out)
-    if renderer not in ("raster", "pyvista"):
-        raise T2MLabError(f"unknown renderer {renderer!r}; use 'pyvista' or 'raster'.")
-    if frame is not None and out.suffix.lower() != ".png":
-        raise T2MLabError(f"frame={frame} picks the one frame of a .png, but {out.name} shows every frame; drop frame or write a .png.")
-    if fps is not None:
-        fps = check_fps(fps, out=out)
+    fps = _check_options(out, renderer, frame, fps)
     motions, captions = _prepare(motion, caption, skeleton)
     skel = resolve_skeleton(skeleton, motions[0].shape[1])
     fps = float(fps if fps is not None else getattr(skel, "fps", 20.0))
@@ -444,12 +453,7 @@ def cli_render(
 
     out = check_output_file(out, "--out", OUTPUT_SUFFIXES + (".bvh",))
     bvh = out.suffix.lower() == ".bvh"
-    if fps is not None:
-        fps = check_fps(fps, "--fps", out=out)
-    if renderer not in ("raster", "pyvista"):
-        raise T2MLabError(f"unknown renderer {renderer!r}; use 'pyvista' or 'raster'.")
-    if frame is not None and out.suffix.lower() != ".png":
-        raise T2MLabError(f"--frame picks the one frame of a .png, but {out.name} holds every frame; drop --frame or write a .png.")
+    fps = _check_options(out, renderer, frame, fps, cli=True)
     if caption is not None and bvh:
         raise T2MLabError("a .bvh file has no place for a caption; drop --caption or render to .png, .gif or .mp4.")
     motion = load_npy(motion_path, "motion")
