@@ -216,18 +216,10 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def _cpu_flags() -> set[str]:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("flags"):
-                return set(line.split(":", 1)[1].split())
-    except OSError:
-        pass
-    return set()
-
-
 def machine() -> dict:
     """Cores, threads, torch build and current load of this machine (``provenance.machine_info`` +)."""
+    from t2mlab.models.packed import backend as packing_backend, cpu_vendor
+    from t2mlab.models.precision import bf16_units
     from t2mlab.provenance import machine_info
 
     info = machine_info()
@@ -237,6 +229,7 @@ def machine() -> dict:
         load = None
     info.update({
         "cpu_model": _cpu_model(),
+        "cpu_vendor": cpu_vendor(),
         "cores_available": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
         "torch_interop_threads": torch.get_num_interop_threads(),
         "omp_num_threads_env": os.environ.get("OMP_NUM_THREADS"),
@@ -245,7 +238,8 @@ def machine() -> dict:
         "openmp": torch.backends.openmp.is_available(),
         "cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "load_average": load,
-        "bf16_units": sorted(_cpu_flags() & {"avx512_bf16", "amx_bf16", "amx_tile"}),
+        "bf16_units": list(bf16_units()),
+        "float32_packing_backend": packing_backend(),
     })
     return info
 
@@ -533,9 +527,14 @@ def quick_plan() -> BenchPlan:
     """Fewer repeats; ``evaluate`` on a 400-motion corpus with smaller MultiModality/Diversity sets.
 
     150-190 s measured on the shared 2-core machine (load ~7, 1 thread); less when idle.
+    The opt-in bf16 variant is timed only on a CPU with bf16 matrix units: emulated, one
+    paper-size bf16 step took 154 s on the AVX2-only AMD EPYC (8.4 s in float32), which made
+    the quick bench 695 s there. The full bench always times it.
     """
+    from t2mlab.models.precision import bf16_units
+
     return BenchPlan(repeats=3, warmup=1, heavy_repeats=2, cheap_repeats=7, eval_motions=400, eval_repeats=1,
-                     eval_mm=(30, 12, 60), quick=True)
+                     eval_mm=(30, 12, 60), quick=True, bf16=bool(bf16_units()))
 
 
 def full_plan() -> BenchPlan:
@@ -564,6 +563,9 @@ def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | Non
     info["matmul_peak"] = peak
     say(f"matmul peak: {peak['gflops']:.1f} GFLOP/s float32 ({peak['threads']} threads); "
         f"load average {info['load_average']}")
+    if plan.quick and not plan.bf16:
+        say("opt-in bf16 not timed: this CPU has no bf16 matrix units, so bf16 runs emulated and "
+            "very slowly (the full bench, without --quick, times it anyway)")
     records: list[dict] = []
 
     def add(rec: dict) -> None:
@@ -659,6 +661,8 @@ def format_table(report: dict) -> str:
             f"{m.get('torch_threads', '?')} threads, torch {m.get('torch', '?')} "
             f"(MKL {m.get('mkl')}, oneDNN {m.get('onednn')}, {m.get('cpu_capability')}), "
             f"load {m.get('load_average')}",
+            f"float32 packed GEMM: {m.get('float32_packing_backend', '?')}; bf16 matrix units: "
+            f"{', '.join(m.get('bf16_units') or []) or 'none (bf16 is emulated, slow)'}",
             f"matmul peak {peak.get('gflops', float('nan')):.1f} GFLOP/s float32 wall "
             f"({peak.get('gflops_per_cpu_second', float('nan')):.1f} per CPU-second)",
             f"{'record':<18}{'preset':<7}{'B':>4}  {'median':>11}"]

@@ -52,9 +52,12 @@ def test_vae_record_carries_its_same_run_baseline_and_flop_rate(tiny_report):
 
 def test_machine_record_names_cores_threads_and_torch_build(tiny_report):
     m = tiny_report["machine"]
-    for key in ("cpu_count", "torch_threads", "torch", "mkl", "onednn", "cpu_capability", "load_average"):
+    for key in ("cpu_count", "torch_threads", "torch", "mkl", "onednn", "cpu_capability", "load_average",
+                "cpu_vendor", "bf16_units"):
         assert key in m
+    assert m["float32_packing_backend"] in ("mkl", "onednn")
     assert m["matmul_peak"]["gflops"] > 0
+    assert f"float32 packed GEMM: {m['float32_packing_backend']}" in bench.format_table(tiny_report)
 
 
 def test_matmul_flop_count_and_rate_of_a_known_size():
@@ -141,6 +144,29 @@ def test_bf16_precision_is_opt_in_and_unknown_precisions_are_refused():
         precision_context("fp8")
 
 
+def test_bf16_on_a_cpu_without_bf16_units_warns_once_that_it_is_emulated(monkeypatch):
+    import warnings
+
+    from t2mlab.models import precision
+
+    real = precision.bf16_units()  # this machine's flags
+    assert set(real) <= precision.BF16_FLAGS
+    monkeypatch.setattr(precision, "_warned", {"emulated_bf16": False})
+    monkeypatch.setattr(precision, "bf16_units", lambda: ("amx_bf16", "amx_tile"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a CPU with bf16 units: no warning
+        with precision.precision_context("bf16"):
+            pass
+    monkeypatch.setattr(precision, "bf16_units", lambda: ())
+    with pytest.warns(UserWarning, match=r"without bf16 matrix units .* use --set train.precision=float32"):
+        with precision.precision_context("bf16"):
+            pass
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # once per process, and never for float32
+        with precision.precision_context("bf16"), precision.precision_context("float32"):
+            pass
+
+
 def test_bf16_vae_pass_stays_close_to_float32_and_returns_float32_gradients():
     from t2mlab.config import preset
     from t2mlab.models import build_temporal_vae
@@ -187,3 +213,12 @@ def test_unpacked_variant_records_packing_speedup_in_the_same_run():
     assert rec["unpacked_seconds"] > 0
     assert rec["packing_speedup"] == pytest.approx(rec["unpacked_seconds"] / rec["seconds"])
     assert "packing x" in bench.format_record(rec)
+
+
+def test_quick_plan_times_bf16_only_with_bf16_units(monkeypatch):
+    from t2mlab.models import precision
+
+    monkeypatch.setattr(precision, "bf16_units", lambda: ())
+    assert not bench.quick_plan().bf16 and bench.full_plan().bf16
+    monkeypatch.setattr(precision, "bf16_units", lambda: ("amx_bf16",))
+    assert bench.quick_plan().bf16

@@ -14,37 +14,43 @@ from t2mlab.models.packed import PackedWeight, packing_available, weight_packing
 torch.set_num_threads(1)
 
 
-def needs(dtype):
-    if not packing_available(dtype):
-        pytest.skip(f"this torch build has no packed {dtype} GEMM (MKL/oneDNN); F.linear runs instead")
+def needs(dtype, kind=None):
+    if not packing_available(dtype, kind):
+        pytest.skip(f"this torch build has no packed {dtype} GEMM on {kind or 'this machine'}'s "
+                    "backend (MKL/oneDNN; oneDNN's bf16 needs AVX-512); F.linear runs instead")
 
 
-def count_packs(monkeypatch):
+def count_packs(monkeypatch, kinds=None):
     calls = []
     real = packed._pack
 
-    def counting(weight, rows):
+    def counting(weight, rows, kind):
         calls.append(tuple(weight.shape))
-        return real(weight, rows)
+        if kinds is not None:
+            kinds.append(kind)
+        return real(weight, rows, kind)
 
     monkeypatch.setattr(packed, "_pack", counting)
     return calls
 
 
-@pytest.mark.parametrize("dtype, tol", [(torch.float32, 1e-5), (torch.bfloat16, 1e-2)])
-def test_packed_weight_matches_f_linear_and_packs_once(monkeypatch, dtype, tol):
-    needs(dtype)
-    calls = count_packs(monkeypatch)
+@pytest.mark.parametrize("dtype, kind, tol", [(torch.float32, "mkl", 1e-5), (torch.float32, "onednn", 1e-5),
+                                             (torch.bfloat16, "onednn", 1e-2)])
+def test_packed_weight_matches_f_linear_and_packs_once(monkeypatch, dtype, kind, tol):
+    needs(dtype, kind)
+    kinds = []
+    calls = count_packs(monkeypatch, kinds)
     g = torch.Generator().manual_seed(0)
     w = torch.randn(768, 512, generator=g).to(dtype)
-    pw = PackedWeight(w)
+    with weight_packing(True, backend=kind):
+        pw = PackedWeight(w)
     assert pw.enabled
     for _ in range(3):
         x = torch.randn(32, 512, generator=g).to(dtype)
         y = pw(x)
         assert y.dtype == dtype and y.shape == (32, 768)
         torch.testing.assert_close(y.float(), F.linear(x, w).float(), rtol=tol, atol=tol * 10)
-    assert calls == [(768, 512)]  # packed once, reused
+    assert calls == [(768, 512)] and kinds == [kind]  # packed once, by the backend it was built with
     x5 = torch.randn(5, 512, generator=g).to(dtype)  # another row count: plain F.linear
     assert torch.equal(pw(x5), F.linear(x5, w))
     assert calls == [(768, 512)]
@@ -75,10 +81,22 @@ def test_no_packing_where_it_does_not_apply():
 
 
 def test_probe_failure_falls_back_to_f_linear(monkeypatch):
-    monkeypatch.setattr(packed, "_probed", {torch.float32: False})
+    monkeypatch.setattr(packed, "_probed", {(packed.backend(), torch.float32): False})
     w, x = torch.randn(768, 512), torch.randn(32, 512)
     pw = PackedWeight(w)
     assert not pw.enabled and torch.equal(pw(x), F.linear(x, w))
+
+
+def test_default_backend_follows_the_cpu_vendor(monkeypatch):
+    for vendor, kind in (("GenuineIntel", "mkl"), ("AuthenticAMD", "onednn"), ("", "onednn")):
+        monkeypatch.setattr(packed, "cpu_vendor", lambda v=vendor: v)
+        assert packed.default_backend() == kind == packed.backend()
+        with weight_packing(backend="mkl" if kind == "onednn" else "onednn"):
+            assert packed.backend() != kind
+        assert packed.backend() == kind  # the block restored it
+    with pytest.raises(ValueError, match="unknown packing backend 'blas'"):
+        with weight_packing(backend="blas"):
+            pass
 
 
 def _vae_and_batch():
@@ -97,9 +115,10 @@ def _vae_and_batch():
     return vae, (word_emb, pos, cap_len), codes, m_lens
 
 
+@pytest.mark.parametrize("kind", packed.BACKENDS)
 @pytest.mark.parametrize("teacher_force", [False, True])
-def test_vae_loop_on_packed_weights_keeps_values_and_gradients(monkeypatch, teacher_force):
-    needs(torch.float32)
+def test_vae_loop_on_packed_weights_keeps_values_and_gradients(monkeypatch, teacher_force, kind):
+    needs(torch.float32, kind)
     vae, (word_emb, pos, cap_len), codes, m_lens = _vae_and_batch()
 
     def run():
@@ -110,10 +129,11 @@ def test_vae_loop_on_packed_weights_keeps_values_and_gradients(monkeypatch, teac
         return o, {n: p.grad.clone() for n, p in vae.named_parameters() if p.grad is not None}
 
     ref, g_ref = run()  # smoke widths are below MIN_ELEMENTS: unpacked
-    calls = count_packs(monkeypatch)
-    with weight_packing(True, min_elements=0):
+    kinds = []
+    calls = count_packs(monkeypatch, kinds)
+    with weight_packing(True, min_elements=0, backend=kind):
         out, g_out = run()
-    assert len(calls) >= 6  # GRU weights of three nets, forward and transposed
+    assert len(calls) >= 6 and set(kinds) == {kind}  # GRU weights of three nets, forward and transposed
     for key in ("codes", "mu_pri", "logvar_pri", "mu_post", "logvar_post"):
         torch.testing.assert_close(getattr(out, key), getattr(ref, key), rtol=1e-4, atol=1e-5)
     assert g_out.keys() == g_ref.keys()
