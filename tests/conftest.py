@@ -16,6 +16,13 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+from t2mlab.models import precision  # noqa: E402
+
+# The opt-in bf16 tests run on CPUs without bf16 units too, where precision_context warns once
+# per process that bf16 is emulated; that warning has its own test (test_bench.py), so it is
+# marked as already given here instead of surfacing in whichever bf16 test runs first.
+precision._warned["emulated_bf16"] = True
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_FIXTURES = ROOT.parent / "shared" / "fixtures"
 

@@ -3,12 +3,13 @@
 At every step the temporal VAE multiplies B = 32 rows by the same weights (the GRU
 matrices are 3072 x 1024 at paper size). A BLAS call re-lays the weight out into its
 kernel's blocked format inside every call; with only 32 rows that re-layout costs about a
-third of the call (3072 x 1024, one thread of the project's Intel Xeon, measured: 2.36 ms plain, 1.50 ms pre-packed in
-float32; bf16 0.58 vs 0.37 ms, each product repeated on one weight). ``PackedWeight`` packs
-a weight once, for the batch size of the first call, and reuses the packed copy at every
-step of the sequence. In the loop, where six such weights take turns and memory traffic
-dominates, the gain is smaller: 1.05-1.16x on a paper-size training step, 1.09-1.16x on a
-generated batch (``python -m t2mlab bench``: ``packing_speedup``).
+third of the call (3072 x 1024, one thread of the project's Intel Xeon, measured: 2.36 ms
+plain, 1.50 ms pre-packed in float32; bf16 0.58 vs 0.37 ms, each product repeated on one
+weight). ``PackedWeight`` packs a weight once, for the batch size of the first call, and
+reuses the packed copy at every step of the sequence. In the loop, where six such weights
+take turns and memory traffic dominates, the Xeon gained less: 1.05-1.16x on a
+paper-size training step, 1.09-1.16x on a generated batch (``python -m t2mlab bench``:
+``packing_speedup``).
 
 Same mathematics: float32 products summed in float32 (or bf16 products summed in float32
 under the opt-in bf16 precision), only the blocking of the sums differs, so results agree
