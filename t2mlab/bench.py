@@ -48,7 +48,6 @@ On an oversubscribed machine use ``--threads 1``: there, 2 threads were 3-30x SL
 from __future__ import annotations
 
 import os
-import platform
 import statistics
 import time
 from dataclasses import dataclass
@@ -206,20 +205,8 @@ def count_flops(fn: Callable[[], object]) -> int:
 # ----------------------------------------------------------------------------- machine
 
 
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def machine() -> dict:
     """Cores, threads, torch build and current load of this machine (``provenance.machine_info`` +)."""
-    from t2mlab.models.packed import backend as packing_backend, cpu_vendor
-    from t2mlab.models.precision import bf16_units
     from t2mlab.provenance import machine_info
 
     info = machine_info()
@@ -228,8 +215,6 @@ def machine() -> dict:
     except OSError:
         load = None
     info.update({
-        "cpu_model": _cpu_model(),
-        "cpu_vendor": cpu_vendor(),
         "cores_available": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
         "torch_interop_threads": torch.get_num_interop_threads(),
         "omp_num_threads_env": os.environ.get("OMP_NUM_THREADS"),
@@ -238,8 +223,6 @@ def machine() -> dict:
         "openmp": torch.backends.openmp.is_available(),
         "cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "load_average": load,
-        "bf16_units": list(bf16_units()),
-        "float32_packing_backend": packing_backend(),
     })
     return info
 

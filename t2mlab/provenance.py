@@ -44,18 +44,40 @@ def data_fingerprint(folder: str | os.PathLike, *, patterns=("*.txt", "*.npy", "
     return digest.hexdigest()
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), or what ``platform`` knows."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text(errors="replace").splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def machine_info() -> dict:
-    """Cores, threads and library builds of this machine, for benchmark and result records."""
+    """Cores, threads, CPU and library builds of this machine, for benchmark and result records.
+
+    ``float32_packing_backend`` (MKL or oneDNN, by CPU vendor: ``models.packed``) and
+    ``bf16_units`` are recorded because paper-size numbers depend on them at rounding level.
+    """
     import numpy
     import torch
+
+    from t2mlab.models.packed import backend, cpu_vendor
+    from t2mlab.models.precision import bf16_units
 
     return {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
+        "cpu_model": cpu_model(),
+        "cpu_vendor": cpu_vendor(),
         "cpu_count": os.cpu_count(),
         "torch": torch.__version__,
         "torch_threads": torch.get_num_threads(),
         "cuda": torch.cuda.is_available(),
+        "float32_packing_backend": backend(),
+        "bf16_units": list(bf16_units()),
         "numpy": numpy.__version__,
         "python": platform.python_version(),
     }

@@ -58,6 +58,8 @@ def test_run_folder_holds_everything_to_rebuild_the_run(smoke_run, data_dir):
     prov = json.loads((run / "provenance.json").read_text())
     assert prov["config_hash"] == config_hash(cfg) and len(prov["data_fingerprint"]) == 64
     assert {"code_revision", "machine", "stage_hashes"} <= prov.keys()
+    assert prov["machine"]["float32_packing_backend"] in ("mkl", "onednn")  # paper-size rounding depends on it
+    assert {"cpu_model", "cpu_vendor", "bf16_units"} <= prov["machine"].keys()
     std = np.load(run / "meta" / "std.npy")
     from t2mlab.data import HumanML3DFolder
 
