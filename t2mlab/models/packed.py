@@ -43,10 +43,11 @@ from __future__ import annotations
 import contextlib
 import platform
 from collections.abc import Iterator
-from functools import lru_cache
 
 import torch
 import torch.nn.functional as F
+
+from t2mlab.provenance import cpuinfo
 
 # weights with fewer elements are not packed. Packing pays where the GEMM is memory-bound
 # (paper size: the VAE training step 4.80 -> 4.53 s, generation 1.32 -> 1.01 s, medians of
@@ -64,17 +65,9 @@ _state = {"enabled": True, "min_elements": MIN_ELEMENTS, "backend": None}  # Non
 _probed: dict[tuple[str, torch.dtype], bool] = {}
 
 
-@lru_cache(maxsize=1)
 def cpu_vendor() -> str:
     """The CPU's vendor string (``GenuineIntel``, ``AuthenticAMD``, ...), or '' if unknown."""
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
-            for line in f:
-                if line.startswith("vendor_id"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "GenuineIntel" if "intel" in platform.processor().lower() else ""
+    return cpuinfo("vendor_id") or ("GenuineIntel" if "intel" in platform.processor().lower() else "")
 
 
 def default_backend() -> str:

@@ -17,13 +17,12 @@ from __future__ import annotations
 
 import contextlib
 import warnings
-from functools import lru_cache
-from pathlib import Path
 
 import torch
 
 from t2mlab.config import PRECISIONS
 from t2mlab.errors import T2MLabError
+from t2mlab.provenance import cpuinfo
 
 
 def check_precision(precision: str) -> str:
@@ -35,16 +34,9 @@ def check_precision(precision: str) -> str:
 BF16_FLAGS = frozenset({"avx512_bf16", "amx_bf16", "amx_tile"})
 
 
-@lru_cache(maxsize=1)
 def bf16_units() -> tuple[str, ...]:
     """This CPU's bf16 matrix-unit flags (``/proc/cpuinfo``; empty where it has none or no such file)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text(errors="replace").splitlines():
-            if line.startswith("flags"):
-                return tuple(sorted(set(line.split(":", 1)[1].split()) & BF16_FLAGS))
-    except OSError:
-        pass
-    return ()
+    return tuple(sorted(set(cpuinfo("flags").split()) & BF16_FLAGS))
 
 
 _warned = {"emulated_bf16": False}
