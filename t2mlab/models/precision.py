@@ -51,7 +51,7 @@ def precision_context(precision: str = "float32", device="cpu"):
     if precision == "float32":
         return contextlib.nullcontext()
     device_type = torch.device(device).type
-    if device_type == "cpu" and not bf16_units() and not _warned["emulated_bf16"]:
+    if device_type == "cpu" and not _warned["emulated_bf16"] and not bf16_units():
         _warned["emulated_bf16"] = True
         warnings.warn("train.precision=bf16 on a CPU without bf16 matrix units (AVX512-BF16 or AMX) "
                       "runs emulated bf16 products, far slower than float32 (an 18x slower "
