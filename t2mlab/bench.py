@@ -25,7 +25,8 @@ were NOT measured in this run.
 
 The machine record has cores, threads, the torch build (MKL, oneDNN, OpenMP, CPU
 capability), the load average, and the measured float32 matrix-multiply peak
-(``matmul_peak``), against which the VAE step's achieved GFLOP/s (FLOPs counted with
+(``matmul_peak``: the fastest of ``torch.mm`` and the packed MKL / oneDNN products), against
+which the VAE step's achieved GFLOP/s (FLOPs counted with
 ``torch.utils.flop_counter.FlopCounterMode``, forward + backward) is reported.
 ``compare_reports`` gives per-record ratios new/old (< 1 is faster).
 
@@ -170,21 +171,41 @@ def gflops(flops: float, seconds: float) -> float:
 
 
 def matmul_peak(n: int = 2048, repeats: int = 5, dtype: torch.dtype = torch.float32) -> dict:
-    """The machine's measured matrix-multiply rate: best of ``repeats`` (n, n) @ (n, n) products.
+    """The machine's measured matrix-multiply rate: best of ``repeats`` (n, n) @ (n, n) products
+    on each GEMM library the loop can use, the fastest one counting as the peak.
 
-    Uses the current ``torch.get_num_threads()`` threads; the best time is the least disturbed
-    (``run_bench`` measures it at the start and at the end and keeps the better).
+    ``torch.mm`` (MKL in x86 builds) and, where this torch build has them, the packed
+    products of ``models.packed`` (MKL's and oneDNN's, weight packed once for n rows). One
+    library alone would flatter the fraction of peak on some CPUs: on the AMD EPYC this
+    project ran on, oneDNN multiplied 1.2-1.5x faster than MKL (2048², two threads). ``by_backend`` keeps each
+    rate, ``backend`` names the fastest. Uses the current ``torch.get_num_threads()`` threads;
+    the best time is the least disturbed (``run_bench`` measures it at the start and at the
+    end and keeps the better).
     """
+    from t2mlab.models import packed
+
     g = torch.Generator().manual_seed(0)
     a = torch.randn(n, n, generator=g).to(dtype)
     b = torch.randn(n, n, generator=g).to(dtype)
     out = torch.empty(n, n, dtype=dtype)
-    times = time_calls(lambda: torch.mm(a, b, out=out), repeats=repeats, warmup=1)
-    best = min(times)
-    return {"n": n, "dtype": str(dtype).replace("torch.", ""), "seconds": best,
-            "gflops": gflops(matmul_flops(n, n, n), best), "threads": torch.get_num_threads(),
-            # per CPU-second of all threads: the per-core rate, much less disturbed by load
-            "gflops_per_cpu_second": gflops(matmul_flops(n, n, n), max(min(times.cpu), 1e-9))}
+    calls = {"mm": lambda: torch.mm(a, b, out=out)}
+    bt = b.t().contiguous()  # packed products compute x @ W^T, so W = b^T gives a @ b
+    for kind in packed.BACKENDS:
+        if (dtype == torch.float32 or kind == "onednn") and packed.packing_available(dtype, kind):
+            w = packed._pack(bt, n, kind)
+            calls[kind] = lambda w=w, kind=kind: packed._packed_linear(a, w, bt, n, kind)
+    flops = matmul_flops(n, n, n)
+    by_backend = {}
+    for name, call in calls.items():
+        times = time_calls(call, repeats=repeats, warmup=1)
+        by_backend[name] = {"seconds": min(times), "gflops": gflops(flops, min(times)),
+                            # per CPU-second of all threads: the per-core rate, much less disturbed by load
+                            "gflops_per_cpu_second": gflops(flops, max(min(times.cpu), 1e-9))}
+    best = max(by_backend, key=lambda k: by_backend[k]["gflops"])
+    return {"n": n, "dtype": str(dtype).replace("torch.", ""), "threads": torch.get_num_threads(),
+            "backend": best, **by_backend[best],
+            "gflops_per_cpu_second": max(r["gflops_per_cpu_second"] for r in by_backend.values()),
+            "by_backend": by_backend}
 
 
 def count_flops(fn: Callable[[], object]) -> int:
@@ -544,7 +565,8 @@ def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | Non
     info = machine()
     peak = matmul_peak(repeats=3 if plan.quick else 5)
     info["matmul_peak"] = peak
-    say(f"matmul peak: {peak['gflops']:.1f} GFLOP/s float32 ({peak['threads']} threads); "
+    say(f"matmul peak: {peak['gflops']:.1f} GFLOP/s float32 ({peak['backend']}, {peak['threads']} threads; "
+        + ", ".join(f"{k} {v['gflops']:.1f}" for k, v in peak["by_backend"].items()) + "); "
         f"load average {info['load_average']}")
     if plan.quick and not plan.bf16:
         say("opt-in bf16 not timed: this CPU has no bf16 matrix units, so bf16 runs emulated and "
@@ -586,8 +608,14 @@ def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | Non
         add(bench_render(plan.cheap_repeats, w + 1))
     # the peak again at the end: on a shared machine the better of the two is the less disturbed
     again = matmul_peak(repeats=3 if plan.quick else 5)
-    for key in ("gflops", "gflops_per_cpu_second"):
-        peak[key] = max(peak[key], again[key])
+    if again["gflops"] > peak["gflops"]:
+        peak.update({k: again[k] for k in ("backend", "seconds", "gflops")})
+    peak["gflops_per_cpu_second"] = max(peak["gflops_per_cpu_second"], again["gflops_per_cpu_second"])
+    for name, rec in again["by_backend"].items():
+        old = peak["by_backend"].setdefault(name, rec)
+        for key in ("gflops", "gflops_per_cpu_second"):
+            old[key] = max(old[key], rec[key])
+        old["seconds"] = min(old["seconds"], rec["seconds"])
     for rec in records:
         if "gflops" in rec:
             rec["fraction_of_peak"] = rec["gflops"] / peak["gflops"]
@@ -647,7 +675,9 @@ def format_table(report: dict) -> str:
             f"float32 packed GEMM: {m.get('float32_packing_backend', '?')}; bf16 matrix units: "
             f"{', '.join(m.get('bf16_units') or []) or 'none (bf16 is emulated, slow)'}",
             f"matmul peak {peak.get('gflops', float('nan')):.1f} GFLOP/s float32 wall "
-            f"({peak.get('gflops_per_cpu_second', float('nan')):.1f} per CPU-second)",
+            f"({peak.get('gflops_per_cpu_second', float('nan')):.1f} per CPU-second; "
+            + (", ".join(f"{k} {v['gflops']:.1f}" for k, v in peak["by_backend"].items())
+               if peak.get("by_backend") else "torch.mm only") + ")",
             f"{'record':<18}{'preset':<7}{'B':>4}  {'median':>11}"]
     load, cores, threads = m.get("load_average"), m.get("cores_available"), m.get("torch_threads")
     if load and cores and threads and load[0] > cores and threads > 1:

@@ -71,6 +71,21 @@ def test_matmul_flop_count_and_rate_of_a_known_size():
     assert bench.count_flops(lambda: (x @ w.t()).sum().backward()) == 3 * 2 * 8 * 16 * 4
     peak = bench.matmul_peak(n=64, repeats=2)
     assert peak["gflops"] == pytest.approx(2 * 64**3 / peak["seconds"] / 1e9)
+
+
+def test_matmul_peak_is_the_fastest_library_and_keeps_each_rate():
+    from t2mlab.models import packed
+
+    peak = bench.matmul_peak(n=64, repeats=2)
+    rates = peak["by_backend"]
+    assert "mm" in rates
+    for kind in packed.BACKENDS:  # each packed library this build has is timed too
+        assert (kind in rates) == packed.packing_available(torch.float32, kind)
+    assert peak["backend"] == max(rates, key=lambda k: rates[k]["gflops"])
+    assert peak["gflops"] == rates[peak["backend"]]["gflops"]
+    assert peak["gflops_per_cpu_second"] == max(r["gflops_per_cpu_second"] for r in rates.values())
+    for r in rates.values():
+        assert r["gflops"] == pytest.approx(2 * 64**3 / r["seconds"] / 1e9)
     with pytest.raises(T2MLabError):
         bench.gflops(1.0, 0.0)
 
