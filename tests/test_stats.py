@@ -215,3 +215,16 @@ def test_compare_to_reference_picks_the_model_by_the_number_of_seeds(rng):
     assert c.model.startswith("B") and c.p_worse > 0.99
     with pytest.raises(T2MLabError, match="reference"):
         S.compare_to_reference(multi, "top1", higher_is_better=True, reference="ours", rng=0)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"n_walkers": 13}, r"n_walkers must be even .*got 13; pick an even number of 12 or more\.$"),
+    ({"n_walkers": 10}, r"got 10; pick an even number"),
+    ({"n_steps": 100, "burn_in": 100}, r"burn_in = 100 must be .* below n_steps = 100; lower burn_in or raise n_steps\.$"),
+    ({"burn_in": -1}, r"burn_in = -1 must be at least 0"),
+    ({"moves": "walk"}, r"moves must be 'de' or 'stretch', got 'walk'; pick one of the two\.$"),
+    ({"thin": 0}, r"thin and max_saved_samples must be at least 1, got 0 and 4000; set them to 1 or more\.$"),
+])
+def test_sampler_settings_name_the_bad_setting_and_the_fix(kwargs, match):
+    with pytest.raises(T2MLabError, match=match):
+        S.SamplerSettings(**kwargs)

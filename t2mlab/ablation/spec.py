@@ -304,13 +304,10 @@ def _check_bayes(where: str, bayes: dict) -> None:
     """The [bayes] settings as ``stats.SamplerSettings`` will take them (read when the report is written)."""
     from t2mlab.eval.stats import SamplerSettings
 
-    if bayes["burn_in"] >= bayes["n_steps"]:
-        raise _fail(where, f"[bayes] burn_in = {bayes['burn_in']} must be below n_steps = {bayes['n_steps']}; "
-                           "lower burn_in or raise n_steps.")
     try:
         SamplerSettings(n_walkers=bayes["n_walkers"], n_steps=bayes["n_steps"], burn_in=bayes["burn_in"])
-    except T2MLabError as err:
-        raise _fail(where, f"[bayes] {err}; fix it in [bayes].") from None
+    except T2MLabError as err:  # its messages name the setting and the fix
+        raise _fail(where, f"[bayes] {err}") from None
 
 
 def _check_data(where: str, spec: AblationSpec) -> None:

@@ -169,16 +169,20 @@ class SamplerSettings:
     moves: str = "de"  # "de" (DE 0.8 + stretch 0.2) or "stretch" (emcee's default)
 
     def __post_init__(self):
+        # each message names the setting and the fix; an ablation spec prefixes "[bayes]"
         if self.n_walkers < 12 or self.n_walkers % 2:
             raise T2MLabError(
-                f"n_walkers must be even and at least 12 (twice the 6 parameters of model B), got {self.n_walkers}"
+                f"n_walkers must be even and at least 12 (twice the 6 parameters of model B), got "
+                f"{self.n_walkers}; pick an even number of 12 or more."
             )
         if not 0 <= self.burn_in < self.n_steps:
-            raise T2MLabError(f"burn_in ({self.burn_in}) must be at least 0 and below n_steps ({self.n_steps})")
+            raise T2MLabError(f"burn_in = {self.burn_in} must be at least 0 and below n_steps = {self.n_steps}; "
+                              "lower burn_in or raise n_steps.")
         if self.moves not in ("de", "stretch"):
-            raise T2MLabError(f"moves must be 'de' or 'stretch', got {self.moves!r}")
+            raise T2MLabError(f"moves must be 'de' or 'stretch', got {self.moves!r}; pick one of the two.")
         if self.thin < 1 or self.max_saved_samples < 1:
-            raise T2MLabError(f"thin and max_saved_samples must be at least 1, got {self.thin} and {self.max_saved_samples}")
+            raise T2MLabError(f"thin and max_saved_samples must be at least 1, got {self.thin} and "
+                              f"{self.max_saved_samples}; set them to 1 or more.")
 
 
 @dataclass
