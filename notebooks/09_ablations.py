@@ -67,7 +67,7 @@ if SMOKE:
         "variants": ["full", "wo_att", "wo_poe", "real_length"],
         "data": {"motions": MOTIONS, "seed": 0},
         "protocol": {"batch_size": 8, "mm_num_samples": 8, "mm_num_repeats": 6, "mm_times": 3, "diversity_times": 15},
-        "bayes": {"n_walkers": 12, "n_steps": 300, "burn_in": 100, "seed": 0},
+        "bayes": {"n_walkers": 16, "n_steps": 300, "burn_in": 100, "seed": 0},
         "plots": {"length_captions": 1, "dpi": 40},
     })
     OUT = cache_dir() / "ablation_results" / f"notebook09-{spec.spec_hash()}"
@@ -152,35 +152,44 @@ plot_metric_bars([dict(r, variant=labels.get(r["variant"], r["variant"])) for r 
 # %% [markdown]
 # With one trained model per variant (the smoke grid), these intervals cover **evaluation
 # noise only** (replications of the protocol on the same weights), not the spread between
-# training runs; `training_seeds = [0, 1, 2]` adds that, and the comparison below switches to
-# a hierarchical model. The reference run has six seeds: compare the per-seed intervals
+# training runs; `training_seeds = [0, 1, 2]` adds that, and the comparison below adds a seed
+# level to its model. The reference run has six seeds: compare the per-seed intervals
 # above with the interval over seeds.
 #
 # ## 4. The Bayesian comparison
 #
 # "Is w/o Att worse than Ours?" Intervals that overlap do not answer it. For each variant and
-# metric the report samples (emcee) the posterior of `mean(variant) − mean(Ours)` under a
-# normal model per variant with weakly informative priors, and reports its 95% credible
-# interval and P(worse). A closed-form cross-check: with flat priors, each mean's posterior
-# is a scaled Student t, `ybar + s/sqrt(n) · t(n−1)`; sample both and subtract.
+# metric the report samples (emcee) the posterior of `mean(variant) − mean(Ours)` and reports
+# its 95% credible interval and P(worse). The model is **paired**: a variant's cell and Ours'
+# cell of the same training seed share every stage the variant leaves alone (the autoencoder,
+# the length estimator; "w/ real length" is the very same model), and replication r of both
+# uses the same evaluation draws. Model P (`stats.compare_paired`) gives each row a seed
+# spread τ and an evaluation noise σ, and the two rows correlations ρ at both levels, with
+# weakly informative priors; what a pair shares then cancels in the difference instead of
+# being counted twice. A closed-form cross-check: with a flat prior, the mean of the paired
+# differences (per replication with one training seed, per seed with several) has a scaled
+# Student-t posterior, `dbar + s/sqrt(n) · t(n−1)`.
 
 # %%
-def t_posterior_difference(variant, metric, reference="full", n=40000, seed=0):
+def paired_t_difference(variant, metric, reference="full", n=40000, seed=0):
+    """Flat-prior t posterior (2.5, 50, 97.5 %) of the mean of the paired differences variant - reference."""
     rng = np.random.default_rng(seed)
-    draws = []
-    for v in (variant, reference):
-        y = np.array([r["value"] for r in records if r["variant"] == v and r["metric"] == metric])
-        draws.append(y.mean() + y.std(ddof=1) / np.sqrt(len(y)) * rng.standard_t(len(y) - 1, n))
-    delta = draws[0] - draws[1]
+    pairs = {}
+    for r in records:
+        if r["metric"] == metric and r["variant"] in (variant, reference):
+            pairs.setdefault(r["seed"], {}).setdefault(r["replication"], {})[r["variant"]] = r["value"]
+    per_seed = [[p[variant] - p[reference] for p in reps.values()] for reps in pairs.values()]
+    d = np.array(per_seed[0] if len(per_seed) == 1 else [np.mean(x) for x in per_seed])  # (R,) or (S,)
+    delta = d.mean() + d.std(ddof=1) / np.sqrt(len(d)) * rng.standard_t(len(d) - 1, n)
     return np.percentile(delta, [2.5, 50, 97.5])
 
 
 ok = [c for c in comparisons if "error" not in c]
-print(f"{'variant':12s} {'metric':9s} {'emcee 95% CrI':>22s}  {'P(worse)':>8s}  {'flat-prior t 95%':>22s}")
+print(f"{'variant':12s} {'metric':9s} {'emcee 95% CrI':>22s}  {'P(worse)':>8s}  {'paired t 95%':>22s}")
 for c in ok:
     if c["metric"] not in ("top1", "fid"):
         continue
-    lo, med, hi = t_posterior_difference(c["variant"], c["metric"])
+    lo, med, hi = paired_t_difference(c["variant"], c["metric"])
     print(f"{c['variant']:12s} {c['metric']:9s} [{c['delta_ci95'][0]:+8.3f}, {c['delta_ci95'][1]:+8.3f}]  "
           f"{c['p_worse']:8.2f}  [{lo:+8.3f}, {hi:+8.3f}]")
     assert c["delta_ci95"][0] <= hi and lo <= c["delta_ci95"][1]      # the two intervals overlap

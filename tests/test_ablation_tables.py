@@ -1,6 +1,7 @@
 """Table 4 formatting and statistics on hand-made records: bold follows each column's arrow,
-intervals say what they cover, the paper comparison uses the paper's numbers, several seeds
-switch the Bayesian comparison to the hierarchical model."""
+intervals say what they cover, the paper comparison uses the paper's numbers, the Bayesian
+comparison pairs a grid's cells (one seed or several) and falls back to models A / B for
+cells that do not match."""
 
 import csv
 import io
@@ -70,6 +71,11 @@ def test_covers_sentence_distinguishes_replications_seeds_and_both():
         summarize(_records(seeds=(0, 1, 2), reps=1)), ["full"])
     both = covers_sentence(summarize(_records(seeds=(0, 1), reps=4)), ["full"])
     assert "training seeds and their replications" in both and "2 per-seed means of 4 replications" in both
+    # the real-motions row comes from one cell, so its interval covers replications only: said apart
+    assert both.endswith("The real-motions row's ± is over the 4 evaluation replications of one cell "
+                         "(real motions do not depend on a training seed).")
+    one = covers_sentence(summarize(_records(seeds=(0,), reps=4)), ["full"])
+    assert "real-motions row" not in one  # the same kind of interval as the variants': nothing to add
 
 
 def test_csv_round_trips_the_numbers_and_latex_uses_the_papers_notation(summary):
@@ -96,27 +102,34 @@ def test_paper_comparison_puts_our_drop_beside_the_papers():
     assert "| w/o SnC |" in md and "-8.5" in md
 
 
-def test_bayes_uses_model_a_with_one_seed_and_the_hierarchical_model_with_several():
+def test_bayes_pairs_a_grids_cells_with_one_seed_and_with_several():
     spec = parse_spec({"preset": "smoke", "variants": ["full", "wo_snc", "wo_att"], "training_seeds": [0],
-                       "bayes": {"n_walkers": 12, "n_steps": 80, "burn_in": 30}})
+                       "bayes": {"n_walkers": 16, "n_steps": 80, "burn_in": 30}})
     comps = bayes_comparisons(_records(), spec)
     assert len(comps) == 2 * len(METRICS)
     snc = {c["metric"]: c for c in comps if c["variant"] == "wo_snc"}
-    assert all(c["model"].startswith("A") for c in comps)
+    assert all(c["model"] == "P: paired (one seed, replications)" for c in comps)  # a grid's cells pair up
     assert snc["top1"]["p_worse"] > 0.99 and snc["top1"]["delta_ci95"][1] < 0  # 8 points worse, noise 0.01
     assert snc["fid"]["p_worse"] > 0.99  # higher FID is worse
     assert snc["diversity"]["p_worse"] < 0.01  # closer to the real 9.5 than full's 9.0: not worse
     assert {"acceptance_fraction", "autocorr_time", "ess"} <= set(snc["top1"]["diagnostics"])
     spec2 = parse_spec({"preset": "smoke", "variants": ["full", "wo_snc"], "training_seeds": [0, 1, 2],
-                        "bayes": {"n_walkers": 12, "n_steps": 80, "burn_in": 30}})
+                        "bayes": {"n_walkers": 16, "n_steps": 80, "burn_in": 30}})
     comps2 = bayes_comparisons(_records(seeds=(0, 1, 2), reps=4, seed_spread=0.005), spec2)
-    assert all(c["model"].startswith("B") for c in comps2) and comps2[0]["n_seeds"] == {"variant": 3, "reference": 3}
-    assert "tau_variant" in comps2[0]["params"] and "sigma_eval_variant" in comps2[0]["params"]
+    assert all(c["model"] == "P: paired hierarchical (seeds, replications)" for c in comps2)
+    assert comps2[0]["n_seeds"] == {"variant": 3, "reference": 3}
+    assert {"tau_variant", "sigma_eval_variant", "rho_seeds", "rho_eval"} <= set(comps2[0]["params"])
+    # a cell with a replication missing cannot pair: the unpaired models take over
+    recs = [r for r in _records(seeds=(0, 1, 2), reps=4, seed_spread=0.005)
+            if not (r["variant"] == "wo_snc" and r["seed"] == 2 and r["replication"] == 3)]
+    assert all(c["model"].startswith("B") for c in bayes_comparisons(recs, spec2))
+    one = [r for r in _records() if not (r["variant"] == "wo_snc" and r["replication"] == 5)]
+    assert all(c["model"].startswith("A") for c in bayes_comparisons(one, spec) if c["variant"] == "wo_snc")
 
 
 def test_a_degenerate_metric_is_reported_not_fatal():
     recs = [r if r["metric"] != "top1" else dict(r, value=0.25) for r in _records()]
     spec = parse_spec({"preset": "smoke", "variants": ["full", "wo_snc"],
-                       "bayes": {"n_walkers": 12, "n_steps": 60, "burn_in": 20}})
+                       "bayes": {"n_walkers": 16, "n_steps": 60, "burn_in": 20}})
     comps = {c["metric"]: c for c in bayes_comparisons(recs, spec)}
     assert "identical" in comps["top1"]["error"] and "delta_ci95" in comps["top2"]

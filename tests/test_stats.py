@@ -204,22 +204,33 @@ def test_compare_to_reference_picks_the_model_by_the_number_of_seeds(rng):
         + _records("w/o Att", "fid", [rng.normal(1.8, 0.03, 10)])
         + _records("w/o PoS", "top1", [rng.normal(0.44, 0.01, 10)])  # another metric: ignored
     )
-    (c,) = S.compare_to_reference(records, "fid", higher_is_better=False, rng=0, settings=FAST)
+    (c,) = S.compare_to_reference(records, "fid", higher_is_better=False, rng=0, settings=FAST, paired=False)
     assert (c.variant, c.reference, c.metric) == ("w/o Att", "full", "fid")
     assert c.model.startswith("A") and c.p_worse > 0.999
+    # the same (seed, replication) cells in both: paired by default
+    (c,) = S.compare_to_reference(records, "fid", higher_is_better=False, rng=0, settings=FAST)
+    assert c.model == "P: paired (one seed, replications)" and c.p_worse > 0.999
+    # cells that do not match (a replication missing) cannot pair: model A, or an error if pairs are required
+    short = [r for r in records if not (r["variant"] == "w/o Att" and r["replication"] == 9)]
+    (c,) = S.compare_to_reference(short, "fid", higher_is_better=False, rng=0, settings=FAST)
+    assert c.model.startswith("A")
+    with pytest.raises(T2MLabError, match="same \\(seed, replication\\) cells"):
+        S.compare_to_reference(short, "fid", higher_is_better=False, rng=0, settings=FAST, paired=True)
 
     multi = _records("full", "top1", _seeded_values(0.45, 0.01, 0.005, 3, 5, rng)) + _records(
         "w/o SnC", "top1", _seeded_values(0.37, 0.01, 0.005, 3, 5, rng)
     )
-    (c,) = S.compare_to_reference(multi, "top1", higher_is_better=True, rng=0, settings=FAST)
+    (c,) = S.compare_to_reference(multi, "top1", higher_is_better=True, rng=0, settings=FAST, paired=False)
     assert c.model.startswith("B") and c.p_worse > 0.99
+    (c,) = S.compare_to_reference(multi, "top1", higher_is_better=True, rng=0, settings=FAST)
+    assert c.model == "P: paired hierarchical (seeds, replications)" and c.p_worse > 0.99
     with pytest.raises(T2MLabError, match="reference"):
         S.compare_to_reference(multi, "top1", higher_is_better=True, reference="ours", rng=0)
 
 
 @pytest.mark.parametrize("kwargs,match", [
-    ({"n_walkers": 13}, r"n_walkers must be even .*got 13; pick an even number of 12 or more\.$"),
-    ({"n_walkers": 10}, r"got 10; pick an even number"),
+    ({"n_walkers": 13}, r"n_walkers must be even .*got 13; pick an even number of 16 or more\.$"),
+    ({"n_walkers": 14}, r"got 14; pick an even number"),
     ({"n_steps": 100, "burn_in": 100}, r"burn_in = 100 must be .* below n_steps = 100; lower burn_in or raise n_steps\.$"),
     ({"burn_in": -1}, r"burn_in = -1 must be at least 0"),
     ({"moves": "walk"}, r"moves must be 'de' or 'stretch', got 'walk'; pick one of the two\.$"),
@@ -228,3 +239,93 @@ def test_compare_to_reference_picks_the_model_by_the_number_of_seeds(rng):
 def test_sampler_settings_name_the_bad_setting_and_the_fix(kwargs, match):
     with pytest.raises(T2MLabError, match=match):
         S.SamplerSettings(**kwargs)
+
+
+
+# ----------------------------------------------------------------------------- model P
+
+
+def test_paired_likelihood_equals_the_explicit_bivariate_density(rng):
+    mu = np.array([0.41, 0.45])
+    tau, rho_t = np.array([0.015, 0.02]), 0.6
+    sig, rho_e = np.array([0.007, 0.005]), 0.3
+    s_tau = np.array([[tau[0] ** 2, rho_t * tau[0] * tau[1]], [rho_t * tau[0] * tau[1], tau[1] ** 2]])
+    s_e = np.array([[sig[0] ** 2, rho_e * sig[0] * sig[1]], [rho_e * sig[0] * sig[1], sig[1] ** 2]])
+    seeds = [rng.normal(0.43, 0.02, (k, 2)) for k in (3, 5, 1, 4)]  # (R_s, 2) pairs per seed
+    n = np.array([g.shape[0] for g in seeds], float)
+    ybar = np.array([g.mean(0) for g in seeds])
+    wss = np.array([(g - g.mean(0)).T @ (g - g.mean(0)) for g in seeds])
+    # theta integrated out: a seed's 2R values (pairs stacked) are Normal(mu, I (x) S_e + 1 1^T (x) S_tau)
+    def explicit(with_tau):
+        total = 0.0
+        for g in seeds:
+            k = g.shape[0]
+            cov = np.kron(np.eye(k), s_e) + (np.kron(np.ones((k, k)), s_tau) if with_tau else 0)
+            mean = np.tile(mu, k) if with_tau else None
+            if not with_tau:
+                total += multivariate_normal(mu, s_e).logpdf(g).sum() if k > 1 else multivariate_normal(mu, s_e).logpdf(g[0])
+            else:
+                total += multivariate_normal(mean, cov).logpdf(g.ravel())
+        return total
+    args = (mu[None], np.log(tau)[None], np.array([np.arctanh(rho_t)]), np.log(sig)[None], np.array([np.arctanh(rho_e)]))
+    got = S._loglik_paired(*args, n, ybar, wss)
+    assert got[0] == pytest.approx(explicit(True), rel=1e-12)
+    got_flat = S._loglik_paired(mu[None], None, None, np.log(sig)[None], np.array([np.arctanh(rho_e)]), n, ybar, wss)
+    assert got_flat[0] == pytest.approx(explicit(False), rel=1e-12)
+    # the uniform prior on rho, sampled as atanh(rho), integrates to one
+    z = np.linspace(-20, 20, 200001)
+    assert np.trapezoid(np.exp(S._log_uniform_rho_of_atanh(z)), z) == pytest.approx(1.0, abs=1e-6)
+
+
+def _paired_cells(rng, delta, tau, rho_t, sigma, rho_e, n_seeds, n_reps):
+    """(variant, reference) (S, R) values whose seed effects and evaluation noise correlate."""
+    c_t = tau**2 * np.array([[1.0, rho_t], [rho_t, 1.0]])
+    c_e = sigma**2 * np.array([[1.0, rho_e], [rho_e, 1.0]])
+    theta = rng.multivariate_normal([0.45 + delta, 0.45], c_t, n_seeds)  # (S, 2)
+    y = theta[:, None, :] + rng.multivariate_normal([0, 0], c_e, (n_seeds, n_reps))  # (S, R, 2)
+    return y[..., 0], y[..., 1]
+
+
+def test_paired_model_cancels_shared_seed_spread_that_model_b_counts_twice(rng):
+    # six seeds whose spread (0.02) is shared by the two cells (rho 0.95); a true drop of 0.01
+    v, r = _paired_cells(rng, -0.01, 0.02, 0.95, 0.004, 0.3, 6, 20)
+    p = S.compare_paired(list(v), list(r), higher_is_better=True, rng=0, settings=FAST)
+    b = S.compare_hierarchical(list(v), list(r), higher_is_better=True, rng=0, settings=FAST)
+    width = lambda c: c.delta_ci95[1] - c.delta_ci95[0]
+    assert width(p) < 0.5 * width(b)
+    assert p.delta_ci95[0] < -0.01 < p.delta_ci95[1] and p.p_worse > 0.95
+    assert p.params["rho_seeds"]["median"] > 0.6
+    assert set(p.params) == {"mu_variant", "mu_reference", "tau_variant", "tau_reference", "rho_seeds",
+                             "sigma_eval_variant", "sigma_eval_reference", "rho_eval"}
+    # the paired seed-level interval is about that of the six per-seed differences
+    d = (v - r).mean(1)
+    assert width(p) == pytest.approx(2 * 2.571 * d.std(ddof=1) / math.sqrt(6), rel=0.6)
+
+
+def test_paired_model_without_correlation_agrees_with_model_b(rng):
+    v, r = _paired_cells(rng, -0.03, 0.01, 0.0, 0.005, 0.0, 6, 10)
+    p = S.compare_paired(v, r, higher_is_better=True, rng=0, settings=FAST)
+    b = S.compare_hierarchical(v, r, higher_is_better=True, rng=0, settings=FAST)
+    assert p.delta_mean == pytest.approx(b.delta_mean, abs=0.004)
+    assert p.delta_ci95[1] - p.delta_ci95[0] == pytest.approx(b.delta_ci95[1] - b.delta_ci95[0], rel=0.35)
+
+
+def test_paired_one_seed_model_and_target(rng):
+    # one seed, 20 replications sharing evaluation noise (rho 0.8): Diversity-like, target 9.5
+    v, r = _paired_cells(rng, 0.2, 0.0, 0.0, 0.05, 0.8, 1, 20)
+    v, r = v + 8.8, r + 8.8  # variant 9.45 (closer to 9.5), reference 9.25
+    c = S.compare_paired(v, r, target=9.5, rng=0, settings=FAST)
+    assert c.model == "P: paired (one seed, replications)" and c.p_worse < 0.01
+    assert c.params["rho_eval"]["median"] > 0.5
+    assert c.delta_ci95[0] < 0.2 < c.delta_ci95[1]
+
+
+def test_paired_model_rejects_unmatched_or_degenerate_cells(rng):
+    with pytest.raises(T2MLabError, match="same training seeds"):
+        S.compare_paired([[0.1, 0.2]], [[0.1, 0.2], [0.3, 0.4]], higher_is_better=True, rng=0)
+    with pytest.raises(T2MLabError, match="one reference value per variant value"):
+        S.compare_paired([[0.1, 0.2, 0.3]], [[0.1, 0.2]], higher_is_better=True, rng=0)
+    with pytest.raises(T2MLabError, match="identical values in every pair"):
+        S.compare_paired([[0.1, 0.2, 0.3]], [[0.1, 0.2, 0.3]], higher_is_better=True, rng=0)
+    with pytest.raises(T2MLabError, match="identical within every seed"):
+        S.compare_paired([[0.1, 0.1, 0.1]], [[0.1, 0.2, 0.3]], higher_is_better=True, rng=0)

@@ -304,8 +304,11 @@ def write_report(plan, *, progress: bool = False) -> dict:
              "Points of R-precision (×100); the credible interval is the Bayesian one of the difference.", "",
              paper_md, "",
              f"## Bayesian comparison with {labels[spec.reference]}", "",
-             "Posterior of mean(variant) − mean(reference) per metric (emcee; model A: a normal per variant, "
-             "one training seed; model B: hierarchical, seed spread τ separated from evaluation noise σ). "
+             "Posterior of mean(variant) − mean(reference) per metric (emcee; model P, paired: the variant's "
+             "and the reference's cells of one training seed and one replication index form a pair, with seed "
+             "spreads τ and evaluation noise σ per row and their correlations ρ between the two rows, so what "
+             "the pair shares cancels in the difference; unpaired cells: model A, a normal per variant, one "
+             "training seed; model B, hierarchical, τ separated from σ). "
              "P(worse) follows each column's direction (Diversity: farther from the real motions). "
              "Diagnostics: mean acceptance fraction, the largest integrated autocorrelation time τ and the "
              "smallest effective sample size.", "", _bayes_markdown(comps, labels), "",

@@ -76,8 +76,15 @@ def covers_sentence(summary: Sequence[Mapping], variants: Sequence[str]) -> str:
             "both": f"the training seeds and their replications (the spread of {', '.join(map(str, seeds))} "
                     f"per-seed means of {', '.join(map(str, reps))} replications each)"}
     parts = [what.get(k, k) for k in kinds]
-    return ("± is the 95% interval 1.96·std/√n (population std, as the official code) over "
-            + " and ".join(parts) + ".")
+    sentence = ("± is the 95% interval 1.96·std/√n (population std, as the official code) over "
+                + " and ".join(parts) + ".")
+    real = [r for r in summary if r["variant"] == GT_NAME]
+    if real and {r["covers"] for r in real} != set(kinds):
+        # real motions need no training: their row comes from one cell's evaluation replications
+        n = sorted({r["n_records"] for r in real})
+        sentence += (f" The real-motions row's ± is over the {', '.join(map(str, n))} evaluation replications of "
+                     "one cell (real motions do not depend on a training seed).")
+    return sentence
 
 
 def table_rows(summary: Sequence[Mapping], variants: Sequence[str], labels: Mapping[str, str],

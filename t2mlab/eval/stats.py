@@ -10,6 +10,12 @@
   sampled with emcee's affine-invariant ensemble sampler. ``compare_to_reference`` runs the
   right one for every variant found in tidy records.
 
+- ``compare_paired`` (model P) is the paired form of A and B, for cells that share their
+  training seeds and replication indices (an ablation grid: a variant's seed-s cell and the
+  reference's seed-s cell share the stages the variant leaves alone, and replication r of
+  every cell uses the same evaluation draws); ``compare_to_reference`` uses it whenever the
+  variant and the reference have exactly the same (seed, replication) cells.
+
 Model A: ``value[g, r] ~ Normal(mu_g, sigma_g)`` for the two groups g (variant, reference).
 Model B: ``value[g, s, r] ~ Normal(theta[g, s], sigma_eval_g)``,
 ``theta[g, s] ~ Normal(mu_g, tau_g)``: tau_g is the spread between training seeds, sigma_eval_g
@@ -17,6 +23,12 @@ the evaluation noise between replications of one trained model. The seed effects
 integrated out in closed form (per seed, the replication mean is Normal(mu, tau^2 +
 sigma^2 / n) and the within-seed scatter carries sigma alone), so emcee samples 6 numbers,
 not 6 + number of seeds, and avoids the funnel a hierarchical model has when tau is small.
+Model P: the same two levels for the PAIR (variant, reference) of seed s, replication r:
+``(theta_v[s], theta_r[s]) ~ Normal2(mu, Sigma_tau)`` with seed correlation rho_tau, and
+``(value_v[s, r], value_r[s, r]) ~ Normal2(theta[s], Sigma_eval)`` with evaluation correlation
+rho_eval (one seed: no seed level). With both rho = 0 it is model B (or A); estimating them
+lets seed and evaluation noise that the two cells share cancel in mu_v - mu_r, as in a paired
+t-test, instead of being counted twice. rho ~ Uniform(-1, 1), sampled as atanh(rho).
 
 Priors are weakly informative on the scale ``s0`` of the data (the std of all values of the
 comparison): ``mu ~ Normal(mean of all values, 10 s0)``; ``sigma, tau ~ HalfCauchy(s0)``;
@@ -105,6 +117,15 @@ def _by_seed(records: list[Mapping], variant, metric) -> dict:
     return cells
 
 
+def _by_seed_and_replication(records: list[Mapping], variant) -> dict:
+    """{seed: {replication: value}} for one variant (records of ONE metric), seeds in first-seen order."""
+    cells: dict = {}
+    for rec in records:
+        if rec["variant"] == variant:
+            cells.setdefault(rec["seed"], {})[rec["replication"]] = float(rec["value"])
+    return cells
+
+
 def summarize(records: Iterable[Mapping], ddof: int = 0) -> list[dict]:
     """Per (variant, metric) mean +- 95% half-width from tidy records, saying what it covers.
 
@@ -170,10 +191,10 @@ class SamplerSettings:
 
     def __post_init__(self):
         # each message names the setting and the fix; an ablation spec prefixes "[bayes]"
-        if self.n_walkers < 12 or self.n_walkers % 2:
+        if self.n_walkers < 16 or self.n_walkers % 2:
             raise T2MLabError(
-                f"n_walkers must be even and at least 12 (twice the 6 parameters of model B), got "
-                f"{self.n_walkers}; pick an even number of 12 or more."
+                f"n_walkers must be even and at least 16 (twice the 8 parameters of model P), got "
+                f"{self.n_walkers}; pick an even number of 16 or more."
             )
         if not 0 <= self.burn_in < self.n_steps:
             raise T2MLabError(f"burn_in = {self.burn_in} must be at least 0 and below n_steps = {self.n_steps}; "
@@ -192,7 +213,7 @@ class Comparison:
     variant: str
     reference: str
     metric: str
-    model: str  # "A: normal per variant" or "B: hierarchical (seeds, replications)"
+    model: str  # "A: normal per variant", "B: hierarchical (seeds, replications)" or "P: paired ..."
     direction: str  # "higher is better", "lower is better" or "closer to <target> is better"
     n_values: dict  # {"variant": n, "reference": n}
     n_seeds: dict  # {"variant": n, "reference": n}
@@ -328,8 +349,13 @@ def _finish(flat, names, diagnostics, seconds, meta: dict, higher_is_better, tar
     mu_v, mu_r = flat[:, 0], flat[:, 1]
     delta = mu_v - mu_r  # (draws,)
     params = {}
-    for i, n in enumerate(names):  # report scales (tau, sigma), not the logs that were sampled
-        params[n.removeprefix("log_")] = _summary(np.exp(flat[:, i]) if n.startswith("log_") else flat[:, i])
+    for i, n in enumerate(names):  # report scales and correlations, not the logs / atanh that were sampled
+        if n.startswith("log_"):
+            params[n.removeprefix("log_")] = _summary(np.exp(flat[:, i]))
+        elif n.startswith("atanh_"):
+            params[n.removeprefix("atanh_")] = _summary(np.tanh(flat[:, i]))
+        else:
+            params[n] = _summary(flat[:, i])
     keep = delta
     if delta.size > settings.max_saved_samples:  # evenly spaced draws: deterministic, spans all walkers
         keep = delta[np.linspace(0, delta.size - 1, settings.max_saved_samples).round().astype(int)]
@@ -520,6 +546,170 @@ def compare_hierarchical(
     return _finish(flat, names, diag, secs, meta, higher_is_better, target, settings)
 
 
+# ----------------------------------------------------------------------------- model P
+
+
+def _log_uniform_rho_of_atanh(z: np.ndarray) -> np.ndarray:
+    """log Uniform(rho; -1, 1) + log|drho/dz| for rho = tanh(z): log(1/2) + log(1 - tanh(z)^2)."""
+    a = np.abs(z)
+    return math.log(0.5) - 2.0 * (a + np.log1p(np.exp(-2.0 * a)) - math.log(2.0))
+
+
+def _loglik_paired(mu, log_tau, z_tau, log_sig, z_sig, n: np.ndarray, ybar: np.ndarray,
+                   wss: np.ndarray) -> np.ndarray:
+    """log p(pairs | ...) of model P with the seed effects integrated out (bivariate model B).
+
+    Per seed with n pairs y_r = theta + e_r (2-vectors): the within-seed scatter matrix
+    W = sum (y_r - ybar)(y_r - ybar)^T carries Sigma_eval alone, and ybar ~ Normal2(mu,
+    Sigma_tau + Sigma_eval / n):
+    ``log p = -(n-1) log(2 pi) - (n-1)/2 log|Sigma_eval| - log n - tr(Sigma_eval^-1 W) / 2
+    + log Normal2(ybar; mu, Sigma_tau + Sigma_eval / n)``. ``log_tau=None``: no seed level
+    (one training seed; theta = mu).
+
+    Shapes: mu, log_sig (W, 2); log_tau (W, 2) or None; z_tau (W,) or None; z_sig (W,);
+    n (S,); ybar (S, 2); wss (S, 2, 2) -> (W,).
+    """
+    sv, sr = np.exp(log_sig[:, 0:1]), np.exp(log_sig[:, 1:2])  # (W, 1)
+    ev, er, ec = sv**2, sr**2, np.tanh(z_sig)[:, None] * sv * sr  # Sigma_eval entries, (W, 1)
+    det_e = ev * er - ec**2  # (W, 1)
+    tr = (er * wss[:, 0, 0] - 2.0 * ec * wss[:, 0, 1] + ev * wss[:, 1, 1]) / det_e  # (W, S)
+    within = -(n - 1) * (_LOG_2PI + 0.5 * np.log(det_e)) - np.log(n) - 0.5 * tr  # (W, S)
+    a, c, b = ev / n, er / n, ec / n  # Sigma_eval / n, (W, S)
+    if log_tau is not None:
+        tv, tr_ = np.exp(log_tau[:, 0:1]), np.exp(log_tau[:, 1:2])
+        a, c, b = a + tv**2, c + tr_**2, b + np.tanh(z_tau)[:, None] * tv * tr_
+    det_m = a * c - b**2  # (W, S)
+    d0, d1 = ybar[:, 0] - mu[:, 0:1], ybar[:, 1] - mu[:, 1:2]  # (W, S)
+    quad = (c * d0**2 - 2.0 * b * d0 * d1 + a * d1**2) / det_m
+    between = -_LOG_2PI - 0.5 * np.log(det_m) - 0.5 * quad  # (W, S)
+    return (within + between).sum(axis=1)  # (W,)
+
+
+def _pair_stats(values_by_seed, reference_by_seed, variant: str, reference: str):
+    """Per seed: pair count n_s, bivariate mean (2,), scatter matrix (2, 2); and all values."""
+    groups = []
+    for who, data in ((variant, values_by_seed), (reference, reference_by_seed)):
+        if isinstance(data, np.ndarray) and data.ndim == 2:
+            data = list(data)
+        if isinstance(data, np.ndarray) or not isinstance(data, Sequence) or len(data) == 0:
+            raise T2MLabError(f"{who!r} must be a non-empty list with one array of replication values per "
+                              "training seed (or an (S, R) array)")
+        groups.append([np.asarray(v, dtype=np.float64).ravel() for v in data])
+    if len(groups[0]) != len(groups[1]):
+        raise T2MLabError(f"paired comparison needs the same training seeds: {variant!r} has {len(groups[0])}, "
+                          f"{reference!r} {len(groups[1])}; compare unpaired (compare_hierarchical) instead")
+    n, ybar, wss, flat = [], [], [], []
+    for s, (v, r) in enumerate(zip(*groups)):
+        if v.size != r.size or v.size == 0:
+            raise T2MLabError(f"seed {s}: paired comparison needs one reference value per variant value, got "
+                              f"{v.size} and {r.size}; compare unpaired (compare_hierarchical) instead")
+        if not (np.isfinite(v).all() and np.isfinite(r).all()):
+            raise T2MLabError(f"seed {s}: values must be finite numbers; drop or fix the failed replications first")
+        y = np.stack([v, r], axis=1)  # (R_s, 2)
+        dev = y - y.mean(axis=0)
+        n.append(v.size)
+        ybar.append(y.mean(axis=0))
+        wss.append(dev.T @ dev)
+        flat.append(y)
+    return (np.array(n, dtype=np.float64), np.array(ybar), np.array(wss), np.concatenate(flat))
+
+
+def compare_paired(
+    values_by_seed,
+    reference_by_seed,
+    *,
+    higher_is_better: bool | None = None,
+    target: float | None = None,
+    rng,
+    settings: SamplerSettings = SamplerSettings(),
+    variant: str = "variant",
+    reference: str = "full",
+    metric: str = "",
+) -> Comparison:
+    """Model P (paired cells): posterior of mu_variant - mu_reference when both were measured
+    on the same training seeds and replications (element r of seed s of both lists is a pair).
+
+    Several seeds: (theta_v, theta_r) per seed ~ Normal2(mu, Sigma_tau) (spreads tau_g and
+    correlation rho_tau), pairs ~ Normal2(theta, Sigma_eval) (sigma_eval_g, rho_eval), 8
+    parameters. One seed: pairs ~ Normal2(mu, Sigma_eval), 5 parameters. ``p_worse`` as for
+    ``compare_means``.
+
+    Shapes: values_by_seed and reference_by_seed: lists with one (R_s,) array per training
+    seed, the same R_s in both, or (S, R) arrays.
+    """
+    _direction(higher_is_better, target)
+    n, ybar, wss, flat_values = _pair_stats(values_by_seed, reference_by_seed, variant, reference)
+    loc, s0 = _data_scale(flat_values.ravel(), f"{metric or 'this metric'}")
+    seeds = n.size
+    if n.min() < 2 and seeds < 2:
+        raise T2MLabError(f"{variant!r} and {reference!r} have one seed with one replication; a paired comparison "
+                          "needs at least 2 pairs")
+    notes = []
+    if n.max() < 2:
+        notes.append("one replication per seed, so tau and sigma_eval are not separable (only their sum is)")
+    w = wss.sum(axis=0)  # pooled within-seed scatter (2, 2)
+    starts = np.concatenate([[0], np.cumsum(n).astype(int)])
+    for g, who in enumerate((variant, reference)):
+        spread_g = [np.ptp(flat_values[a:b, g]) for a, b in zip(starts[:-1], starts[1:])]
+        if n.max() >= 2 and max(spread_g) == 0:
+            raise T2MLabError(
+                f"the replications of {who!r} are identical within every seed, so the evaluation noise is zero; "
+                "check that replications resample"
+            )
+    diffs = flat_values[:, 0] - flat_values[:, 1]
+    if np.all(diffs == 0):
+        raise T2MLabError(f"{variant!r} and {reference!r} have identical values in every pair; "
+                          "there is no difference to estimate")
+    hier = seeds >= 2
+
+    def unpack(theta):  # (W, ndim) -> the model's parameters
+        if hier:  # mu_v, mu_r, log_tau_v, log_tau_r, atanh_rho_tau, log_sig_v, log_sig_r, atanh_rho_eval
+            return theta[:, 0:2], theta[:, 2:4], theta[:, 4], theta[:, 5:7], theta[:, 7]
+        return theta[:, 0:2], None, None, theta[:, 2:4], theta[:, 4]  # mu_v, mu_r, log_sig_v, log_sig_r, atanh
+
+    def log_prob(theta):
+        mu, log_tau, z_tau, log_sig, z_sig = unpack(theta)
+        lp = _loglik_paired(mu, log_tau, z_tau, log_sig, z_sig, n, ybar, wss)
+        for g in range(2):
+            lp += _log_normal_prior(mu[:, g], loc, 10.0 * s0) + _log_half_cauchy_of_log(log_sig[:, g], s0)
+            if hier:
+                lp += _log_half_cauchy_of_log(log_tau[:, g], s0)
+        lp += _log_uniform_rho_of_atanh(z_sig)
+        if hier:
+            lp += _log_uniform_rho_of_atanh(z_tau)
+        return lp
+
+    dof = float((n - 1).sum())
+    if dof > 0:
+        cov_e = w / dof
+        sig = np.sqrt(np.maximum(np.diag(cov_e), (0.01 * s0) ** 2))
+        rho_e = float(np.clip(cov_e[0, 1] / (sig[0] * sig[1]), -0.9, 0.9))
+    else:
+        sig, rho_e = np.full(2, 0.5 * s0), 0.0
+    mu0 = ybar.mean(axis=0)
+    if hier:
+        tau = np.array([float(np.std(ybar[:, g])) or 0.5 * s0 for g in range(2)])
+        c = float(np.mean((ybar[:, 0] - mu0[0]) * (ybar[:, 1] - mu0[1])))
+        rho_t = float(np.clip(c / (tau[0] * tau[1]), -0.9, 0.9)) if tau.all() else 0.0
+        names = ["mu_variant", "mu_reference", "log_tau_variant", "log_tau_reference", "atanh_rho_seeds",
+                 "log_sigma_eval_variant", "log_sigma_eval_reference", "atanh_rho_eval"]
+        start = np.array([mu0[0], mu0[1], math.log(tau[0]), math.log(tau[1]), math.atanh(rho_t),
+                          math.log(sig[0]), math.log(sig[1]), math.atanh(rho_e)])
+        se = np.maximum(tau, 1e-3 * s0) / math.sqrt(seeds)
+    else:
+        names = ["mu_variant", "mu_reference", "log_sigma_variant", "log_sigma_reference", "atanh_rho_eval"]
+        start = np.array([mu0[0], mu0[1], math.log(sig[0]), math.log(sig[1]), math.atanh(rho_e)])
+        se = sig / math.sqrt(n[0])
+    spread = np.concatenate([0.1 * se, np.full(start.size - 2, 0.1)])
+    flat, diag, secs = _run_emcee(log_prob, start, spread, names, settings, _as_rng(rng))
+    diag["warnings"] = notes + diag["warnings"]
+    model = ("P: paired hierarchical (seeds, replications)" if hier else "P: paired (one seed, replications)")
+    meta = dict(variant=variant, reference=reference, metric=metric, model=model)
+    meta["n_values"] = {"variant": int(n.sum()), "reference": int(n.sum())}
+    meta["n_seeds"] = {"variant": seeds, "reference": seeds}
+    return _finish(flat, names, diag, secs, meta, higher_is_better, target, settings)
+
+
 # ----------------------------------------------------------------------------- from records
 
 
@@ -532,12 +722,15 @@ def compare_to_reference(
     reference: str = "full",
     rng,
     settings: SamplerSettings = SamplerSettings(),
+    paired: bool | None = None,
 ) -> list[Comparison]:
     """Compare every variant of ``records`` with ``reference`` on ``metric``.
 
-    Model A when both have a single training seed, model B otherwise. Variants are fitted in
-    the order they first appear, drawing from one ``rng`` in turn (same records and seed,
-    same results).
+    Model P (paired) when the variant and the reference have exactly the same (seed,
+    replication) cells, as every cell of an ablation grid has; otherwise model A when both
+    have a single training seed and model B when not. ``paired=False`` forces A/B, ``True``
+    requires pairs. Variants are fitted in the order they first appear, drawing from one
+    ``rng`` in turn (same records and seed, same results).
     """
     recs = [r for r in _check_records(records) if r["metric"] == metric]
     variants = list(dict.fromkeys(r["variant"] for r in recs))
@@ -548,6 +741,7 @@ def compare_to_reference(
         )
     rng = _as_rng(rng)
     ref_cells = _by_seed(recs, reference, metric)
+    ref_pairs = _by_seed_and_replication(recs, reference)
     out = []
     for variant in variants:
         if variant == reference:
@@ -555,7 +749,17 @@ def compare_to_reference(
         cells = _by_seed(recs, variant, metric)
         kw = dict(higher_is_better=higher_is_better, target=target, rng=rng, settings=settings)
         kw.update(variant=variant, reference=reference, metric=metric)
-        if len(cells) == 1 and len(ref_cells) == 1:
+        pairs = _by_seed_and_replication(recs, variant)
+        matched = pairs.keys() == ref_pairs.keys() and all(pairs[s].keys() == ref_pairs[s].keys() for s in pairs)
+        if paired and not matched:
+            raise T2MLabError(f"{variant!r} and {reference!r} do not have the same (seed, replication) cells on "
+                              f"{metric!r}, so they cannot be compared paired; pass paired=None or False")
+        if matched and paired is not False:
+            seeds = list(ref_pairs)
+            reps = {s: sorted(ref_pairs[s]) for s in seeds}
+            out.append(compare_paired([[pairs[s][r] for r in reps[s]] for s in seeds],
+                                      [[ref_pairs[s][r] for r in reps[s]] for s in seeds], **kw))
+        elif len(cells) == 1 and len(ref_cells) == 1:
             out.append(compare_means(next(iter(cells.values())), next(iter(ref_cells.values())), **kw))
         else:
             out.append(compare_hierarchical(list(cells.values()), list(ref_cells.values()), **kw))
