@@ -210,8 +210,16 @@ def test_teacher_forcing_is_drawn_per_batch_with_p_tf_ratio(smoke_run):
     assert [bool(r["teacher_force"]) for r in rows] == [teacher_force_coin(0, r["step"] - 1, 0.4)[0] for r in rows]
 
 
-@pytest.mark.parametrize("stop_stage,stop_step", [("autoencoder", 2), ("length", 2), ("vae", 3)])
-def test_interrupted_run_resumes_to_bit_identical_weights(smoke_run, data_dir, tmp_path, stop_stage, stop_step):
+# smoke budgets: 3 autoencoder and 3 length steps, VAE 2 steps per curriculum length and 6 in all.
+# Killed just after a checkpoint: mid-epoch (autoencoder 2, length 2, vae 3), and at a checkpoint
+# taken on the last step of a budget, before that epoch's validation (autoencoder 3, length 3:
+# the step budget; vae 2: a length's budget; vae 6: the total budget)
+@pytest.mark.parametrize("stop_stage,stop_step,every", [
+    ("autoencoder", 2, 2), ("length", 2, 2), ("vae", 3, 2),
+    ("autoencoder", 3, 3), ("length", 3, 3), ("vae", 2, 2), ("vae", 6, 2),
+])
+def test_interrupted_run_resumes_to_bit_identical_weights(smoke_run, data_dir, tmp_path, stop_stage, stop_step,
+                                                          every):
     ref_run, _ = smoke_run
     run = tmp_path / "interrupted"
 
@@ -220,13 +228,16 @@ def test_interrupted_run_resumes_to_bit_identical_weights(smoke_run, data_dir, t
             raise StageStopped(f"simulated kill at {stage} step {step}")
 
     with pytest.raises(StageStopped):
-        train_run(preset("smoke"), data_dir, run, progress=False, checkpoint_every=2, hook=hook)
+        train_run(preset("smoke"), data_dir, run, progress=False, checkpoint_every=every, hook=hook)
     assert not (run / stop_stage / "DONE").exists() and (run / stop_stage / "checkpoint.pt").exists()
-    resumed = train_run(preset("smoke"), data_dir, run, progress=False, checkpoint_every=2)
+    resumed = train_run(preset("smoke"), data_dir, run, progress=False, checkpoint_every=every)
     assert not resumed[stop_stage].get("reused")
     for stage in ("autoencoder", "length", "vae"):
         _assert_same_weights(_weights(ref_run, stage), _weights(run, stage))
         assert (run / stage / "losses.csv").read_text() == (ref_run / stage / "losses.csv").read_text()
+        done, ref_done = (json.loads((r / stage / "DONE").read_text()) for r in (run, ref_run))
+        for key in ("steps", "epochs", "val", "lengths", "final_length", "reached_end"):
+            assert done.get(key) == ref_done.get(key), (stage, key)
 
 
 def test_bad_inputs_are_clear_errors(data_dir, tmp_path):
@@ -340,3 +351,27 @@ def test_stage_hashes_follow_what_each_stage_reads():
     assert bf16["vae"] != full["vae"]
     assert wo_att["autoencoder"] == full["autoencoder"] and wo_att["length"] == full["length"]
     assert stage_hashes(preset("lab"), "other")["assets"] != full["assets"]  # the data fingerprint counts
+
+
+def test_checkpointed_rng_state_carries_the_cuda_generators_where_there_are_any(monkeypatch, tmp_path):
+    from t2mlab.checkpoint import save_checkpoint
+    from t2mlab.train.loop import rng_state, set_rng_state
+
+    state = rng_state()
+    assert ("cuda" in state) == torch.cuda.is_available()
+    # on a CPU-only machine, the CUDA side is exercised with stand-ins for torch.cuda's functions
+    fake = [torch.arange(16, dtype=torch.uint8), torch.arange(16, 32, dtype=torch.uint8)]
+    restored = []
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 2)
+    monkeypatch.setattr(torch.cuda, "get_rng_state_all", lambda: [t.clone() for t in fake])
+    monkeypatch.setattr(torch.cuda, "set_rng_state_all", lambda states: restored.append(list(states)))
+    state = rng_state()
+    path = tmp_path / "ck.pt"
+    save_checkpoint(path, {"rng": state}, None)  # checkpoint-safe: loads back with weights_only=True
+    back = load_checkpoint(path)["rng"]
+    set_rng_state(back)
+    assert len(restored) == 1 and all(torch.equal(a, b) for a, b in zip(restored[0], fake))
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)  # another machine: not replayable, left alone
+    set_rng_state(back)
+    assert len(restored) == 1

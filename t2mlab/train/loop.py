@@ -70,19 +70,31 @@ def seed_everything(seed: int) -> None:
 
 
 def rng_state() -> dict:
-    """Global RNG states as checkpoint-safe values (tensors, lists)."""
+    """Global RNG states as checkpoint-safe values (tensors, lists).
+
+    Where CUDA is available its generators are saved too (``"cuda"``, one state per device):
+    on a GPU, dropout draws from them.
+    """
     np_state = np.random.get_state()
     py_state = random.getstate()
-    return {
+    state = {
         "torch": torch.get_rng_state(),
         "numpy": {"keys": torch.from_numpy(np_state[1].astype(np.int64)), "pos": int(np_state[2]),
                   "has_gauss": int(np_state[3]), "gauss": float(np_state[4])},
         "python": [py_state[0], list(py_state[1]), py_state[2]],
     }
+    if torch.cuda.is_available():
+        state["cuda"] = list(torch.cuda.get_rng_state_all())
+    return state
 
 
 def set_rng_state(state: dict) -> None:
+    """Restore ``rng_state()``'s states. CUDA states are restored where the same number of
+    devices is available (a checkpoint from a GPU resumed on a CPU cannot replay GPU draws)."""
     torch.set_rng_state(state["torch"])
+    cuda = state.get("cuda")
+    if cuda is not None and torch.cuda.is_available() and len(cuda) == torch.cuda.device_count():
+        torch.cuda.set_rng_state_all(cuda)
     n = state["numpy"]
     np.random.set_state(("MT19937", n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["gauss"]))
     p = state["python"]
@@ -380,8 +392,10 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, seed: int, mo
         save_stage(run_dir, stage, stage_hash, models, optimizers, prog, log)
 
     try:
-        while prog["epoch"] < epochs and budget_left(prog["step"], max_steps):
-            loader = make_loader(prog["epoch"], prog["batch"])
+        # prog["batch"] > 0 with the budget spent: resumed from a checkpoint taken on the budget's
+        # last step, before that epoch's validation, which still has to run (and train nothing)
+        while prog["epoch"] < epochs and (budget_left(prog["step"], max_steps) or prog["batch"] > 0):
+            loader = make_loader(prog["epoch"], prog["batch"]) if budget_left(prog["step"], max_steps) else ()
             for batch in loader:
                 for m in models.values():
                     m.train()

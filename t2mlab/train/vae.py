@@ -229,8 +229,15 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
         prog.update(length=prog["length"] + 1, epoch_in_length=0, batch=0, length_steps=0, min_val=math.inf,
                     stop_cnt=0)
 
+    def spent() -> bool:  # this length's or the total step budget
+        return not (budget_left(prog["length_steps"], t.vae_max_steps_per_stage)
+                    and budget_left(prog["step"], t.vae_max_steps))
+
     try:
-        while prog["length"] <= v.curriculum_end and budget_left(prog["step"], t.vae_max_steps):
+        # prog["batch"] > 0 with the total budget spent: resumed from a checkpoint taken on its last
+        # step, before that epoch's validation and stopping decision, which still have to run
+        while (prog["length"] <= v.curriculum_end
+               and (budget_left(prog["step"], t.vae_max_steps) or prog["batch"] > 0)):
             L = prog["length"]
             train_ds.reset_max_len(L * unit)
             if val_ds is not None:
@@ -243,8 +250,10 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
             bar.set_description(f"{STAGE} L={L}")
             stop = None
             while stop is None:
-                loader = make_loader(train_ds, v.batch_size, seed=mix_seed(seed, STAGE, "data", L),
-                                     epoch=prog["epoch"], start_batch=prog["batch"])
+                loader = ()  # spent already: resumed from a checkpoint on a budget's last step
+                if not spent():
+                    loader = make_loader(train_ds, v.batch_size, seed=mix_seed(seed, STAGE, "data", L),
+                                         epoch=prog["epoch"], start_batch=prog["batch"])
                 for batch in loader:
                     timer.start()
                     last = train_step(batch, prog["step"])
@@ -260,8 +269,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
                         save()
                     if hook is not None:
                         hook(STAGE, prog["step"], last)
-                    if not (budget_left(prog["length_steps"], t.vae_max_steps_per_stage)
-                            and budget_left(prog["step"], t.vae_max_steps)):
+                    if spent():
                         break
                 val = validate(prog["epoch"])
                 if val is not None:
