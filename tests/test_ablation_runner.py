@@ -19,6 +19,7 @@ import pytest
 from t2mlab.ablation import VARIANTS, load_spec
 from t2mlab.ablation.report import collect_records, length_distributions, write_report
 from t2mlab.ablation.runner import make_plan, run_ablation
+from t2mlab.errors import T2MLabError
 from t2mlab.eval.protocol import GT_NAME, METRICS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -110,6 +111,49 @@ def test_stored_cells_need_no_stage_when_the_work_folder_and_cache_are_gone(clea
     seed0 = {d for (_, seed), info in more.cells.items() if seed == 0 for d in more.tasks[info["task"]].deps}
     assert seed0 - {"evaluator"} and not (seed0 - {"evaluator"}) & wanted
     assert all(not more.tasks[k].needed for k in seed0 - {"evaluator"})
+
+
+def _as_if_from_another_cpu(cells: Path, spec, fake: str) -> None:
+    """Rewrite stored cells as the same corpus generated on another CPU would have left them:
+    another data fingerprint, and the cell key (and evaluator key) that go with it."""
+    from t2mlab.ablation.runner import cell_key
+    from t2mlab.eval.evaluator import evaluator_config_part, evaluator_key
+
+    part = evaluator_config_part(spec.base_config())
+    for path in cells.glob("*.json"):
+        cell = json.loads(path.read_text())
+        cell["provenance"]["data_fingerprint"] = fake
+        cell["key"] = cell_key(cell["config_hash"], spec, evaluator_key(fake, part), fake)
+        path.write_text(json.dumps(cell))
+
+
+def test_stored_cells_of_the_embedded_corpus_from_another_cpu_are_reused_never_mixed(clean, tmp_path):
+    """The embedded corpus generated on another CPU has another fingerprint (rounding): its
+    stored cells rewrite the report here, but new cells beside them are refused with the fix."""
+    out, fake = tmp_path / "out", "f" * 64
+    shutil.copytree(clean["out"] / "cells", out / "cells")
+    _as_if_from_another_cpu(out / "cells", clean["spec"], fake)
+    data = clean["outcome"].plan.data
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("T2MLAB_CACHE", str(tmp_path / "cache"))  # no evaluator, no stages
+        plan = make_plan(clean["spec"], out=out, work=tmp_path / "work", data=data)
+        assert plan.pending() == [] and set(plan.foreign) == {f"{v}-seed0" for v in VARIANTS}
+        assert set(plan.foreign.values()) == {fake}
+        again = run_ablation(clean["spec"], out=out, work=tmp_path / "work", workers=1, threads=1, progress=False)
+        assert again.ran == [] and not again.failed
+        assert "as another CPU generated it (data fingerprint ffffffffffff" in (out / "runner.log").read_text()
+        prov = json.loads((out / "provenance.json").read_text())
+        assert prov["cells_data_fingerprints"] == [fake] and set(prov["cells_from_another_cpu"]) == set(plan.foreign)
+        assert "as another CPU generated it" in (out / "report.md").read_text()
+        assert _values(collect_records(plan)[0]) == _values(collect_records(clean["outcome"].plan)[0])
+        # one more seed would be evaluated with this machine's corpus and evaluator: refused, with the fix
+        with pytest.raises(T2MLabError, match=r"must not mix the two; compute the whole grid here with --out"):
+            make_plan(dataclasses.replace(clean["spec"], training_seeds=(0, 1)), out=out, work=tmp_path / "work",
+                      data=data)
+        # a dataset that is not the embedded corpus: another fingerprint is other data, nothing is reused
+        (tmp_path / "mydata").symlink_to(data, target_is_directory=True)
+        other = make_plan(clean["spec"], out=out, work=tmp_path / "work", data=tmp_path / "mydata")
+        assert other.foreign == {} and len([t for t in other.pending() if t.kind == "cell"]) == len(VARIANTS)
 
 
 def test_report_outputs_exist_and_the_table_has_every_row(clean):
@@ -230,7 +274,7 @@ def test_kill_9_then_rerun_finishes_only_unfinished_cells_with_the_same_numbers(
     assert _values(records) == _values(clean_records)
 
 
-def test_several_training_seeds_reuse_the_stored_stages_and_switch_to_the_hierarchical_model(clean, tmp_path):
+def test_several_training_seeds_reuse_the_stored_stages_and_switch_to_the_paired_hierarchical_model(clean, tmp_path):
     spec = dataclasses.replace(clean["spec"], variants=tuple(v for v in clean["spec"].variants
                                                             if v.name in ("full", "real_length")),
                                training_seeds=(0, 1), replications=2)
@@ -246,7 +290,7 @@ def test_several_training_seeds_reuse_the_stored_stages_and_switch_to_the_hierar
     assert "training seeds and their replications" in (tmp_path / "out" / "table.md").read_text()
     bayes = json.loads((tmp_path / "out" / "bayes.json").read_text())["comparisons"]
     fitted = [c for c in bayes if "error" not in c]
-    assert fitted and all(c["model"].startswith("B") and c["n_seeds"] == {"variant": 2, "reference": 2}
-                          for c in fitted)
+    assert fitted and all(c["model"] == "P: paired hierarchical (seeds, replications)"
+                          and c["n_seeds"] == {"variant": 2, "reference": 2} for c in fitted)
     prov = json.loads((tmp_path / "out" / "provenance.json").read_text())
     assert prov["real_rows_identical_across_cells"]  # common random numbers: one real-motions row

@@ -288,6 +288,9 @@ def write_report(plan, *, progress: bool = False) -> dict:
         "evaluator": first_file["provenance"]["evaluator"], "code_revision_report": code_revision(),
         "code_revisions_cells": sorted({r["code_revision"] for r in records}), "work": str(plan.work),
         "real_rows_identical_across_cells": cell_prov["real_rows_identical"], "cells": cell_prov["cells"],
+        # the fingerprints the cells were computed on (another CPU's copy of the embedded corpus: plan.foreign)
+        "cells_data_fingerprints": sorted({r["data_fingerprint"] for r in records if r.get("data_fingerprint")}),
+        "cells_from_another_cpu": dict(plan.foreign),
         "length_plots": length_info, "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     write_json(out / "provenance.json", provenance)
@@ -298,7 +301,11 @@ def write_report(plan, *, progress: bool = False) -> dict:
              f"- variants: {', '.join(f'{labels[v]} (`{v}`)' for v in spec.variant_names)}; training seeds "
              f"{list(spec.training_seeds)}; {spec.replications} evaluation replications per cell ({n_cells} cells)",
              f"- evaluator `{provenance['evaluator_checksum'][:12]}` (one for every variant); code "
-             f"{', '.join(provenance['code_revisions_cells'])}", "",
+             f"{', '.join(provenance['code_revisions_cells'])}",
+             *([f"- the cells were computed on this corpus as another CPU generated it (data fingerprint "
+                f"{', '.join(f'`{f[:12]}`' for f in sorted(set(plan.foreign.values())))}; this machine's copy: "
+                f"`{plan.fingerprint[:12]}`, the same motions and captions rounded differently) and are reported "
+                "as they were computed"] if plan.foreign else []), "",
              "## Table", "", md, "", "## The paper's numbers", "", paper_table(rows),
              "## Drop in top-1 R-precision relative to Ours: ours vs the paper", "",
              "Points of R-precision (×100); the credible interval is the Bayesian one of the difference.", "",

@@ -77,6 +77,8 @@ class Plan:
     out: Path
     tasks: dict[str, Task]
     cells: dict[tuple[str, int], dict]  # (variant, seed) -> {"task", "file", "run_dir", "config_hash", "key"}
+    # stored cells computed on this embedded corpus as another CPU generated it: {cell name: its fingerprint}
+    foreign: dict[str, str] = field(default_factory=dict)
 
     def pending(self) -> list[Task]:
         """The tasks still to run: not done and needed by an unfinished cell."""
@@ -115,8 +117,42 @@ def cell_key(cfg_hash: str, spec: AblationSpec, evaluator_key: str, fingerprint:
     return _key({"config": cfg_hash, "eval": spec.eval_options(), "evaluator": evaluator_key, "data": fingerprint})
 
 
+def _embedded_corpus_name(path) -> str | None:
+    """The folder name of an embedded corpus (``synth-<motions>-seed<seed>-<generator hash>``), else None."""
+    name = Path(str(path)).name
+    parts = name.split("-")
+    ok = (len(parts) == 4 and parts[0] == "synth" and parts[1].isdigit() and parts[2].startswith("seed")
+          and parts[2][4:].isdigit() and len(parts[3]) == 10 and parts[3].isalnum())
+    return name if ok else None
+
+
+def _foreign_fingerprint(stored: dict, ckey_for, data: Path, fp: str) -> str | None:
+    """The data fingerprint of a stored cell computed on THIS embedded corpus as generated on
+    another CPU, or None.
+
+    The procedural corpus's floating-point rounding depends on the CPU: the same generator, size
+    and seed gave another fingerprint on the project's AMD EPYC than on its Intel Xeon (with the
+    same 900 test clips of the same lengths), and every cell key changes with it. Such a cell matches when its key is the one this spec gives with the
+    stored fingerprint in place of this machine's, and its corpus folder names the same size,
+    seed and generator. Real datasets are files, not generated: for them a fingerprint change
+    means other data, and nothing is reused.
+    """
+    prov = stored.get("provenance") or {}
+    old = prov.get("data_fingerprint")
+    name = _embedded_corpus_name(prov.get("data", ""))
+    if not old or old == fp or name is None or name != _embedded_corpus_name(data):
+        return None
+    return old if stored.get("key") == ckey_for(old) else None
+
+
 def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = None, progress: bool = False) -> Plan:
-    """Build the task graph of ``spec`` and mark what is already done on disk."""
+    """Build the task graph of ``spec`` and mark what is already done on disk.
+
+    Stored cells computed on the same embedded corpus as generated on another CPU
+    (``_foreign_fingerprint``) count as done when nothing else is left to compute: the report
+    can be rewritten from them here. New cells beside them would be evaluated with this
+    machine's corpus and evaluator, so a grid that mixes the two is refused with the fix.
+    """
     from t2mlab.eval.evaluator import INFO_FILE, default_cache_root, evaluator_config_part, evaluator_key
     from t2mlab.provenance import data_fingerprint
     from t2mlab.train.loop import done_hash
@@ -134,7 +170,8 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
     tasks["evaluator"] = Task("evaluator", "evaluator", {**common, "kind": "evaluator", "cfg": to_json(base),
                                                          "cache_root": str(ev_root)},
                               done=(ev_root / f"evaluator-{ev_key}" / INFO_FILE).is_file())
-    cells = {}
+    cells, foreign = {}, {}
+    ev_part = evaluator_config_part(base)
     for variant, seed in spec.cells():
         cfg = spec.cell_config(variant, seed)
         hashes = stage_hashes(cfg, fp)
@@ -159,7 +196,12 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
         file = out / "cells" / f"{name}.json"
         ckey = cell_key(chash, spec, ev_key, fp)
         run_dir = work / "cells" / f"{name}-{chash}"
-        done = file.is_file() and _cell_file_key(file) == ckey
+        stored = _read_cell(file)
+        done = stored is not None and stored.get("key") == ckey
+        if stored is not None and not done:
+            old = _foreign_fingerprint(stored, lambda f: cell_key(chash, spec, evaluator_key(f, ev_part), f), data, fp)
+            if old is not None:
+                foreign[name], done = old, True
         task = Task(f"cell:{name}", "cell",
                     {**common, "kind": "cell", "cfg": to_json(cfg), "base_cfg": to_json(base),
                      "cache_root": str(ev_root), "variant": variant, "seed": seed, "label": spec.variant(variant).label,
@@ -171,7 +213,17 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
         cells[(variant, seed)] = {"task": task.key, "file": file, "run_dir": run_dir, "config_hash": chash,
                                   "key": ckey, "cfg": cfg}
     _mark_needed(tasks)
-    return Plan(spec, data, fp, work, out, tasks, cells)
+    todo = sorted(k.removeprefix("cell:") for k, t in tasks.items() if t.kind == "cell" and not t.done)
+    if foreign and todo:
+        olds = ", ".join(sorted({f[:12] for f in foreign.values()}))
+        raise T2MLabError(
+            f"{len(foreign)} stored cells in {out / 'cells'} were computed on the embedded corpus {data.name} as "
+            f"another CPU generated it (data fingerprint {olds}; here {fp[:12]}: the same motions and captions, "
+            f"rounded differently), with that machine's evaluator, but {len(todo)} cells ({', '.join(todo[:4])}"
+            f"{', ...' if len(todo) > 4 else ''}) would be computed here with this machine's corpus and evaluator, "
+            "and one table must not mix the two; compute the whole grid here with --out ANOTHER_FOLDER, or leave "
+            "the new seeds or variants out of the spec to rewrite the report from the stored cells.")
+    return Plan(spec, data, fp, work, out, tasks, cells, foreign)
 
 
 def _mark_needed(tasks: dict[str, Task]) -> None:
@@ -191,11 +243,15 @@ def _mark_needed(tasks: dict[str, Task]) -> None:
         task.needed = key in needed
 
 
-def _cell_file_key(path: Path) -> str | None:
+def _read_cell(path: Path) -> dict | None:
+    """A stored cell's JSON, or None when there is none."""
+    if not path.is_file():
+        return None
     try:
-        return read_json(path, "cell result").get("key")
+        return read_json(path, "cell result")
     except T2MLabError:
         return None  # unreadable: recompute (never happens with atomic writes, but cheap to survive)
+
 
 
 # ----------------------------------------------------------------------------- task bodies
@@ -547,6 +603,11 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
     skipped = f", {not_needed} not needed (their cells are stored)" if not_needed else ""
     log(f"spec {spec.name} ({spec.spec_hash()}): {len(plan.tasks)} tasks, {len(reused)} already done{skipped}, "
         f"executor {executor}, workers {workers}, threads {threads}")
+    if plan.foreign:
+        olds = ", ".join(sorted({f[:12] for f in plan.foreign.values()}))
+        log(f"{len(plan.foreign)} stored cells were computed on {plan.data.name} as another CPU generated it "
+            f"(data fingerprint {olds}, here {plan.fingerprint[:12]}: floating-point rounding only); they are "
+            "reused as they are")
     if executor == "local" and workers == 1:
         ex = _InlineExecutor(threads, progress)
         import torch
