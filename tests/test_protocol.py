@@ -179,7 +179,7 @@ def test_bad_protocol_arguments_are_clear_errors(setup):
         P.cli_evaluate(setup["run"], setup["corpus"], 1, None, None, 0, evaluator=setup["ev"])
 
 
-def test_an_official_layout_evaluator_uses_the_runs_vectors_and_normalisation(setup, tmp_path):
+def test_an_official_layout_evaluator_takes_its_vectors_and_normalisation(setup, tmp_path):
     import torch
 
     from t2mlab.eval.evaluator import load_evaluator
@@ -188,8 +188,14 @@ def test_an_official_layout_evaluator_uses_the_runs_vectors_and_normalisation(se
     path = tmp_path / "finest.tar"
     torch.save({"text_encoder": src.text_encoder.state_dict(), "motion_encoder": src.motion_encoder.state_dict(),
                 "movement_encoder": src.movement_encoder.state_dict()}, path)
-    official = load_evaluator(path, preset("smoke", ["train.device=cpu"]))
-    assert official.vectors is None and official.mean is None
+    cfg = preset("smoke", ["train.device=cpu"])
+    bare = load_evaluator(path, cfg)
+    assert bare.vectors is None and bare.mean is None
+    # an official evaluator knows GloVe words; a run with t2mlab's PPMI stand-in cannot lend it its vectors
+    with pytest.raises(T2MLabError, match=r"official evaluator was trained on GloVe word vectors, but run .* uses "
+                                          r"text.vectors=ppmi .*; evaluate a run trained with text.vectors=our_vab"):
+        P.evaluate(setup["run"], setup["corpus"], bare, replications=1, seed=5, **SMALL)
+    official = load_evaluator(path, cfg, vectors=src.vectors, mean=src.mean, std=src.std)
     res = P.evaluate(setup["run"], setup["corpus"], official, replications=1, seed=5, **SMALL)
     assert res.provenance["evaluator"]["source"] == "official"
     assert res.provenance["evaluator_checksum"] == official.checksum != src.checksum

@@ -375,3 +375,23 @@ def test_checkpointed_rng_state_carries_the_cuda_generators_where_there_are_any(
     monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)  # another machine: not replayable, left alone
     set_rng_state(back)
     assert len(restored) == 1
+
+
+def test_glove_vectors_cover_the_words_of_every_split_not_only_the_training_captions(data_dir, tmp_path):
+    from t2mlab.train.runner import prepare_run
+    from t2mlab.text.vectors import _caption_words
+
+    cfg = preset("smoke")
+    probe = prepare_run(cfg, data_dir, tmp_path / "probe")
+    words = {s: {w for it in probe.split_items(s) for c in it.captions for w in _caption_words(c.tokens)}
+             for s in ("train", "val", "test")}
+    unseen = sorted((words["val"] | words["test"]) - words["train"])
+    assert unseen, "the corpus should have words that only val/test captions use"
+    rng = np.random.default_rng(0)
+    glove = tmp_path / "glove.txt"  # a GloVe-format file with a vector for every word of every split
+    dim = cfg.text.word_dim
+    glove.write_text("".join(f"{w} {' '.join(f'{x:.4f}' for x in rng.normal(size=dim))}\n"
+                             for w in sorted(set().union(*words.values()))))
+    ctx = prepare_run(preset("smoke", [f"text.vectors=glove:{glove}"]), data_dir, tmp_path / "glove_run")
+    for w in unseen[:5]:  # its own row from the file, not unk
+        assert w in ctx.vectors and not np.array_equal(ctx.vectors.vector(w), ctx.vectors.vector("unk"))

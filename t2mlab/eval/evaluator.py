@@ -37,7 +37,12 @@ What this module adds around the networks of ``t2mlab.models.evaluator``:
 
 Deliberate differences (all reproducibility): the validation loss is computed on one fixed
 draw of val samples and negative shifts (the official code redraws them every epoch), so
-model selection compares like with like; initialisation and shifts come from ``seed``.
+model selection compares like with like; initialisation and shifts come from ``seed``. The
+fixed val batches are the val split in the dataset's order (sorted by motion length, as the
+official dataset sorts it), unshuffled and with the last partial batch kept (official: a
+shuffled loader with ``drop_last=True``), so one val batch holds motions of similar length and
+its shifted negatives differ little in length; this changes which epoch's weights are kept, not
+how the evaluator trains.
 
 Shapes: B items, L caption tokens, E word-vector size, P POS size, T = 196 padded frames,
 D pose features, S = T // 4 snippets, C code size, H co-embedding size.
@@ -710,7 +715,8 @@ def load_evaluator(path, cfg: RunConfig | None = None, *, vectors: WordVectors |
 
     For the official file ``cfg`` defaults to ``official_config()`` (paper sizes) and the
     caller may pass the GloVe ``vectors`` and the Comp ``meta`` mean/std it was trained with
-    (otherwise the evaluated run's are used, as in the official protocol, where they agree).
+    (otherwise the evaluated run's are used, as in the official protocol, where they agree;
+    ``protocol.evaluate`` refuses a run with the PPMI stand-in vectors then).
     """
     from t2mlab.models.official import load_official_evaluator, official_config
 

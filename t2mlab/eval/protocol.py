@@ -639,6 +639,12 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     from t2mlab.train.dataset import TextMotionEvalDataset
 
     d = cfg0.data
+    if gens and ev.source == "official" and ev.vectors is None and gens[0].cfg.text.vectors == "ppmi":
+        raise T2MLabError(
+            f"the official evaluator was trained on GloVe word vectors, but run {gens[0].name!r} uses "
+            "text.vectors=ppmi (t2mlab's stand-in), so its captions would reach the evaluator in another word "
+            "space; evaluate a run trained with text.vectors=our_vab:DIR or glove:FILE, or pass the GloVe vectors "
+            "to the evaluator (t2mlab.eval.evaluator.load_evaluator(path, vectors=load_our_vab(DIR))).")
     if gens:
         ev_vectors = ev.vectors if ev.vectors is not None else gens[0].vectors
         ev_mean = ev.mean if ev.mean is not None else gens[0].mean

@@ -134,7 +134,12 @@ def open_data(data) -> HumanML3DFolder:
     return HumanML3DFolder(data)
 
 
-def _vectors_for(cfg: RunConfig, train_items: list[MotionItem]):
+def _vectors_for(cfg: RunConfig, train_items: list[MotionItem], split_items=None):
+    """The run's word vectors. PPMI vectors are computed from the training captions. A GloVe
+    file is read for the words of every split's captions (``split_items(split)`` where given):
+    the vectors are pretrained, so a word first seen in a val or test caption keeps its own
+    vector (and its motion-word POS category) instead of becoming unk, like the official
+    vocabulary, which is shared by all splits and datasets."""
     from t2mlab.text.vectors import load_vectors
 
     tokens = [c.tokens for it in train_items for c in it.captions]
@@ -145,6 +150,12 @@ def _vectors_for(cfg: RunConfig, train_items: list[MotionItem]):
     kind, _, path = source.partition(":")
     if not Path(path).exists():
         raise T2MLabError(f"text.vectors points at {path!r}, which does not exist; fix the path or use text.vectors=ppmi")
+    if kind == "glove" and split_items is not None:
+        for split in ("val", "test"):
+            try:
+                tokens += [c.tokens for it in split_items(split) for c in it.captions]
+            except T2MLabError:
+                pass  # a dataset without that split
     return load_vectors(path, train_tokens=tokens if kind == "glove" else None, dim=cfg.text.word_dim,
                         seed=cfg.train.seed)
 
@@ -210,7 +221,7 @@ def prepare_run(cfg: RunConfig, data, run_dir, *, data_fingerprint: str | None =
         train = ctx.split_items("train")
         ctx.tagger = Tagger.fit([c for it in train for c in it.captions], seed=cfg.train.seed)
         ctx.tagger.save(run_dir / "tagger.json")
-        ctx.vectors = _vectors_for(cfg, train)
+        ctx.vectors = _vectors_for(cfg, train, ctx.split_items)
         ctx.vectors.save(run_dir, "vectors")
         write_json(assets_file, {"hash": hashes["assets"]})
     write_json(run_dir / "provenance.json", {
