@@ -152,7 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
     data_sub = data.add_subparsers(dest="data_command", metavar="DATA_COMMAND")
     data_sub.required = True
     synth = data_sub.add_parser("synth", help="generate the embedded procedural corpus")
-    synth.add_argument("--out", required=True, type=Path, help="output folder (HumanML3D layout)")
+    synth.add_argument("--out", required=True, type=str, help="output folder (HumanML3D layout)")
     synth.add_argument("--motions", type=int, default=None, help="number of base motions (mirrors are added)")
     synth.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives byte-identical files")
     synth.add_argument("--force", action="store_true", help="overwrite a corpus already in --out")

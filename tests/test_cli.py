@@ -123,3 +123,27 @@ def test_generate_takes_a_device_and_checks_it_before_any_work(tmp_path, capsys)
     assert "unknown device 'bogus'" in capsys.readouterr().err
     assert main(argv + ["--device", "cpu"]) == 2  # the device is fine; the run folder is not
     assert "not a t2mlab run folder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--out", "AFILE/x"], "cannot be created: AFILE is a file, not a folder"),
+    (["--out", ""], "needs a folder name"),
+    (["--out", "AFILE"], "is an existing file"),
+    (["--out", "DATASET"], "already holds a dataset; choose an empty folder, or overwrite it (CLI: --force"),
+    (["--out", "new", "--workers", "0"], "workers=0 must be a whole number >= 1"),
+])
+def test_data_synth_checks_its_output_and_workers_before_synthesising(tmp_path, monkeypatch, capsys, argv, message):
+    import t2mlab.data.synthetic.corpus as corpus
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "AFILE").write_text("x")
+    (tmp_path / "DATASET").mkdir()
+    (tmp_path / "DATASET" / "Mean.npy").write_bytes(b"")
+
+    def no_synthesis(*a, **k):
+        raise AssertionError("the synthesis started before the arguments were checked")
+
+    monkeypatch.setattr(corpus, "build_items", no_synthesis)
+    assert main(["data", "synth", "--motions", "20", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and message in err and "\n" not in err

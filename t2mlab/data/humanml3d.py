@@ -221,6 +221,17 @@ def _validate_id(motion_id: str) -> None:
         raise T2MLabError(f"motion id {motion_id!r} is not usable as a file name; use letters, digits and '_'")
 
 
+DATASET_LAYOUT = ("new_joint_vecs", "new_joints", "texts", "Mean.npy", "Std.npy") + tuple(f"{s}.txt" for s in SPLITS)
+
+
+def check_no_dataset(root: str | Path) -> None:
+    """Raise unless ``root`` is free for a new dataset (absent, or holding none of its files)."""
+    root = Path(root)
+    if root.is_dir() and any((root / entry).exists() for entry in DATASET_LAYOUT):
+        raise T2MLabError(f"{root} already holds a dataset; choose an empty folder, or overwrite it "
+                          "(CLI: --force; Python: overwrite=True)")
+
+
 def write_dataset(
     root: str | Path,
     *,
@@ -296,9 +307,8 @@ def write_dataset(
         if np.shape(stat) != (dim,):
             raise T2MLabError(f"{name} has shape {np.shape(stat)}, expected ({dim},)")
 
-    layout = ["new_joint_vecs", "new_joints", "texts", "Mean.npy", "Std.npy"] + [f"{s}.txt" for s in SPLITS]
-    if root.exists() and not overwrite and any((root / entry).exists() for entry in layout):
-        raise T2MLabError(f"{root} already holds a dataset; choose an empty folder or pass overwrite=True (CLI: --force)")
+    if not overwrite:
+        check_no_dataset(root)
     folders = {"new_joint_vecs": root / "new_joint_vecs", "texts": root / "texts"}
     if joints is not None:
         folders["new_joints"] = root / "new_joints"

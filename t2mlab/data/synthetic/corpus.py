@@ -95,7 +95,8 @@ def build_items(motions: int, seed: int, cfg: SynthConfig = SynthConfig(), *, pr
 
         chunk = 25
         jobs = [(list(range(s, min(s + chunk, motions))), seed, cfg) for s in range(0, motions, chunk)]
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        # never more processes than chunks or cores (each one costs a fork and its memory)
+        with ProcessPoolExecutor(max_workers=max(1, min(workers, len(jobs), os.cpu_count() or 1))) as pool:
             for part in pool.map(_make_chunk, jobs):  # map keeps the order: results do not depend on workers
                 items.extend(part)
                 bar.update(len(part))
@@ -103,16 +104,23 @@ def build_items(motions: int, seed: int, cfg: SynthConfig = SynthConfig(), *, pr
     return items
 
 
-def _check_args(out_dir, motions: int, seed: int, config) -> Path:
+def _check_args(out_dir, motions: int, seed: int, config, workers: int = 1, overwrite: bool = False) -> Path:
+    """Every argument, and the output folder (writable; no dataset in it unless ``overwrite``),
+    before the minutes of synthesis."""
+    from t2mlab.data.humanml3d import check_no_dataset
+    from t2mlab.io import check_output_folder
+
     if not isinstance(motions, (int, np.integer)) or isinstance(motions, bool) or not 20 <= motions <= MAX_MOTIONS:
         raise T2MLabError(f"motions={motions!r} must be a whole number between 20 and {MAX_MOTIONS}; try --motions 2500.")
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
         raise T2MLabError(f"seed={seed!r} must be a whole number >= 0.")
+    if not isinstance(workers, (int, np.integer)) or isinstance(workers, bool) or workers < 1:
+        raise T2MLabError(f"workers={workers!r} must be a whole number >= 1; try --workers 2 on a 2-core machine.")
     if not isinstance(config, SynthConfig):
         raise T2MLabError(f"config must be a SynthConfig, got {type(config).__name__}.")
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise T2MLabError(f"output path {out} is a file; pass a folder for the corpus.")
+    out = check_output_folder(out_dir, "the corpus folder (--out)")
+    if not overwrite:
+        check_no_dataset(out)
     return out
 
 
@@ -126,7 +134,7 @@ def generate_corpus(out_dir: str | os.PathLike, *, motions: int = DEFAULT_MOTION
     seed and config give byte-identical files; another seed gives a different corpus.
     Returns the folder.
     """
-    out = _check_args(out_dir, motions, seed, config)
+    out = _check_args(out_dir, motions, seed, config, workers, overwrite)
     items = build_items(int(motions), int(seed), config, progress=progress, workers=workers)
     features, joints, texts = {}, {}, {}
     for it in items:
