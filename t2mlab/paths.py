@@ -21,6 +21,20 @@ def cache_dir() -> Path:
     return Path(root) if root else Path.home() / ".cache" / "t2mlab"
 
 
+def check_cache_dir() -> Path:
+    """``cache_dir()``, checked to be (or to be able to become) a writable folder, before work that
+    fills it: a T2MLAB_CACHE that is a file or read-only is one clear error, not a traceback later."""
+    from t2mlab.errors import T2MLabError
+    from t2mlab.io import check_output_folder
+
+    root = os.environ.get("T2MLAB_CACHE")
+    what = f"the cache folder T2MLAB_CACHE={root}" if root else "the cache folder"
+    try:
+        return check_output_folder(cache_dir(), what)
+    except T2MLabError as err:
+        raise T2MLabError(f"{err} (point T2MLAB_CACHE at a writable folder)") from None
+
+
 def embedded_corpus(motions: int | None = None, seed: int = 0, *, progress: bool = False, workers: int = 1) -> Path:
     """The embedded corpus of ``motions`` base motions (default size if None) and ``seed``, cached.
 
@@ -32,7 +46,7 @@ def embedded_corpus(motions: int | None = None, seed: int = 0, *, progress: bool
 
     motions = DEFAULT_MOTIONS if motions is None else int(motions)
     key = hashlib.sha256(repr(SynthConfig()).encode()).hexdigest()[:10]
-    folder = cache_dir() / "corpus" / f"synth-{motions}-seed{seed}-{key}"
+    folder = check_cache_dir() / "corpus" / f"synth-{motions}-seed{seed}-{key}"
     marker = folder / ".complete"  # written after the last file: a killed generation is redone
     if not marker.is_file():
         generate_corpus(folder, motions=motions, seed=seed, progress=progress, overwrite=True, workers=workers)

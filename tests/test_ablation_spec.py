@@ -189,3 +189,24 @@ def test_ablate_rejects_zero_threads_as_train_and_bench_do(tmp_path, capsys, mon
     monkeypatch.setattr(runner, "make_plan", lambda *a, **k: pytest.fail("planned before checking --threads"))
     assert main([str(SPECS / "smoke.toml"), "--threads", "0"]) == 2
     assert "--threads must be at least 1, got 0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, env, message", [
+    (["--out", "AFILE"], None, "the results folder (--out or the spec's out) AFILE is an existing file"),
+    (["--out", "AFILE/r"], None, "the results folder (--out or the spec's out) AFILE/r cannot be created"),
+    (["--out", "r", "--work", "AFILE/w"], None, "the work folder (--work or the spec's work) AFILE/w cannot be created"),
+    (["--out", "r"], "AFILE", "the cache folder T2MLAB_CACHE=AFILE AFILE is an existing file"),
+])
+def test_ablate_checks_its_folders_and_the_cache_before_any_work(tmp_path, capsys, monkeypatch, args, env, message):
+    from t2mlab.ablation import runner
+    from t2mlab.ablation.__main__ import main
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "AFILE").write_text("x")
+    if env:
+        monkeypatch.setenv("T2MLAB_CACHE", env)
+    monkeypatch.setattr(runner, "make_plan", lambda *a, **k: pytest.fail("planned before checking the folders"))
+    assert main([str(SPECS / "smoke.toml"), *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and message in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["AFILE"]  # nothing created

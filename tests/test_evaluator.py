@@ -288,3 +288,10 @@ def test_a_damaged_checkpoint_in_the_evaluator_work_folder_says_to_delete_that_f
     (partial / damaged).write_bytes(b"garbage")
     with pytest.raises(T2MLabError, match=rf"delete {re.escape(str(partial))}.* retrain"):
         E.train_evaluator(cfg, corpus, tmp_path, progress=False, checkpoint_every=2)
+
+
+def test_an_unwritable_cache_is_one_clear_error_before_training(corpus, tmp_path, monkeypatch):
+    (tmp_path / "afile").write_text("x")
+    monkeypatch.setattr(E, "_fit", lambda *a, **k: pytest.fail("trained before checking the cache folder"))
+    with pytest.raises(T2MLabError, match=r"the evaluator cache folder .* cannot be created: .*afile is a file"):
+        E.train_evaluator(preset("smoke", SMOKE), corpus, tmp_path / "afile" / "evaluators", progress=False)

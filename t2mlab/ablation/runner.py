@@ -580,6 +580,14 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
     if threads is None:
         # local: share this machine's cores; a cluster job gets its own (the [slurm] cpus_per_task)
         threads = max(1, (os.cpu_count() or 1) // workers) if executor == "local" else 1
+    from t2mlab.io import check_output_folder
+    from t2mlab.paths import check_cache_dir
+
+    # the folders before any work (make_plan may generate the corpus; tasks write into both)
+    check_cache_dir()
+    out = check_output_folder(spec.out if out is None else out, "the results folder (--out or the spec's out)")
+    work = check_output_folder((spec.work or default_work()) if work is None else work,
+                               "the work folder (--work or the spec's work)")
     t0 = time.perf_counter()
     plan = make_plan(spec, out=out, work=work, progress=progress)
     plan.out.mkdir(parents=True, exist_ok=True)

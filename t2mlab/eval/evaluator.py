@@ -322,9 +322,10 @@ def evaluator_key(fingerprint: str, part: dict) -> str:
 
 
 def default_cache_root() -> Path:
-    """``$T2MLAB_CACHE/evaluators`` if set, else ``~/.cache/t2mlab/evaluators``."""
-    root = os.environ.get("T2MLAB_CACHE")
-    return (Path(root) if root else Path.home() / ".cache" / "t2mlab") / "evaluators"
+    """``$T2MLAB_CACHE/evaluators`` if set, else ``~/.cache/t2mlab/evaluators`` (``paths.cache_dir``)."""
+    from t2mlab.paths import cache_dir
+
+    return cache_dir() / "evaluators"
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -641,6 +642,9 @@ def train_evaluator(cfg: RunConfig, folder, cache_root=None, *, movement_encoder
     if (entry / INFO_FILE).is_file():
         return load_cached_evaluator(entry, cfg)
 
+    from t2mlab.io import check_output_folder
+
+    check_output_folder(cache_root, "the evaluator cache folder (T2MLAB_CACHE/evaluators)")  # before training
     cache_root.mkdir(parents=True, exist_ok=True)
     work = cache_root / f".evaluator-{key}{PARTIAL_SUFFIX}"  # deterministic: a rerun resumes in it
     work.mkdir(exist_ok=True)
