@@ -395,3 +395,24 @@ def test_glove_vectors_cover_the_words_of_every_split_not_only_the_training_capt
     ctx = prepare_run(preset("smoke", [f"text.vectors=glove:{glove}"]), data_dir, tmp_path / "glove_run")
     for w in unseen[:5]:  # its own row from the file, not unk
         assert w in ctx.vectors and not np.array_equal(ctx.vectors.vector(w), ctx.vectors.vector("unk"))
+
+
+def test_a_refused_config_leaves_no_half_made_run_and_an_existing_run_untouched(smoke_run, data_dir, tmp_path):
+    # a VAE batch that no curriculum length can fill: refused after setting up, the new folder removed
+    with pytest.raises(T2MLabError, match="would train 0 steps"):
+        train_run(preset("smoke", ["vae.batch_size=100000"]), data_dir, tmp_path / "big", progress=False)
+    assert not (tmp_path / "big").exists()
+    with pytest.raises(T2MLabError, match="text.vectors points at"):
+        train_run(preset("smoke", ["text.vectors=glove:/nonexistent/glove.txt"]), data_dir, tmp_path / "v",
+                  progress=False)
+    assert not (tmp_path / "v").exists()
+    if torch.cuda.is_available():
+        return  # the device checks below need a machine without CUDA
+    run, _ = smoke_run
+    before = (run / "config.json").read_text()
+    with pytest.raises(T2MLabError, match="CUDA is not available"):
+        train_run(preset("smoke", ["train.device=cuda"]), data_dir, run, progress=False)
+    assert (run / "config.json").read_text() == before  # the finished run still evaluates as it was
+    with pytest.raises(T2MLabError, match="CUDA is not available"):
+        train_run(preset("smoke", ["train.device=cuda"]), data_dir, tmp_path / "c", progress=False)
+    assert not (tmp_path / "c").exists()

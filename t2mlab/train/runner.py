@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -147,9 +148,7 @@ def _vectors_for(cfg: RunConfig, train_items: list[MotionItem], split_items=None
     if source == "ppmi":
         return load_vectors("ppmi_svd", train_tokens=tokens, dim=cfg.text.word_dim, seed=cfg.train.seed,
                             cache_dir=None)
-    kind, _, path = source.partition(":")
-    if not Path(path).exists():
-        raise T2MLabError(f"text.vectors points at {path!r}, which does not exist; fix the path or use text.vectors=ppmi")
+    kind, path = _check_vectors_source(cfg)
     if kind == "glove" and split_items is not None:
         for split in ("val", "test"):
             try:
@@ -160,16 +159,25 @@ def _vectors_for(cfg: RunConfig, train_items: list[MotionItem], split_items=None
                         seed=cfg.train.seed)
 
 
+def _check_vectors_source(cfg: RunConfig) -> tuple[str, str]:
+    """``text.vectors`` as (kind, path), the path checked to exist (before a run folder is made)."""
+    kind, _, path = cfg.text.vectors.partition(":")
+    if kind != "ppmi" and not Path(path).exists():
+        raise T2MLabError(f"text.vectors points at {path!r}, which does not exist; fix the path or use text.vectors=ppmi")
+    return kind, path
+
+
 def prepare_run(cfg: RunConfig, data, run_dir, *, data_fingerprint: str | None = None) -> RunContext:
     """Create or reopen a run folder for ``cfg`` and return the shared ``RunContext``.
 
     Refuses (T2MLabError) when a stage already in the folder was trained with other settings.
     Writes config.json, provenance.json, meta/{mean,std}.npy, tagger.json and vectors.*
-    (the last three only when missing or made for other data/text settings).
+    (the last three only when missing or made for other data/text settings). The device and
+    the word-vector path are checked before anything is written, so a refused config leaves an
+    existing run's config.json as it was; a new folder that fails while being set up is removed.
     """
-    from t2mlab.provenance import code_revision, data_fingerprint as fingerprint, machine_info
-    from t2mlab.text.tagger import Tagger
-    from t2mlab.text.vectors import WordVectors
+    from t2mlab.config import resolve_device
+    from t2mlab.provenance import data_fingerprint as fingerprint
 
     folder = open_data(data)
     if folder.dim != cfg.data.dim_pose:
@@ -201,6 +209,23 @@ def prepare_run(cfg: RunConfig, data, run_dir, *, data_fingerprint: str | None =
             raise T2MLabError(
                 f"run folder {run_dir} holds the {stage} stage trained with another config ({what}); use a new --out, "
                 f"or rerun with the same --preset/--set flags as before, or delete {run_dir / stage} to retrain it")
+    resolve_device(cfg)  # e.g. train.device=cuda without CUDA: refused before config.json is rewritten
+    _check_vectors_source(cfg)
+    fresh = not run_dir.exists()
+    try:
+        return _set_up_run(cfg, folder, run_dir, fp, signature, hashes)
+    except BaseException:
+        if fresh:  # nothing of a half-made run is left behind
+            shutil.rmtree(run_dir, ignore_errors=True)
+        raise
+
+
+def _set_up_run(cfg: RunConfig, folder, run_dir: Path, fp: str, signature, hashes: dict) -> RunContext:
+    """``prepare_run``'s writing part, once every check has passed."""
+    from t2mlab.provenance import code_revision, machine_info
+    from t2mlab.text.tagger import Tagger
+    from t2mlab.text.vectors import WordVectors
+
     run_dir.mkdir(parents=True, exist_ok=True)
     cfg_to_save = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, path=str(Path(folder.root).resolve())))
     write_text_atomic(run_dir / "config.json", to_json(cfg_to_save))
@@ -308,12 +333,18 @@ def train_run(cfg: RunConfig, data_dir, run_dir, stages=STAGES, progress: bool =
     unknown = [s for s in stages if s not in STAGES]
     if unknown:
         raise T2MLabError(f"unknown stage {unknown[0]!r}; choose from {', '.join(STAGES)} (or leave --stage out for all)")
+    fresh = not Path(run_dir).exists()
     ctx = prepare_run(cfg, data_dir if data_dir not in (None, "") else cfg.data.path, run_dir)
     if "vae" in stages and done_hash(run_dir, "vae") != ctx.hashes["vae"]:
         from t2mlab.train.vae import curriculum_datasets, require_a_full_batch
 
         # an impossible VAE batch is refused before the autoencoder and length stages, not after them
-        require_a_full_batch(cfg, curriculum_datasets(cfg, ctx)["train"])
+        try:
+            require_a_full_batch(cfg, curriculum_datasets(cfg, ctx)["train"])
+        except T2MLabError:
+            if fresh:  # the folder this call set up holds nothing trained yet
+                shutil.rmtree(run_dir, ignore_errors=True)
+            raise
     fns = {"autoencoder": train_autoencoder, "length": train_length_estimator, "vae": train_vae}
     out = {}
     for stage in STAGES:  # pipeline order whatever the order asked
