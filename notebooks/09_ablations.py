@@ -197,10 +197,12 @@ for c in ok:
 # %% [markdown]
 # With 3 replications (smoke mode) the flat-prior t interval is very wide (t with 2 degrees
 # of freedom has heavy tails); the weakly informative priors of the emcee model keep it
-# finite. With several training seeds (the reference run) the t cross-check pools every
-# replication and ignores the seed spread, so it is far narrower than the hierarchical
-# interval: the overconfidence that the hierarchical model exists to avoid (with one seed and
-# 20 replications the two agree to about the third decimal). The posterior densities of every difference (shaded: 95% credible interval; zero
+# finite. With six training seeds (the reference run) the t cross-check works on the six
+# per-seed differences; it is a little narrower than the emcee interval, which must also
+# estimate the two rows' seed spreads and their correlation from six pairs (w/o PoS, top-1:
+# t [−0.072, −0.001], emcee [−0.076, +0.003]). An unpaired t that pooled every replication
+# would ignore the seed spread and be far narrower: the overconfidence that the hierarchical
+# model exists to avoid. The posterior densities of every difference (shaded: 95% credible interval; zero
 # marked):
 
 # %%
