@@ -241,6 +241,13 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
     lo, hi, fps = cfg.data.min_motion_len, cfg.data.max_motion_length, DATASETS[cfg.data.dataset].fps
     frames = None if length is None else check_length(length, lo, hi, fps)
     enc = encode_text(text, r.tagger, r.vectors, max_text_len=cfg.text.max_text_len)
+    words = [t.split("/")[0] for t in enc.tokens[: cfg.text.max_text_len]]
+    unknown = set(enc.unknown_words)
+    if words and all(w in unknown for w in words):
+        raise T2MLabError(f"none of the words of {text!r} is in the run's vocabulary ({', '.join(sorted(unknown))}), "
+                          "so every word would be encoded as unk and the motions would not depend on the text; "
+                          "describe the motion in English words like the training captions' (e.g. 'a person walks "
+                          "forward and waves')")
     word_emb = torch.from_numpy(enc.word_emb).unsqueeze(0).expand(n, -1, -1).contiguous().to(device)  # (n, L, E)
     pos_onehot = torch.from_numpy(enc.pos_onehot).unsqueeze(0).expand(n, -1, -1).contiguous().to(device)  # (n, L, P)
     cap_len = torch.full((n,), enc.cap_len, dtype=torch.int64)  # (n,)
@@ -299,14 +306,16 @@ def save_generation(gen: Generation, out) -> dict:
 
     paths = generation_paths(out)
     if gen.attention[0] is None:
-        del paths["attention"]
+        # a run without attention writes none; an older OUT_attention.npy would not belong to this set
+        Path(paths.pop("attention")).unlink(missing_ok=True)
     save_npy(paths["joints"], gen.padded("joints"))
     save_npy(paths["features"], gen.padded("features"))
     save_npy(paths["lengths"], gen.lengths)
     if "attention" in paths:
         save_npy(paths["attention"], gen.padded("attention"))
     write_json(paths["info"], {"text": gen.text, "tokens": gen.tokens, "cut_tokens": gen.cut_tokens,
-                               "dropped_words": gen.dropped_words, "lengths": gen.lengths.tolist(), "seed": gen.seed, "unknown_words": gen.unknown_words})
+                               "dropped_words": gen.dropped_words, "lengths": gen.lengths.tolist(), "seed": gen.seed,
+                               "unknown_words": gen.unknown_words})
     order = ("joints", "features", "lengths", "attention", "info")
     return {k: str(paths[k]) for k in order if k in paths}
 

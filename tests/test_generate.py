@@ -97,6 +97,15 @@ def test_bad_text_is_a_clear_error(run, text):
         generate(run, text, n=1, length=48)
 
 
+@pytest.mark.parametrize("text", ["zzqx blorf", "人が歩く"])
+def test_a_caption_of_unknown_words_only_is_refused_not_generated_from_unk(run, text):
+    with pytest.raises(T2MLabError, match=r"none of the words of .* is in the run's vocabulary .* describe the motion"):
+        generate(run, text, n=1, length=48)
+    # one known word among unknown ones is a caption: generated, the others reported
+    gen = generate(run, "a person zzqx", n=1, length=48)
+    assert gen.unknown_words == ["zzqx"]
+
+
 def test_a_folder_that_is_not_a_run_is_a_clear_error(run, tmp_path):
     with pytest.raises(T2MLabError, match="not a t2mlab run folder"):
         generate(tmp_path, TEXT)
@@ -207,3 +216,16 @@ def test_cli_generate_checks_out_before_generating_and_writes_nothing(run, tmp_p
     with pytest.raises(T2MLabError, match=message):
         G.cli_generate(run, TEXT, n=1, length=48, out=out)
     assert sorted(p.name for p in tmp_path.rglob("*")) == before
+
+
+def test_saving_a_generation_without_attention_removes_an_older_attention_file(run, tmp_path):
+    import dataclasses
+
+    from t2mlab.generate import save_generation
+
+    gen = generate(run, TEXT, n=2, length=48)
+    paths = save_generation(gen, tmp_path / "walk.npy")
+    assert (tmp_path / "walk_attention.npy").is_file() and "attention" in paths
+    plain = dataclasses.replace(gen, attention=[None, None])  # what a vae.attention=false run returns
+    paths = save_generation(plain, tmp_path / "walk.npy")
+    assert "attention" not in paths and not (tmp_path / "walk_attention.npy").exists()  # no stale file in the set
