@@ -127,6 +127,8 @@ def load_npy(path: str | os.PathLike, what: str = "array", *, mmap: bool = False
     error for a missing file suggests.
     """
     path = Path(path)
+    if path.is_dir():
+        raise T2MLabError(f"{what} file {path} is a folder, not a .npy file; give the path of the .npy file.")
     if not path.is_file():
         raise T2MLabError(f"{what} file {path} does not exist; {missing_hint}.")
     with open(path, "rb") as f:
@@ -152,6 +154,8 @@ def write_json(path: str | os.PathLike, obj: Any) -> None:
 def read_json(path: str | os.PathLike, what: str = "JSON") -> Any:
     """Read a JSON file; a missing or malformed file is a ``T2MLabError``."""
     path = Path(path)
+    if path.is_dir():
+        raise T2MLabError(f"{what} file {path} is a folder, not a JSON file; give the path of the .json file.")
     if not path.is_file():
         raise T2MLabError(f"{what} file {path} does not exist; check the path.")
     try:

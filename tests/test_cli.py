@@ -25,12 +25,14 @@ def test_features_then_joints_round_trip_through_the_cli(tmp_path, hml3d_fixture
         (["features", "MISSING.npy", "--out", "x.npy"], "does not exist"),
         (["joints", "BAD.npy", "--out", "x.npy"], "not a readable .npy"),
         (["features", "FEATS.npy", "--out", "x.npy"], "shape (T, 22, 3)"),
+        (["joints", "JOINTS.npy", "--out", "x.npy"], "holds joint positions (166, 22, 3) (T, J, 3), not features"),
     ],
 )
 def test_user_mistakes_print_one_line_and_exit_2(tmp_path, monkeypatch, capsys, argv, message):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "BAD.npy").write_bytes(b"not numpy at all")
     np.save(tmp_path / "FEATS.npy", np.zeros((10, 263), np.float32))
+    np.save(tmp_path / "JOINTS.npy", np.zeros((166, 22, 3), np.float32))
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and message in err and "\n" not in err
@@ -147,3 +149,27 @@ def test_data_synth_checks_its_output_and_workers_before_synthesising(tmp_path, 
     assert main(["data", "synth", "--motions", "20", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and message in err and "\n" not in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["train", "--data", "AFILE", "--out", "r"], "dataset folder AFILE is a file, not a folder"),
+    (["data", "check", "nope"], "dataset folder nope does not exist"),
+    (["data", "check", "AFILE"], "dataset folder AFILE is a file, not a folder"),
+    (["features", "ADIR", "--out", "x.npy"], "joints file ADIR is a folder, not a .npy file"),
+    (["ablate", "ADIR"], "ablation spec ADIR is a folder, not a spec file"),
+])
+def test_a_path_of_the_wrong_kind_is_named_as_such_not_as_missing(tmp_path, monkeypatch, capsys, argv, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "AFILE").write_text("x")
+    (tmp_path / "ADIR").mkdir()
+    assert main(argv) == 2  # a usage error, data check included
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and message in err and "\n" not in err
+
+
+def test_read_json_names_a_folder_as_a_folder(tmp_path):
+    from t2mlab.errors import T2MLabError
+    from t2mlab.io import read_json
+
+    with pytest.raises(T2MLabError, match="bench report file .* is a folder, not a JSON file"):
+        read_json(tmp_path, "bench report")

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from t2mlab.data import Caption, check_dataset, cli_data_check, format_report, make_splits, write_dataset
+from t2mlab.errors import T2MLabError
 
 WALK = Caption("a man walks forward.", ("a/DET", "man/NOUN", "walk/VERB", "forward/ADV"))
 WAVE = Caption("he waves.", ("he/PRON", "wave/VERB"), 0.5, 2.5)
@@ -178,10 +179,12 @@ def test_suspicious_but_legal_content_only_warns(clean):
     assert any(w.file == "new_joint_vecs/000001.npy" and "float64" in w.message for w in report.warnings)
 
 
-def test_a_missing_folder_is_one_problem_and_exit_code_1(tmp_path):
+def test_a_missing_folder_is_one_problem_and_a_usage_error_on_the_command_line(tmp_path):
     report = check_dataset(tmp_path / "nowhere")
     assert len(report.problems) == 1 and "data synth --out DIR" in report.problems[0].message
-    assert cli_data_check(tmp_path / "nowhere", stream=io.StringIO()) == 1
+    # the CLI: a wrong path is the user's mistake (exit status 2, as every command), not a problem in a dataset
+    with pytest.raises(T2MLabError, match="nowhere does not exist; pass a HumanML3D-layout folder"):
+        cli_data_check(tmp_path / "nowhere", stream=io.StringIO())
 
 
 def test_the_real_fixture_clip_checks_clean(tmp_path, hml3d_fixture):

@@ -346,6 +346,9 @@ def _check_data(where: str, spec: AblationSpec) -> None:
 def load_spec(path: str | Path) -> AblationSpec:
     """Read and validate an ablation spec TOML file."""
     path = Path(path)
+    if path.is_dir():
+        raise T2MLabError(f"ablation spec {path} is a folder, not a spec file; pass a .toml file such as "
+                          "ablations/quick.toml.")
     if not path.is_file():
         raise T2MLabError(f"ablation spec {path} does not exist; pass a file such as ablations/quick.toml.")
     try:

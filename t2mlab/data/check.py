@@ -382,7 +382,15 @@ def format_report(report: CheckReport) -> str:
 
 def cli_data_check(root: str | Path, *, dataset: str = "auto", json_out: str | Path | None = None,
                    stream: TextIO | None = None) -> int:
-    """``python -m t2mlab data check DIR [--dataset t2m|kit|auto] [--json OUT]``: 0 clean, 1 problems."""
+    """``python -m t2mlab data check DIR [--dataset t2m|kit|auto] [--json OUT]``: 0 clean, 1 problems.
+
+    A DIR that is not a folder at all is a usage error (T2MLabError, exit status 2), not a
+    problem found in a dataset."""
+    root_path = Path(root)
+    if not root_path.is_dir():
+        what = "is a file, not a folder" if root_path.exists() else "does not exist"
+        raise T2MLabError(f"dataset folder {root_path} {what}; pass a HumanML3D-layout folder or create one with "
+                          "`python -m t2mlab data synth --out DIR`")
     report = check_dataset(root, dataset=dataset)
     print(format_report(report), file=stream or sys.stdout)
     if json_out is not None:

@@ -80,6 +80,8 @@ class HumanML3DFolder:
 
     def __init__(self, root: str | Path, *, dataset: str = "auto"):
         self.root = Path(root)
+        if self.root.exists() and not self.root.is_dir():
+            raise T2MLabError(f"dataset folder {self.root} is a file, not a folder; {LAYOUT_HINT}")
         if not self.root.is_dir():
             raise T2MLabError(f"dataset folder {self.root} does not exist; {LAYOUT_HINT}")
         for sub in ("new_joint_vecs", "texts"):
