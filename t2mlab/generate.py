@@ -197,7 +197,7 @@ def check_device(device) -> str:
     name = device.strip().lower()
     if re.fullmatch(DEVICE_PATTERN, name) is None:
         raise T2MLabError(f"unknown device {device!r}; use 'cpu', 'cuda' (or 'cuda:N') or 'auto'")
-    return concrete_device(name, "device", "use device='cpu' (or 'auto')")
+    return concrete_device(name, "device", "use device='cpu' or 'auto' (CLI: --device cpu)")
 
 
 MAX_SEED = 2**63 - 1

@@ -157,7 +157,8 @@ def _check_offsets(tgt_offsets: Array | None, skel: Skeleton) -> np.ndarray:
             raise T2MLabError(
                 f"skeleton {skel.name!r} has no built-in target offsets; pass "
                 f"tgt_offsets=t2mlab.skeleton.offsets_from_joints(target_clip[0], {skel.name!r}) "
-                f"built from frame 0 of the dataset's target clip ({skel.name}: {_TGT_IDS.get(skel.name, '?')})."
+                f"built from frame 0 of the dataset's target clip ({skel.name}: {_TGT_IDS.get(skel.name, '?')}); "
+                "on the command line, save those offsets with numpy.save and pass --tgt-offsets OFF.npy."
             )
         return skel.tgt_offsets
     o = _to_numpy(tgt_offsets, "tgt_offsets").astype(np.float32)

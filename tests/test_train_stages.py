@@ -406,6 +406,13 @@ def test_a_refused_config_leaves_no_half_made_run_and_an_existing_run_untouched(
         train_run(preset("smoke", ["text.vectors=glove:/nonexistent/glove.txt"]), data_dir, tmp_path / "v",
                   progress=False)
     assert not (tmp_path / "v").exists()
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(T2MLabError, match=r"our_vab:.*afile needs the folder that holds our_vab_data.npy .* is a file"):
+        train_run(preset("smoke", [f"text.vectors=our_vab:{tmp_path / 'afile'}"]), data_dir, tmp_path / "o",
+                  progress=False)
+    with pytest.raises(T2MLabError, match=r"glove:.* needs a GloVe text file, but .* is a folder"):
+        train_run(preset("smoke", [f"text.vectors=glove:{tmp_path}"]), data_dir, tmp_path / "g", progress=False)
+    assert not (tmp_path / "o").exists() and not (tmp_path / "g").exists()
     if torch.cuda.is_available():
         return  # the device checks below need a machine without CUDA
     run, _ = smoke_run

@@ -470,7 +470,9 @@ def check_protocol_sizes(n_items: int, where, *, pool: int, mm_n: int, mm_k: int
 
 def _check_int(name: str, value, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise T2MLabError(f"{name} must be an integer of at least {low}, got {value!r}")
+        flag = "--" + name.replace("_", "-")
+        raise T2MLabError(f"{name} must be an integer of at least {low}, got {value!r}; pass {low} or more "
+                          f"({flag} on the command line)")
     return int(value)
 
 

@@ -254,7 +254,8 @@ def load_glove_text(
             words.append(word)
             rows.append(values)
     if not words:
-        raise T2MLabError(f"no word vectors were read from {path}; check the file (and the vocab you passed)")
+        raise T2MLabError(f"no word vectors were read from {path}; it must be a GloVe text file (one 'word v1 ... vE' "
+                          "per line) holding some of the captions' words")
     meta: dict = {}
     if wanted is not None:
         order = {w: i for i, w in enumerate(wanted)}

@@ -164,6 +164,12 @@ def _check_vectors_source(cfg: RunConfig) -> tuple[str, str]:
     kind, _, path = cfg.text.vectors.partition(":")
     if kind != "ppmi" and not Path(path).exists():
         raise T2MLabError(f"text.vectors points at {path!r}, which does not exist; fix the path or use text.vectors=ppmi")
+    if kind == "our_vab" and not Path(path).is_dir():
+        raise T2MLabError(f"text.vectors=our_vab:{path} needs the folder that holds our_vab_data.npy and the two "
+                          f"pickles, but {path} is a file; pass that folder (or glove:FILE for a GloVe text file)")
+    if kind == "glove" and Path(path).is_dir():
+        raise T2MLabError(f"text.vectors=glove:{path} needs a GloVe text file, but {path} is a folder; pass the .txt "
+                          "file (or our_vab:DIR for the official vocabulary folder)")
     return kind, path
 
 
