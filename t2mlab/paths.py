@@ -46,9 +46,10 @@ def embedded_corpus(motions: int | None = None, seed: int = 0, *, progress: bool
 
     motions = DEFAULT_MOTIONS if motions is None else int(motions)
     key = hashlib.sha256(repr(SynthConfig()).encode()).hexdigest()[:10]
-    folder = check_cache_dir() / "corpus" / f"synth-{motions}-seed{seed}-{key}"
+    folder = cache_dir() / "corpus" / f"synth-{motions}-seed{seed}-{key}"
     marker = folder / ".complete"  # written after the last file: a killed generation is redone
     if not marker.is_file():
+        check_cache_dir()  # only to write: a finished corpus in a read-only cache is still served
         generate_corpus(folder, motions=motions, seed=seed, progress=progress, overwrite=True, workers=workers)
         marker.write_text("ok\n")
     return folder

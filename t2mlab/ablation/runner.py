@@ -584,7 +584,7 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
     from t2mlab.paths import check_cache_dir
 
     # the folders before any work (make_plan may generate the corpus; tasks write into both)
-    check_cache_dir()
+    check_cache_dir()  # the corpus, the evaluators and (by default) the work folder live there
     out = check_output_folder(spec.out if out is None else out, "the results folder (--out or the spec's out)")
     work = check_output_folder((spec.work or default_work()) if work is None else work,
                                "the work folder (--work or the spec's work)")
