@@ -132,9 +132,9 @@ def _foreign_fingerprint(stored: dict, ckey_for, data: Path, fp: str) -> str | N
 
     The procedural corpus's floating-point rounding depends on the CPU: the same generator, size
     and seed gave another fingerprint on the project's AMD EPYC than on its Intel Xeon (with the
-    same 900 test clips of the same lengths), and every cell key changes with it. Such a cell matches when its key is the one this spec gives with the
-    stored fingerprint in place of this machine's, and its corpus folder names the same size,
-    seed and generator. Real datasets are files, not generated: for them a fingerprint change
+    same 900 test clips of the same lengths), and every cell key changes with it. Such a cell
+    matches when its key is the one this spec gives with the stored fingerprint in place of
+    this machine's, and its corpus folder names the same size, seed and generator. Real datasets are files, not generated: for them a fingerprint change
     means other data, and nothing is reused.
     """
     prov = stored.get("provenance") or {}
@@ -251,7 +251,6 @@ def _read_cell(path: Path) -> dict | None:
         return read_json(path, "cell result")
     except T2MLabError:
         return None  # unreadable: recompute (never happens with atomic writes, but cheap to survive)
-
 
 
 # ----------------------------------------------------------------------------- task bodies
@@ -614,8 +613,8 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
     if plan.foreign:
         olds = ", ".join(sorted({f[:12] for f in plan.foreign.values()}))
         log(f"{len(plan.foreign)} stored cells were computed on {plan.data.name} as another CPU generated it "
-            f"(data fingerprint {olds}, here {plan.fingerprint[:12]}: floating-point rounding only); they are "
-            "reused as they are")
+            f"(data fingerprint {olds}, here {plan.fingerprint[:12]}: the same motions and captions, rounded "
+            "differently); they are reused as they are")
     if executor == "local" and workers == 1:
         ex = _InlineExecutor(threads, progress)
         import torch
