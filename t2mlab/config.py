@@ -425,6 +425,12 @@ def validate(cfg: RunConfig) -> None:
     need(cfg.data.min_motion_len >= 2 * cfg.data.unit_length,
          f"config key 'data.min_motion_len' must be at least 2 * data.unit_length = {2 * cfg.data.unit_length}, "
          f"got {cfg.data.min_motion_len}.")
+    # the official datasets start at max_length 20, which hides shorter clips (a no-op at the
+    # official 40 / 24): a shorter minimum would silently drop clips from the length estimator
+    # and the evaluation, so it is refused
+    need(cfg.data.min_motion_len >= 20,
+         f"config key 'data.min_motion_len' must be at least 20 (the datasets' initial max_length, as official, "
+         f"which would hide shorter clips), got {cfg.data.min_motion_len}; use 20 or more.")
     need(cfg.data.max_motion_len > cfg.data.min_motion_len,
          f"config key 'data.max_motion_len' must exceed data.min_motion_len ({cfg.data.min_motion_len}), "
          f"got {cfg.data.max_motion_len}.")

@@ -165,3 +165,9 @@ def test_presets_and_shared_overrides_still_validate_with_unchanged_hashes():
         preset(name, ["data.dataset=kit"])
     # the boundaries that mean something stay allowed: no clip, no KL term, unbounded budgets
     preset("smoke", ["vae.clip=0", "vae.lambda_kld=0", "train.vae_max_steps=0", "vae.tf_ratio=1", "vae.patience=0"])
+
+
+def test_a_minimum_length_below_the_datasets_initial_20_frames_is_refused():
+    with pytest.raises(T2MLabError, match=r"data.min_motion_len' must be at least 20 .* got 12; use 20 or more"):
+        preset("smoke", ["data.min_motion_len=12"])
+    assert preset("smoke", ["data.min_motion_len=20"]).data.min_motion_len == 20

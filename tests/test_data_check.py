@@ -104,10 +104,6 @@ INJECTIONS = {
                           "texts/000001.txt:1", "word/POS"),
     "unknown tag": (lambda r: _replace_line(r / "texts/000001.txt", "man/NOUN", "man/NOUNISH"),
                     "texts/000001.txt:1", "unknown POS tag 'NOUNISH'"),
-    "end before start": (lambda r: _replace_line(r / "texts/000001.txt", "#0.5#2.5", "#2.5#0.5"),
-                         "texts/000001.txt:2", "not after its start"),
-    "start past the motion": (lambda r: _replace_line(r / "texts/000001.txt", "#0.5#2.5", "#9.0#12.0"),
-                              "texts/000001.txt:2", "past the motion's 60 frames"),
     "negative start": (lambda r: _replace_line(r / "texts/000001.txt", "#0.5#2.5", "#-0.5#2.5"),
                        "texts/000001.txt:2", ">= 0"),
     "bad field count": (lambda r: _replace_line(r / "texts/000001.txt", "#0.5#2.5", "#0.5"),
@@ -141,7 +137,7 @@ def test_each_injected_problem_is_reported_with_its_file(kind, clean):
 
 
 def test_every_problem_is_reported_not_only_the_first(clean, tmp_path):
-    chosen = ["truncated npy", "nan", "wrong joints shape", "unknown tag", "end before start", "file in no split",
+    chosen = ["truncated npy", "nan", "wrong joints shape", "unknown tag", "negative start", "file in no split",
               "std zero", "garbage npy"]
     for kind in chosen:
         INJECTIONS[kind][0](clean)
@@ -177,6 +173,18 @@ def test_suspicious_but_legal_content_only_warns(clean):
     assert report.ok
     assert ("texts/000001.txt:2", "NaN start/end; the official code reads it as 0") in report.warnings
     assert any(w.file == "new_joint_vecs/000001.npy" and "float64" in w.message for w in report.warnings)
+
+
+@pytest.mark.parametrize("old, new, fragment", [
+    ("#0.5#2.5", "#2.5#0.5", "not after its start 2.5 s; the loaders drop this sub-clip"),
+    ("#0.5#2.5", "#9.0#12.0", "past the motion's 60 frames; the loaders drop this sub-clip"),
+    ("#0.5#2.5", "#0.5#2.5#", "1 '#'-separated field(s) after start#end, which the loaders ignore"),
+])
+def test_lines_the_loaders_handle_are_warnings_not_problems(clean, old, new, fragment):
+    _replace_line(clean / "texts/000001.txt", old, new)
+    report = check_dataset(clean)
+    assert report.ok and any(w.file == "texts/000001.txt:2" and fragment in w.message for w in report.warnings)
+    assert cli_data_check(clean, stream=io.StringIO()) == 0
 
 
 def test_a_missing_folder_is_one_problem_and_a_usage_error_on_the_command_line(tmp_path):

@@ -72,6 +72,11 @@ def test_caption_fields_are_split_as_official():
     assert (c.start, c.end, c.is_whole) == (1.5, 4.0, False)
 
 
+def test_fields_after_the_fourth_are_ignored_like_the_official_loader():
+    c = parse_caption_line("walks.#walk/VERB#0.5#2.0#")
+    assert (c.text, c.tokens, c.start, c.end) == ("walks.", ("walk/VERB",), 0.5, 2.0)
+
+
 def test_nan_start_and_end_are_read_as_zero_like_the_official_code():
     c = parse_caption_line("walks.#walk/VERB#nan#nan")
     assert (c.start, c.end, c.is_whole) == (0.0, 0.0, True)
@@ -81,7 +86,7 @@ def test_nan_start_and_end_are_read_as_zero_like_the_official_code():
     "line, fragment",
     [
         ("walks.#walk/VERB#0.0", "fields"),
-        ("walks #1#walk/VERB#0.0#0.0", "fields"),
+        ("walks #1#walk/VERB#0.0#0.0", "word/POS"),  # a '#' in the caption shifts the fields: '1' is no token
         ("walks.#walk#0.0#0.0", "word/POS"),
         ("walks.#walk/VERB/X#0.0#0.0", "word/POS"),
         ("walks.#walk/VERB  fast/ADV#0.0#0.0", "word/POS"),

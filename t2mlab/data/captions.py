@@ -88,16 +88,17 @@ def _check_token(token: str) -> None:
 def parse_caption_line(line: str) -> Caption:
     """Parse one ``caption#tokens#start#end`` line (leading/trailing whitespace ignored).
 
-    Raises ``T2MLabError`` for a wrong number of ``#`` fields, a token that is not
-    ``word/POS``, or a start/end that is not a number >= 0 (NaN is read as 0, as official).
+    Raises ``T2MLabError`` for fewer than 4 ``#`` fields, a token that is not ``word/POS``, or
+    a start/end that is not a number >= 0 (NaN is read as 0, as official). Fields after the
+    fourth are ignored, as the official loader ignores them (``data check`` warns about them).
     """
     fields = line.strip().split("#")
-    if len(fields) != 4:
+    if len(fields) < 4:
         raise T2MLabError(
             f"caption line has {len(fields)} '#'-separated fields, expected 4 "
-            "(caption#word/POS ...#start#end); remove stray '#' characters"
+            "(caption#word/POS ...#start#end); restore the missing fields"
         )
-    text, token_field, start_field, end_field = fields
+    text, token_field, start_field, end_field = fields[:4]
     tokens = tuple(token_field.split(" ")) if token_field else ()
     for token in tokens:
         _check_token(token)

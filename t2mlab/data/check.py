@@ -229,6 +229,10 @@ class _Checker:
                     continue
                 n_ok += 1
                 captions.append(caption)
+                extra = line.strip().count("#") - 3
+                if extra > 0:
+                    self.warn(where, f"{extra} '#'-separated field(s) after start#end, which the loaders ignore; "
+                                        "remove the stray '#' characters")
                 self.check_caption(where, line, caption, n_frames)
             if n_ok == 0 and len(self.report.problems) == n_before:  # not already explained by a bad line
                 self.problem(path, "no captions; every motion needs at least one caption line")
@@ -250,10 +254,13 @@ class _Checker:
             self.warn(where, "NaN start/end; the official code reads it as 0")
         if caption.is_whole:
             return
+        # legal but suspicious: the loaders (official and ours) drop such a sub-clip and keep the rest
         if caption.end <= caption.start:
-            self.problem(where, f"sub-clip end {caption.end} s is not after its start {caption.start} s")
+            self.warn(where, f"sub-clip end {caption.end} s is not after its start {caption.start} s; the loaders "
+                             "drop this sub-clip")
         elif n_frames is not None and int(caption.start * 20) >= n_frames:
-            self.problem(where, f"sub-clip starts at frame {int(caption.start * 20)} (20 fps), past the motion's {n_frames} frames")
+            self.warn(where, f"sub-clip starts at frame {int(caption.start * 20)} (20 fps), past the motion's "
+                             f"{n_frames} frames; the loaders drop this sub-clip")
 
     def check_splits(self) -> dict[str, list[str]]:
         split_ids: dict[str, list[str]] = {}
