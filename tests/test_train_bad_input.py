@@ -47,8 +47,24 @@ def test_nan_features_stop_training_with_the_file_and_data_check(data, tmp_path)
     with pytest.raises(T2MLabError) as err:
         train_run(preset("smoke"), data, tmp_path / "run", progress=False)
     msg = str(err.value)
-    assert "new_joint_vecs" in msg and "non-finite" in msg and "column 5" in msg and "data check" in msg
+    assert "new_joint_vecs" in msg and "NaN or inf" in msg and "NaN model" in msg and "data check" in msg
     assert not (tmp_path / "run" / "autoencoder" / "DONE").exists()
+
+
+def test_nan_frames_reaching_a_dataset_stop_it_with_the_file_and_column(data):
+    # the safety net behind build_items' check: a file changed after its items were built
+    from t2mlab.data import HumanML3DFolder
+    from t2mlab.train.dataset import MotionWindowDataset
+
+    folder = HumanML3DFolder(data)
+    ds = MotionWindowDataset(folder, "train", np.zeros(263, np.float32), np.ones(263, np.float32), window=8)
+    victim = ds.ids[0]
+    path = data / "new_joint_vecs" / f"{victim}.npy"
+    x = np.load(path)
+    x[:, 5] = np.nan
+    np.save(path, x)
+    with pytest.raises(T2MLabError, match=r"holds non-finite feature values .* column 5"):
+        ds[0]
 
 
 def test_a_truncated_clip_is_skipped_with_a_warning_naming_it(data, tmp_path):

@@ -159,3 +159,30 @@ def test_sampler_len_matches_its_batches():
     s = EpochBatchSampler(10, 3, seed=0, epoch=0, drop_last=True, start_batch=1)
     assert len(s) == len(list(s)) == 2
     assert len(EpochBatchSampler(10, 3, drop_last=False)) == 4
+
+
+def test_a_motion_with_nan_features_is_skipped_with_a_warning_not_trained_on(tmp_path):
+    import shutil
+    import warnings
+
+    from t2mlab.data.synthetic import generate_corpus
+
+    root = generate_corpus(tmp_path / "c", motions=20, seed=0, progress=False)
+    folder = HumanML3DFolder(root)
+    clean = build_items(folder, "train")
+    victim = clean[len(clean) // 2].source_id
+    path = root / "new_joint_vecs" / f"{victim}.npy"
+    x = np.load(path)
+    x[1, 5] = np.nan  # one value, as in HumanML3D's 007975
+    path.unlink()
+    np.save(path, x)
+    with pytest.warns(UserWarning, match=rf"skipped 1 ids of split 'train' whose features hold NaN or inf \({victim}\)"):
+        items = build_items(folder, "train")
+    assert {it.source_id for it in items} == {it.source_id for it in clean} - {victim}
+    with pytest.warns(UserWarning, match=rf"MotionWindowDataset skipped 1 ids .* NaN or inf \({victim}\)"):
+        windows = MotionWindowDataset(folder, "train", np.zeros(263, np.float32), np.ones(263, np.float32), window=8)
+    assert victim not in windows.ids
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a clean split: no warning
+        build_items(folder, "test")
+    shutil.rmtree(root)

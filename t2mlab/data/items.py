@@ -18,6 +18,12 @@ Official-code facts (official-t2m-code.md §8 items 13-14, §9.2), reproduced on
   skipped, where the official loader crashes on them and so silently drops the motion.
 - The item list is sorted by length, ascending and stable (the curriculum's
   ``reset_max_len`` relies on it); ties keep construction order.
+- Deliberate difference: a motion whose features hold NaN or inf is skipped with its
+  sub-clips (one warning names them). HumanML3D ships two (007975 and its mirror, 84 frames,
+  which pass the length filter); the official Mean/Std computation skips them, its loaders do
+  not, and one such frame in a batch turns every loss and weight into NaN. Each file is read
+  once per process for this check (``motion_is_finite``; the autoencoder's
+  windows skip such motions too).
 
 Per draw: a random caption (``random_caption``); a length rounded to a multiple of
 ``unit_length`` with the single/double coin (``crop_length``); a random window of that
@@ -56,6 +62,19 @@ class MotionItem:
         return self.end_frame - self.start_frame
 
 
+_FINITE: dict[tuple[str, int, int], bool] = {}  # (path, mtime_ns, size) -> all values finite
+
+
+def motion_is_finite(folder: HumanML3DFolder, motion_id: str) -> bool:
+    """Whether a motion's features are all finite (read once per file version and process)."""
+    path = folder.root / "new_joint_vecs" / f"{motion_id}.npy"
+    st = path.stat()
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    if key not in _FINITE:
+        _FINITE[key] = bool(np.isfinite(folder.features(motion_id, mmap=True)).all())
+    return _FINITE[key]
+
+
 def _as_folder(folder: HumanML3DFolder | str | Path) -> HumanML3DFolder:
     return folder if isinstance(folder, HumanML3DFolder) else HumanML3DFolder(folder)
 
@@ -87,6 +106,7 @@ def build_items(
     rng = np.random.default_rng(seed)
     items: list[MotionItem] = []
     unreadable: list[str] = []
+    nonfinite: list[str] = []
     for motion_id in folder.split_ids(split):
         try:
             n_frames = folder.num_frames(motion_id)
@@ -95,6 +115,9 @@ def build_items(
             continue
         if not (min_len <= n_frames < max_len):
             continue  # official: the whole file, sub-clips included, is skipped
+        if not motion_is_finite(folder, motion_id):
+            nonfinite.append(motion_id)  # deliberate difference (module docstring)
+            continue
         try:
             captions = folder.captions(motion_id)
         except T2MLabError:
@@ -124,6 +147,18 @@ def build_items(
         warnings.warn(
             f"build_items skipped {len(unreadable)} ids of split {split!r} whose features or captions are missing or "
             f"unreadable (first: {unreadable[0]}); run `python -m t2mlab data check {folder.root}`",
+            stacklevel=2,
+        )
+    if nonfinite and not items:
+        raise T2MLabError(
+            f"split {split!r} of {folder.root} has no usable item: all {len(nonfinite)} motions that pass the "
+            f"length filter hold NaN or inf features (first: new_joint_vecs/{nonfinite[0]}.npy), which would train "
+            f"a NaN model; fix or regenerate them (`python -m t2mlab data check {folder.root}` lists every one)")
+    if nonfinite:
+        warnings.warn(
+            f"build_items skipped {len(nonfinite)} ids of split {split!r} whose features hold NaN or inf "
+            f"({', '.join(nonfinite[:4])}{', ...' if len(nonfinite) > 4 else ''}), which would train a NaN model; "
+            f"`python -m t2mlab data check {folder.root}` lists them",
             stacklevel=2,
         )
     if not items:

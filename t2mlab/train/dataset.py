@@ -36,7 +36,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
 from t2mlab.data.humanml3d import HumanML3DFolder
-from t2mlab.data.items import MotionItem, crop_length, item_features, random_caption
+from t2mlab.data.items import MotionItem, crop_length, item_features, motion_is_finite, random_caption
 from t2mlab.data.normalize import training_std
 from t2mlab.errors import T2MLabError
 from t2mlab.text.caption import encode_caption, frame_tokens
@@ -149,6 +149,7 @@ class MotionWindowDataset(Dataset):
         self.ids: list[str] = []
         counts: list[int] = []
         unreadable: list[str] = []
+        nonfinite: list[str] = []
         for motion_id in (folder.split_ids(split) if ids is None else ids):
             try:
                 n_frames = folder.num_frames(motion_id)
@@ -156,6 +157,9 @@ class MotionWindowDataset(Dataset):
                 unreadable.append(motion_id)  # official: unreadable files are skipped
                 continue
             if n_frames < self.window:
+                continue
+            if not motion_is_finite(folder, motion_id):
+                nonfinite.append(motion_id)  # deliberate difference, as build_items (data/items.py)
                 continue
             self.ids.append(motion_id)
             counts.append(n_frames - self.window)
@@ -165,7 +169,19 @@ class MotionWindowDataset(Dataset):
                 f"unreadable (first: {unreadable[0]}); run `python -m t2mlab data check {folder.root}`",
                 stacklevel=2,
             )
+        if nonfinite:
+            warnings.warn(
+                f"MotionWindowDataset skipped {len(nonfinite)} ids of split {split!r} whose features hold NaN or inf "
+                f"({', '.join(nonfinite[:4])}{', ...' if len(nonfinite) > 4 else ''}), which would train a NaN model; "
+                f"`python -m t2mlab data check {folder.root}` lists them",
+                stacklevel=2,
+            )
         self.cumsum = np.cumsum([0] + counts)  # (N + 1,)
+        if self.cumsum[-1] == 0 and nonfinite:
+            raise T2MLabError(
+                f"split {split!r} of {folder.root} has no usable motion: all {len(nonfinite)} long enough for the "
+                f"autoencoder window hold NaN or inf features (first: new_joint_vecs/{nonfinite[0]}.npy), which "
+                f"would train a NaN model; fix or regenerate them (`python -m t2mlab data check {folder.root}`)")
         if self.cumsum[-1] == 0:
             raise T2MLabError(f"split {split!r} of {folder.root} has no motion longer than the autoencoder window of "
                               f"{self.window} frames; lower autoencoder.window or use a bigger corpus")
