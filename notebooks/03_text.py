@@ -69,8 +69,8 @@ assert "counterclockwise" in alpha_tokens(text) and "3" not in alpha_tokens(text
 # %% [markdown]
 # ## 2. A tagger learned from the corpus
 #
-# spaCy's models cannot be downloaded here, but every HumanML3D-layout caption file is already
-# tagged, so t2mlab *learns* a tagger from the training captions: an averaged perceptron over
+# spaCy is an optional extra (`pip install -e '.[spacy]'`; without it nothing is downloaded at run
+# time), but every HumanML3D-layout caption file is already tagged, so t2mlab *learns* a tagger from the training captions: an averaged perceptron over
 # the word, its neighbours, suffixes and the previous tags (`t2mlab.text.Tagger`). We score it on
 # the held-out test captions against their stored tokens. As a yardstick, first the simplest
 # tagger there is: each word gets the tag (and lemma) it had most often in training.

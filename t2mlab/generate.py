@@ -123,7 +123,7 @@ def load_run(run, device: str = "cpu") -> Run:
         raise T2MLabError(f"run must be a run folder path (or a Run from load_run), got {type(run).__name__}; "
                           "pass the folder made by `python -m t2mlab train`")
     from t2mlab.checkpoint import load_config
-    from t2mlab.text.tagger import Tagger
+    from t2mlab.text.tokenize import run_tagger
     from t2mlab.text.vectors import WordVectors
     from t2mlab.train.length import load_length_estimator
     from t2mlab.train.runner import load_meta_stats
@@ -147,7 +147,7 @@ def load_run(run, device: str = "cpu") -> Run:
                           f"`python -m t2mlab train --data DIR --out {path} --stage vae` (same flags as before)")
     vae, decoder = load_vae(cfg, path, device)
     estimator = load_length_estimator(cfg, path, device) if (path / "length" / "DONE").is_file() else None
-    loaded = Run(path, cfg, Tagger.load(path / "tagger.json"), WordVectors.load(path, "vectors"),
+    loaded = Run(path, cfg, run_tagger(path), WordVectors.load(path, "vectors"),
                  *load_meta_stats(path, cfg), vae, decoder, estimator, device)
     _CACHE[key] = (stamp, loaded)
     return loaded

@@ -24,6 +24,7 @@ and "'s", a few infixes such as "/" and ","), and picks a tagger for steps 2 and
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 from typing import Iterable, Protocol
@@ -156,6 +157,52 @@ def _load_spacy():
             "spaCy is installed but no English model (en_core_web_sm) is; install it with pip install -e '.[spacy]' "
             "or use the default learned tagger"
         ) from None
+
+
+SPACY_MARKER = {"format": "t2mlab-tagger-choice", "backend": "spacy"}  # a run's tagger.json when spaCy tags
+
+
+def spacy_available() -> bool:
+    """Whether spaCy and its English model load here (the ``spacy`` extra)."""
+    try:
+        _load_spacy()
+    except T2MLabError:
+        return False
+    return True
+
+
+def run_tagger(run_dir: str | Path, captions: Iterable | None = None, *, seed: int = 0) -> CaptionTagger:
+    """The caption tagger of a run folder (``RUN/tagger.json``), made on first use.
+
+    Made: spaCy where the ``spacy`` extra and its English model are installed (as the paper
+    tagged its captions), else the learned tagger fitted on ``captions`` (the training
+    captions); the choice is written to ``tagger.json``, so the run keeps it. Loaded: the
+    learned tagger from that file, or spaCy again (a clear error if it is gone here).
+    """
+    from t2mlab.io import write_json
+    from t2mlab.text.tagger import Tagger
+
+    path = Path(run_dir) / "tagger.json"
+    if captions is None:
+        if path.is_file():
+            try:
+                data = json.loads(path.read_text(encoding="utf-8"))
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                data = None
+            if isinstance(data, dict) and data.get("format") == SPACY_MARKER["format"]:
+                if data.get("backend") != "spacy":
+                    raise T2MLabError(f"{path} names tagger backend {data.get('backend')!r}; re-create the run's assets")
+                try:
+                    return SpacyTagger(_load_spacy())
+                except T2MLabError as err:
+                    raise T2MLabError(f"run {run_dir} tags captions with spaCy, but {err}") from None
+        return Tagger.load(path)
+    if spacy_available():
+        write_json(path, {**SPACY_MARKER, "model": "en_core_web_sm"})
+        return SpacyTagger(_load_spacy())
+    tagger = Tagger.fit(captions, seed=seed)
+    tagger.save(path)
+    return tagger
 
 
 def get_tagger(

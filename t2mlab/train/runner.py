@@ -6,7 +6,8 @@ Run folder layout (everything needed to rebuild and use the run, nothing else)::
     RUN/provenance.json      code revision, data fingerprint, config hash, stage hashes, machine
     RUN/meta/mean.npy        (D,) Mean.npy of the data
     RUN/meta/std.npy         (D,) training std (root/contact dims / 25, official meta std)
-    RUN/tagger.json          caption tagger fitted on the train captions (t2mlab.text.Tagger)
+    RUN/tagger.json          caption tagger for free text: learned on the train captions (t2mlab.text.Tagger),
+                             or spaCy's where the spacy extra is installed (text.tokenize.run_tagger)
     RUN/vectors.npy/.json    word vectors (WordVectors.save(RUN, "vectors"))
     RUN/assets.json          hash of the data + text settings the four files above came from
     RUN/<stage>/checkpoint.pt   models, optimisers, progress, RNG states (resume) -- stages:
@@ -229,7 +230,7 @@ def prepare_run(cfg: RunConfig, data, run_dir, *, data_fingerprint: str | None =
 def _set_up_run(cfg: RunConfig, folder, run_dir: Path, fp: str, signature, hashes: dict) -> RunContext:
     """``prepare_run``'s writing part, once every check has passed."""
     from t2mlab.provenance import code_revision, machine_info
-    from t2mlab.text.tagger import Tagger
+    from t2mlab.text.tokenize import run_tagger
     from t2mlab.text.vectors import WordVectors
 
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -244,14 +245,14 @@ def _set_up_run(cfg: RunConfig, folder, run_dir: Path, fp: str, signature, hashe
     if have:
         ctx.mean, ctx.std = load_meta_stats(run_dir, cfg)
         ctx.vectors = WordVectors.load(run_dir, "vectors")
-        ctx.tagger = Tagger.load(run_dir / "tagger.json")
+        ctx.tagger = run_tagger(run_dir)
     else:
         ctx.mean, ctx.std = run_mean_std(folder, cfg)
         save_npy(run_dir / "meta" / "mean.npy", ctx.mean)
         save_npy(run_dir / "meta" / "std.npy", ctx.std)
         train = ctx.split_items("train")
-        ctx.tagger = Tagger.fit([c for it in train for c in it.captions], seed=cfg.train.seed)
-        ctx.tagger.save(run_dir / "tagger.json")
+        # spaCy where the extra is installed (the paper's tagger), else learned from these captions
+        ctx.tagger = run_tagger(run_dir, [c for it in train for c in it.captions], seed=cfg.train.seed)
         ctx.vectors = _vectors_for(cfg, train, ctx.split_items)
         ctx.vectors.save(run_dir, "vectors")
         write_json(assets_file, {"hash": hashes["assets"]})
@@ -259,6 +260,7 @@ def _set_up_run(cfg: RunConfig, folder, run_dir: Path, fp: str, signature, hashe
         "code_revision": code_revision(), "data": str(Path(folder.root).resolve()), "data_fingerprint": fp,
         "data_stat_signature": signature,
         "config_hash": config_hash(cfg_to_save), "stage_hashes": hashes, "machine": machine_info(),
+        "tagger": getattr(ctx.tagger, "name", type(ctx.tagger).__name__),  # "spacy" or the learned tagger's
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     })
     return ctx
