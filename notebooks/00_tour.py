@@ -163,6 +163,8 @@ assert {r["variant"] for r in result.summary} == {"real motions", RUN.name}
 # 1. Rerun without `T2MLAB_SMOKE` (the `lab` preset; about 25 minutes from scratch) and compare the
 #    filmstrip and the R-precision with the smoke run's.
 # 2. Add `"vae.attention=false"` to `OVERRIDES` (the "w/o Att" ablation): a new run folder is
-#    trained (its config hash changes); which stages are reused?
+#    trained (its config hash changes), all three stages of it, although the autoencoder and the
+#    length estimator do not depend on attention. Which stages would the ablation runner share
+#    between the two ([09 ablations](09_ablations.ipynb), `make_plan`)?
 # 3. Give `generate` a fixed `length=80` and 5 samples: what still differs between them?
 # 4. Read `RUN/config.json` and `RUN/provenance.json`: what would you need to rebuild this run?

@@ -525,8 +525,9 @@ else:
 #
 # 1. Fix the hip-order bug in `bug_across` (use `r_hip - l_hip`) and plot the heading angle of
 #    both versions over time. Which is smoother? Why does the official one still work?
-# 2. Replace σ = 20 by σ = 2 in `smooth`: how many degrees does the spin clip turn now? What
-#    would that change for a model that has to generate spins?
+# 2. Set `t2mlab.representation.HEADING_SMOOTH_SIGMA = 2` (the library's σ = 20; our `smooth`
+#    above only drew the circle) and recompute the spin clip's features: how many degrees does
+#    it turn now? What would that change for a model that has to generate spins?
 # 3. Find the smallest `feet_thre` at which the walking feet still show contact on most frames
 #    (`joints_to_features(joints, feet_thre=...)`).
 # 4. Add a second action `Action("turn", side="left", angle=180.0)` after the circle: does

@@ -352,8 +352,9 @@ assert (cap_len_b[:-1] >= cap_len_b[1:]).all()
 #    how does the accuracy fall, and which words go wrong first?
 # 2. Change `window` to 2 and `alpha` to 1.0 in `ppmi_svd_vectors`: do the nearest neighbours of
 #    "walk" improve? (Levy et al. found α = 0.75 helps rare contexts.)
-# 3. Set `pos_tags=False` in `encode_caption` (the "w/o PoS" ablation, `text.pos_tags=false`):
-#    what does `pos_onehot` hold then, and why does the text encoder still run?
+# 3. Set `pos_tags=False` in `encode_caption`: what does `pos_onehot` hold then, and why does the
+#    text encoder still run? (The "w/o PoS" ablation, `text.pos_tags=false`, works differently: the
+#    text encoder is built without its POS input, `TextEncoderBiGRU(use_pos=False)`.)
 # 4. Another fix for the left/right problem: vectors from the base captions only (ids without
 #    the `M` prefix) with `identity=0.0`. Compare `similarity('left', 'right')` with the library
 #    default; which fix would you trust on real HumanML3D, and why?

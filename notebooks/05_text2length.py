@@ -125,7 +125,7 @@ print("same logits as MotionLenEstimatorBiGRU;", sum(p.numel() for p in model.pa
 #
 # `train_length_estimator`: cross entropy on `m_len // 4`, Adam, gradient norm clipped at 0.5
 # (official). It writes `RUN/length/{checkpoint.pt, losses.csv, DONE}` and reuses a finished
-# stage. Smoke mode: seconds; `lab` preset: about 2-3 minutes.
+# stage. Smoke mode: seconds; `lab` preset: about 40 s (38-56 s in the Table 4 runs, one thread).
 
 # %%
 summary = train_length_estimator(cfg, DATA, RUN, ctx=ctx, progress=not SMOKE)

@@ -65,8 +65,8 @@ print(f"C = {C}, A = {A}, Z = {Z}, word features 2H = {H_text}, "
 # ## 1. A batch of captions
 #
 # `prepare_run` gives the run's tagger and word vectors ([03 text](03_text.ipynb)). Four
-# captions of different lengths make a batch; `collate_captions` sorts them longest first and
-# pads the shorter ones with zero rows. Random "target codes" stand in for the autoencoder's
+# captions of different lengths make a batch; each is already 22 rows (sos, words, eos, then `unk`
+# padding, as `encode_text` makes them), so `collate_captions` only sorts them longest first. Random "target codes" stand in for the autoencoder's
 # codes for now: the parity checks do not need real ones.
 
 # %%

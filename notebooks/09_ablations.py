@@ -23,7 +23,7 @@ from IPython.display import Image, Markdown, display
 from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES
 from t2mlab.ablation import VARIANTS, load_spec, make_plan, parse_spec, run_ablation
 from t2mlab.ablation.registry import PAPER_TABLE4
-from t2mlab.ablation.tables import markdown_table, paper_comparison, paper_table, table_rows
+from t2mlab.ablation.tables import covers_sentence, markdown_table, paper_comparison, paper_table, table_rows
 from t2mlab.eval.stats import ci95, summarize
 from t2mlab.paths import cache_dir
 from t2mlab.viz.plots import plot_metric_bars, plot_posterior_differences
@@ -142,8 +142,8 @@ for s, v in per_seed.items():
 # %%
 labels = {v.name: v.label for v in spec.variants}
 rows = table_rows(summary, spec.variant_names, labels)
-display(Markdown(markdown_table(rows, f"{spec.name} ({spec.preset} preset): mean ± 95% interval over "
-                                      f"{spec.replications} replications; best in bold.")))
+display(Markdown(markdown_table(rows, f"{spec.name} ({spec.preset} preset); best in bold. "
+                                      + covers_sentence(summary, spec.variant_names))))  # what ± covers
 
 # %%
 plot_metric_bars([dict(r, variant=labels.get(r["variant"], r["variant"])) for r in summary],

@@ -26,7 +26,10 @@ def _cmd_data_synth(args) -> int:
 def _cmd_data_check(args) -> int:
     from t2mlab.data.check import cli_data_check
 
-    return cli_data_check(args.dir)
+    from t2mlab.io import check_output_file
+
+    json_out = None if args.json is None else check_output_file(args.json, "--json", (".json",))
+    return cli_data_check(args.dir, dataset=args.dataset, json_out=json_out)
 
 
 # --------------------------------------------------------------------------- representation
@@ -164,6 +167,9 @@ def build_parser() -> argparse.ArgumentParser:
     synth.set_defaults(handler=_cmd_data_synth)
     check = data_sub.add_parser("check", help="validate a dataset folder and print its statistics")
     check.add_argument("dir", type=Path, help="dataset folder (new_joint_vecs/, texts/, Mean.npy, Std.npy, split files)")
+    check.add_argument("--dataset", choices=("auto", "t2m", "kit"), default="auto",
+                       help="the layout's kind (auto: from the feature size)")
+    check.add_argument("--json", default=None, help="also write the report (problems, warnings, statistics) as JSON")
     check.set_defaults(handler=_cmd_data_check)
 
     feats = sub.add_parser("features", help="joint positions (T, J, 3) -> HumanML3D features (T-1, D)")

@@ -229,8 +229,9 @@ def _preset_overrides(name: str) -> list[str]:
             # has no motion of 196 frames, so L = 49 is empty): 38 lengths x 25 + 15 <= 1000
             "train.autoencoder_max_steps=1000", "train.length_max_steps=600",
             "train.vae_max_steps_per_stage=25", "train.vae_max_steps=1000",
-            # evaluator budget calibrated on the default corpus: 800 steps gave real-motion top-1
-            # R-precision 0.40 (val loss still falling), 2400 steps 0.63 (target 0.45-0.85)
+            # evaluator budget calibrated on the default corpus when it was chosen: 800 steps gave
+            # real-motion top-1 R-precision 0.40 (val loss still falling), 2400 steps 0.63 (target
+            # 0.45-0.85); on the current corpus 2400 steps give 0.566 (README, Evaluation)
             "train.evaluator_max_steps=2400",
         ]
     if name == "smoke":

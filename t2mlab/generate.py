@@ -333,7 +333,7 @@ def check_generation_out(out) -> Path:
 
 def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", seed: int = 0,
                  renderer: str = "raster", device: str = "cpu") -> int:
-    """``python -m t2mlab generate --run RUN --text "..." [--n 3] [--length F] [--seed S] --out OUT``.
+    """``python -m t2mlab generate RUN "..." [-n 3] [--length F] [--seed S] [--device D] --out OUT``.
 
     ``OUT.npy`` etc. as ``save_generation``; if OUT ends in .png/.gif/.mp4 the n motions are
     also rendered side by side with ``t2mlab.viz`` (the arrays go beside it, same stem). The

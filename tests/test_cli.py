@@ -173,3 +173,17 @@ def test_read_json_names_a_folder_as_a_folder(tmp_path):
 
     with pytest.raises(T2MLabError, match="bench report file .* is a folder, not a JSON file"):
         read_json(tmp_path, "bench report")
+
+
+def test_data_check_takes_the_dataset_kind_and_writes_a_json_report(tmp_path, capsys):
+    import json
+
+    from t2mlab.data.synthetic import generate_corpus
+
+    root = generate_corpus(tmp_path / "c", motions=20, seed=0, progress=False)
+    out = tmp_path / "report.json"
+    assert main(["data", "check", str(root), "--dataset", "t2m", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report["ok"] is True and report["problems"] == []
+    assert main(["data", "check", str(root), "--dataset", "kit"]) == 1  # 263-d features are not KIT's
+    assert "251" in capsys.readouterr().out

@@ -12,8 +12,8 @@ atomically into RESULTS:
     summary.json      stats.summarize rows (mean, ci95, n, n_seeds, covers) per variant and metric
     table.md/.csv/.tex  the paper's layout (ablation.tables)
     bayes.json        for every variant and metric: posterior of (variant - reference), 95% credible
-                      interval, P(worse), sampler diagnostics (emcee; model A with one training
-                      seed, the hierarchical model B with several)
+                      interval, P(worse), sampler diagnostics (emcee; model P, paired, for a
+                      grid's matching cells; A or B only for cells that do not pair)
     paper.json        the paper comparison rows (drop in top-1 R-precision, ours vs the paper)
     provenance.json   spec, data, evaluator, code revision, each cell's config hash and file
     metrics.png, posteriors.png, length_*.png   figures
