@@ -469,7 +469,10 @@ def validate(cfg: RunConfig) -> None:
     ]
     for key, val in not_negative:  # step budgets: 0 = unbounded, a negative one meant nothing
         need(val >= 0, f"config key {key!r} must be an integer >= 0, got {val}.")
-    need(0 <= cfg.train.seed < 2**63, f"config key 'train.seed' must be an integer in [0, 2**63), got {cfg.train.seed}.")
+    # the RNG streams take 32-bit words of the seed (train.loop.mix_seed): a larger seed would
+    # alias a smaller one's numbers while being recorded as another seed
+    need(0 <= cfg.train.seed < 2**32, f"config key 'train.seed' must be an integer in [0, 2**32), got {cfg.train.seed}; "
+                                      "pick a smaller seed.")
     need(1 <= cfg.vae.curriculum_start <= cfg.vae.curriculum_end,
          "vae.curriculum_start must be at least 1 and at most vae.curriculum_end.")
     need(cfg.vae.curriculum_end <= cfg.data.max_motion_length // cfg.data.unit_length,

@@ -159,6 +159,8 @@ def _toml(tmp_path, text):
     ("[data]\nmotions = 40\n[protocol]\nbatch_size = 4\nmm_num_samples = 5\nmm_num_repeats = 4\nmm_times = 2\n"
      "diversity_times = 5\n[bayes]\nn_steps = 10\nburn_in = 20\n",
      r"grid\.toml: \[bayes\] burn_in = 20 must be at least 0 and below n_steps = 10; lower burn_in or raise n_steps\.$"),
+    ("training_seeds = [0, 4294967296]\n", r"grid\.toml: seeds must be below 2\*\*32, got 4294967296"),
+    ("eval_seed = 4294967296\n", r"grid\.toml: seeds must be below 2\*\*32"),
     ("[bayes]\nn_walkers = 13\n", r"grid\.toml: \[bayes\] n_walkers must be even .*, got 13; pick an even number of 16 or more\.$"),
     # the official sizes on a 40-motion corpus (12 test items): every unmet size and both fixes, at load
     ("[data]\nmotions = 40\n", r"grid\.toml: \[protocol\]: the test split of the embedded corpus of 40 motions has "

@@ -171,3 +171,9 @@ def test_a_minimum_length_below_the_datasets_initial_20_frames_is_refused():
     with pytest.raises(T2MLabError, match=r"data.min_motion_len' must be at least 20 .* got 12; use 20 or more"):
         preset("smoke", ["data.min_motion_len=12"])
     assert preset("smoke", ["data.min_motion_len=20"]).data.min_motion_len == 20
+
+
+def test_a_seed_of_2_to_the_32_or_more_is_refused_not_aliased():
+    with pytest.raises(T2MLabError, match=r"'train.seed' must be an integer in \[0, 2\*\*32\), got 4294967296"):
+        preset("smoke", ["train.seed=4294967296"])
+    assert preset("smoke", ["train.seed=4294967295"]).train.seed == 2**32 - 1

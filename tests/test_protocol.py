@@ -85,6 +85,19 @@ def test_worker_processes_give_the_same_records(setup, result):
     assert parallel.records == [r for r in result.records if r["replication"] < 2]
 
 
+def test_records_do_not_depend_on_the_callers_thread_count(setup, result):
+    import torch
+
+    old = torch.get_num_threads()
+    torch.set_num_threads(2)  # the CLI's default on a 2-core machine; replications still run on one
+    try:
+        two = P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=2, seed=5, workers=1, **SMALL)
+    finally:
+        torch.set_num_threads(old)
+    assert two.records == [r for r in result.records if r["replication"] < 2]
+    assert two.provenance["protocol"]["replication_threads"] == P.REPLICATION_THREADS == 1
+
+
 def test_real_length_protocol_generates_with_the_ground_truth_lengths(setup, result):
     real = P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=R, seed=5, length_protocol="real",
                       **SMALL)
@@ -177,6 +190,8 @@ def test_bad_protocol_arguments_are_clear_errors(setup):
                    **{**SMALL, "batch_size": 32})
     with pytest.raises(T2MLabError, match="out"):
         P.cli_evaluate(setup["run"], setup["corpus"], 1, None, None, 0, evaluator=setup["ev"])
+    with pytest.raises(T2MLabError, match=r"seed must be below 2\*\*32, got 4294967296"):
+        P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=1, seed=2**32, **SMALL)
 
 
 def test_an_official_layout_evaluator_takes_its_vectors_and_normalisation(setup, tmp_path):

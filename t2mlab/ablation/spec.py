@@ -239,6 +239,9 @@ def parse_spec(raw: dict, source: str | Path | None = None) -> AblationSpec:
         raise _fail(where, f"training_seeds {list(seeds)} repeats a seed; list each seed once.")
     replications = _int(where, "replications", raw.get("replications", 20), 1)
     eval_seed = _int(where, "eval_seed", raw.get("eval_seed", 0), 0)
+    big = [s for s in (*seeds, eval_seed) if s >= 2**32]
+    if big:  # the RNG streams take 32-bit words of a seed: a larger one would alias a smaller one
+        raise _fail(where, f"seeds must be below 2**32, got {big[0]}; pick smaller training_seeds / eval_seed.")
     workers = _int(where, "workers", raw["workers"], 1) if "workers" in raw else None
     reference = raw.get("reference", "full")
     if reference not in [v.name for v in variants]:

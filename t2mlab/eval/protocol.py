@@ -545,9 +545,12 @@ def _replication(setup: _Setup, r: int, rs: int) -> tuple[dict, dict, dict]:
 _WORKER_SETUP: _Setup | None = None
 
 
+REPLICATION_THREADS = 1  # torch threads of every replication, whatever --workers is (see _run_replications)
+
+
 def _worker_init(setup: _Setup) -> None:
     global _WORKER_SETUP
-    torch.set_num_threads(1)  # one core per worker: the processes are the parallelism
+    torch.set_num_threads(REPLICATION_THREADS)  # one core per worker: the processes are the parallelism
     _WORKER_SETUP = setup
 
 
@@ -559,14 +562,21 @@ def _worker_run(args):
 def _run_replications(setup: _Setup, rep_seeds: list[int], workers: int):
     """Yield each replication's result in order, in this process or in ``workers`` processes.
 
-    A replication depends only on its index and seed, so any number of workers gives the same
-    results; worker processes are spawned (not forked: forking after torch has started its
-    thread pool can hang).
+    A replication depends only on its index and seed, and every replication runs on one torch
+    thread (``REPLICATION_THREADS``: in a worker process, and in this process too), so any
+    number of workers gives the same results bit for bit (a thread count changes float rounding);
+    worker processes are spawned (not forked: forking after torch has started its thread pool
+    can hang).
     """
     jobs = list(enumerate(rep_seeds))
     if workers <= 1 or len(jobs) == 1:
-        for r, rs in jobs:
-            yield _replication(setup, r, rs)
+        old = torch.get_num_threads()
+        torch.set_num_threads(REPLICATION_THREADS)
+        try:
+            for r, rs in jobs:
+                yield _replication(setup, r, rs)
+        finally:
+            torch.set_num_threads(old)
         return
     import torch.multiprocessing as mp
 
@@ -613,6 +623,8 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     diversity_times = _check_int("diversity_times", diversity_times, 1)
     mm_times = _check_int("mm_times", mm_times, 1)
     seed = _check_int("seed", seed, 0)
+    if seed >= 2**32:  # the replication seeds mix 32-bit words of it: a larger seed would alias a smaller one
+        raise T2MLabError(f"seed must be below 2**32, got {seed}; pick a smaller seed (--seed on the command line)")
     workers = _check_int("workers", workers, 1)
     folder = folder if isinstance(folder, HumanML3DFolder) else HumanML3DFolder(folder)
     from t2mlab.config import preset
@@ -711,7 +723,9 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
         "seeds": {"seed": seed, "data_seed": data_seed, "replications": rep_seeds},
         "protocol": {"replications": R, "batch_size": pool, "top_k": M.TOP_K, "diversity_times": diversity_times,
                      "mm_num_samples": mm_n, "mm_num_repeats": mm_k, "mm_times": mm_times,
-                     "length_protocol": length_protocol, "test_items": n_items, "workers": workers, "interval": "mean +- 1.96 std/sqrt(R), population std"},
+                     "length_protocol": length_protocol, "test_items": n_items, "workers": workers,
+                                  "replication_threads": REPLICATION_THREADS,
+                                  "interval": "mean +- 1.96 std/sqrt(R), population std"},
         "machine": machine_info(), "seconds": time.perf_counter() - t_start,
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
