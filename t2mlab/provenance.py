@@ -19,8 +19,16 @@ _PACKAGE_ROOT = Path(t2mlab.__file__).resolve().parents[1]
 
 
 def code_revision() -> str:
-    """The git commit of the t2mlab checkout (``+dirty`` when it has uncommitted changes), or the version."""
+    """The git commit of the t2mlab checkout (``+dirty`` when it has uncommitted changes), or the version.
+
+    Only a repository whose top level holds this very ``t2mlab`` package counts: an installed
+    copy inside another project's repository reports the version, not that project's commit.
+    """
     try:
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=_PACKAGE_ROOT, capture_output=True,
+                             text=True, timeout=10, check=True).stdout.strip()
+        if Path(top).resolve() != Path(_PACKAGE_ROOT).resolve():
+            return f"t2mlab-{t2mlab.__version__}"
         rev = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=_PACKAGE_ROOT, capture_output=True, text=True, timeout=10, check=True
         ).stdout.strip()

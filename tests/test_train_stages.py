@@ -423,3 +423,26 @@ def test_a_refused_config_leaves_no_half_made_run_and_an_existing_run_untouched(
     with pytest.raises(T2MLabError, match="CUDA is not available"):
         train_run(preset("smoke", ["train.device=cuda"]), data_dir, tmp_path / "c", progress=False)
     assert not (tmp_path / "c").exists()
+
+
+def test_each_done_marker_records_how_its_stage_was_trained(smoke_run):
+    run, _ = smoke_run
+    for stage in ("autoencoder", "length", "vae"):
+        trained = json.loads((run / stage / "DONE").read_text())["trained"]
+        assert trained["code_revision"] and trained["torch_threads"] == torch.get_num_threads()
+        assert "cpu_model" in trained["machine"] and trained["finished"]
+
+
+def test_code_revision_ignores_a_repository_that_does_not_hold_this_package(tmp_path, monkeypatch):
+    import subprocess
+
+    from t2mlab import provenance
+
+    subprocess.run(["git", "init", "-q", str(tmp_path)], check=True)
+    (tmp_path / "x.txt").write_text("x")
+    git = ["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "add", "x.txt"], check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "another project"], check=True)  # a HEAD that is not ours
+    monkeypatch.setattr(provenance, "_PACKAGE_ROOT", tmp_path / "site-packages")  # inside another project's repo
+    (tmp_path / "site-packages").mkdir()
+    assert provenance.code_revision().startswith("t2mlab-")

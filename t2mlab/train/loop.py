@@ -264,10 +264,15 @@ def restore(state: dict, models: dict, optimizers: dict) -> None:
 
 
 def mark_done(run_dir: Path, stage: str, stage_hash: str, summary: dict) -> None:
-    """Write ``RUN/<stage>/DONE`` (the stage hash and a summary, JSON)."""
+    """Write ``RUN/<stage>/DONE``: the stage hash, a summary, and how the stage was trained
+    (``trained``: code revision, torch threads, machine, time). ``provenance.json`` is rewritten
+    whenever a run folder is reopened; ``trained`` stays with the stage's weights."""
     from t2mlab.io import write_json
+    from t2mlab.provenance import code_revision, machine_info
 
-    write_json(Path(run_dir) / stage / "DONE", {"hash": stage_hash, **summary})
+    trained = {"code_revision": code_revision(), "torch_threads": torch.get_num_threads(),
+               "machine": machine_info(), "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    write_json(Path(run_dir) / stage / "DONE", {"hash": stage_hash, **summary, "trained": trained})
 
 
 def done_hash(run_dir: Path, stage: str) -> str | None:
