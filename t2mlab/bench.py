@@ -51,7 +51,7 @@ from __future__ import annotations
 import os
 import statistics
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -624,7 +624,10 @@ def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | Non
         info["load_average_end"] = list(os.getloadavg())
     except OSError:
         pass
+    from t2mlab.provenance import code_revision
+
     return {"schema": SCHEMA, "quick": plan.quick, "records": records, "machine": info,
+            "code_revision": code_revision(), "plan": asdict(plan),
             "total_seconds": time.perf_counter() - t_start, "written": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
 
 

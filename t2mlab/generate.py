@@ -61,6 +61,7 @@ class Generation:
     length_probs: np.ndarray | None = None
     seed: int = 0
     unknown_words: list[str] = field(default_factory=list)
+    provenance: dict = field(default_factory=dict)  # the run, the request, code revision, machine (save_generation)
     cut_tokens: list[str] = field(default_factory=list)
     dropped_words: list[str] = field(default_factory=list)
 
@@ -289,7 +290,26 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
     return Generation(text=text, tokens=used, features=feats, joints=joints,
                       lengths=np.array([len(f) for f in feats], dtype=np.int64), attention=atts, normalized=norm,
                       length_probs=probs, seed=seed, unknown_words=[w for w in enc.unknown_words if w in seen],
-                      cut_tokens=cut, dropped_words=list(enc.dropped_words))
+                      cut_tokens=cut, dropped_words=list(enc.dropped_words),
+                      provenance=_provenance(r, n=n, length=frames, device=device))
+
+
+def _provenance(r: Run, **request) -> dict:
+    """What a generation came from: the run (folder, config hash, each stage's hash and how it
+    was trained), the request, the tagger, this code revision and machine."""
+    from t2mlab.config import config_hash
+    from t2mlab.io import read_json
+    from t2mlab.provenance import code_revision, machine_info
+
+    stages = {}
+    for stage in ("autoencoder", "length", "vae"):
+        done = r.path / stage / "DONE"
+        if done.is_file():
+            info = read_json(done, "stage marker")
+            stages[stage] = {"hash": info.get("hash"), "trained": info.get("trained")}
+    return {"run": str(Path(r.path).resolve()), "config_hash": config_hash(r.cfg), "stages": stages,
+            "request": request, "tagger": getattr(r.tagger, "name", type(r.tagger).__name__),
+            "code_revision": code_revision(), "machine": machine_info()}
 
 
 # ------------------------------------------------------------------------------ the CLI
@@ -300,8 +320,10 @@ OUT_SUFFIXES = (".npy",) + IMAGE_SUFFIXES
 def save_generation(gen: Generation, out) -> dict:
     """Write ``OUT.npy`` (joints (n, T, J, 3), last pose held past each length),
     ``OUT_features.npy`` ((n, T, D) de-normalised, zero-padded), ``OUT_lengths.npy`` ((n,)
-    frames), ``OUT_attention.npy`` ((n, L, S), when the run has attention) and ``OUT.json``
-    (text, tokens used, tokens cut, lengths, seed). ``out`` may end in .npy or not. Returns the paths."""
+    frames), ``OUT_attention.npy`` ((n, L, S), when the run has attention) and, last, ``OUT.json``
+    (text, tokens used, tokens cut, lengths, seed, the provenance: run, stages, request, tagger,
+    code revision, machine; and the sha256 of each array of the set). ``out`` may end in .npy or
+    not. Returns the paths."""
     from t2mlab.io import generation_paths, save_npy, write_json
 
     paths = generation_paths(out)
@@ -313,9 +335,15 @@ def save_generation(gen: Generation, out) -> dict:
     save_npy(paths["lengths"], gen.lengths)
     if "attention" in paths:
         save_npy(paths["attention"], gen.padded("attention"))
+    from t2mlab.provenance import file_sha256
+
+    # written last: the JSON names the sha256 of each array of this set, so a set mixed by a kill
+    # between two renames shows (an array's hash differs from the one recorded)
     write_json(paths["info"], {"text": gen.text, "tokens": gen.tokens, "cut_tokens": gen.cut_tokens,
                                "dropped_words": gen.dropped_words, "lengths": gen.lengths.tolist(), "seed": gen.seed,
-                               "unknown_words": gen.unknown_words})
+                               "unknown_words": gen.unknown_words, "provenance": gen.provenance,
+                               "files": {k: {"name": Path(p).name, "sha256": file_sha256(p)}
+                                         for k, p in paths.items() if k != "info"}})
     order = ("joints", "features", "lengths", "attention", "info")
     return {k: str(paths[k]) for k in order if k in paths}
 

@@ -41,6 +41,15 @@ def code_revision() -> str:
         return f"t2mlab-{t2mlab.__version__}"
 
 
+def file_sha256(path: str | os.PathLike) -> str:
+    """sha256 of a file's bytes, read in 1 MiB chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
 def data_fingerprint(folder: str | os.PathLike, *, patterns=("*.txt", "*.npy", "*/*.npy", "*/*.txt")) -> str:
     """SHA-256 over the relative names and bytes of a dataset folder's files (order-independent)."""
     folder = Path(folder)

@@ -50,6 +50,11 @@ def test_vae_record_carries_its_same_run_baseline_and_flop_rate(tiny_report):
     assert "official_seconds" not in vae  # the quoted figure is for the paper size only
 
 
+def test_the_report_records_the_code_revision_and_the_plan(tiny_report):
+    assert tiny_report["code_revision"]
+    assert list(tiny_report["plan"]["names"]) == list(TINY.names) and json.dumps(tiny_report["plan"])
+
+
 def test_machine_record_names_cores_threads_and_torch_build(tiny_report):
     m = tiny_report["machine"]
     for key in ("cpu_count", "torch_threads", "torch", "mkl", "onednn", "cpu_capability", "load_average",

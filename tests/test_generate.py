@@ -271,3 +271,19 @@ def test_with_spacy_installed_a_new_run_tags_free_text_with_spacy_and_keeps_that
         generate(fresh, "a person walks", n=1, length=48)
     # the smoke run, made without spaCy, keeps its learned tagger whatever is installed now
     assert json.loads((run / "tagger.json").read_text()).get("backend") != "spacy"
+
+
+def test_the_saved_json_records_where_a_generation_came_from_and_its_arrays_hashes(run, tmp_path):
+    from t2mlab.generate import save_generation
+    from t2mlab.provenance import file_sha256
+
+    gen = generate(run, TEXT, n=2, length=48, seed=3)
+    paths = save_generation(gen, tmp_path / "g.npy")
+    info = json.loads((tmp_path / "g.json").read_text())
+    prov = info["provenance"]
+    assert prov["run"] == str(run.resolve()) and prov["request"] == {"n": 2, "length": 48, "device": "cpu"}
+    assert set(prov["stages"]) == {"autoencoder", "length", "vae"} and prov["stages"]["vae"]["hash"]
+    assert prov["code_revision"] and prov["tagger"] and "cpu_model" in prov["machine"]
+    for k, p in paths.items():
+        if k != "info":
+            assert info["files"][k]["sha256"] == file_sha256(p)

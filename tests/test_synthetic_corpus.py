@@ -65,6 +65,14 @@ def test_same_seed_gives_byte_identical_files_and_another_seed_a_different_corpu
     assert not [k for k in same if k.endswith(".npy")]
 
 
+def test_the_corpus_records_how_it_was_made(corpus):
+    import json
+
+    rec = json.loads((corpus / "synth.json").read_text())
+    assert (rec["motions"], rec["seed"]) == (N, 5) and rec["code_revision"] and rec["machine"]["cpu_model"]
+    assert rec["config"] and rec["generator"] == "t2mlab.data.synthetic"
+
+
 def test_worker_processes_do_not_change_the_files(tmp_path, corpus):
     par = generate_corpus(tmp_path / "par", motions=N, seed=5, progress=False, workers=2)
     assert _digest(par) == _digest(corpus)

@@ -73,7 +73,7 @@ from t2mlab.checkpoint import load_checkpoint, save_checkpoint
 from t2mlab.io import load_npy, read_json, save_npy, write_json
 from t2mlab.models import build_evaluator, contrastive_loss
 from t2mlab.models.snippet_autoencoder import MovementConvEncoder, drop_contacts
-from t2mlab.provenance import code_revision, data_fingerprint
+from t2mlab.provenance import code_revision, data_fingerprint, file_sha256
 from t2mlab.text.vectors import WordVectors, load_vectors
 
 WEIGHTS_FILE = "evaluator.pt"  # official layout of text_mot_match/model/finest.tar
@@ -285,13 +285,6 @@ def _state_sha256(module: nn.Module) -> str:
     return h.hexdigest()
 
 
-def file_sha256(path: str | os.PathLike) -> str:
-    """sha256 of a file's bytes (the evaluator checksum results record)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def evaluator_config_part(cfg: RunConfig, *, movement_encoder_sha: str | None = None, seed: int = EVALUATOR_SEED) -> dict:

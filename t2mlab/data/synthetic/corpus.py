@@ -142,7 +142,29 @@ def generate_corpus(out_dir: str | os.PathLike, *, motions: int = DEFAULT_MOTION
         mid = "M" + it.motion_id
         features[mid], joints[mid], texts[mid] = it.m_features, it.m_joints, it.m_captions
     splits = make_splits([it.motion_id for it in items], np.random.default_rng(np.random.SeedSequence([int(seed), 2**31])))
-    return write_dataset(out, features=features, joints=joints, texts=texts, splits=splits, overwrite=overwrite)
+    root = write_dataset(out, features=features, joints=joints, texts=texts, splits=splits, overwrite=overwrite)
+    _write_record(root, motions, seed, config)
+    return root
+
+
+SYNTH_RECORD = "synth.json"  # how the corpus was made; not part of the HumanML3D layout or its fingerprint
+
+
+def _write_record(root: Path, motions: int, seed: int, config: SynthConfig) -> None:
+    """``synth.json``, written after the last data file: size, seed, generator config, code
+    revision and the CPU (the floating-point rounding of the corpus depends on it). Only
+    values that the same machine and code reproduce, so the folder stays byte-identical."""
+    import dataclasses
+    import platform
+
+    from t2mlab.io import write_json
+    from t2mlab.provenance import code_revision, cpu_model
+
+    write_json(root / SYNTH_RECORD, {
+        "generator": "t2mlab.data.synthetic", "motions": int(motions), "seed": int(seed),
+        "config": dataclasses.asdict(config), "code_revision": code_revision(),
+        "machine": {"cpu_model": cpu_model(), "platform": platform.platform(), "numpy": np.__version__},
+    })
 
 
 def corpus_stats(root: str | os.PathLike | HumanML3DFolder, split: str = "all") -> dict:
