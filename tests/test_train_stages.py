@@ -446,3 +446,29 @@ def test_code_revision_ignores_a_repository_that_does_not_hold_this_package(tmp_
     monkeypatch.setattr(provenance, "_PACKAGE_ROOT", tmp_path / "site-packages")  # inside another project's repo
     (tmp_path / "site-packages").mkdir()
     assert provenance.code_revision().startswith("t2mlab-")
+
+
+@pytest.mark.parametrize("stage, every", [("autoencoder", 3), ("vae", 2)])  # a checkpoint on the val row's step
+def test_a_kill_after_a_validation_row_before_its_checkpoint_does_not_log_it_twice(smoke_run, data_dir, tmp_path,
+                                                                                   monkeypatch, stage, every):
+    from t2mlab.train import loop
+
+    ref_run, _ = smoke_run
+    real_add_val = loop.LossLog.add_val
+    killed = []
+
+    def add_val_then_die(self, step, epoch, length, values):
+        real_add_val(self, step, epoch, length, values)  # the row reaches losses.csv ...
+        if self.path.parent.name == stage and not killed:
+            killed.append(step)
+            raise StageStopped(f"killed after the validation row of step {step}")  # ... its checkpoint does not
+
+    monkeypatch.setattr(loop.LossLog, "add_val", add_val_then_die)
+    run = tmp_path / "r"
+    with pytest.raises(StageStopped):
+        train_run(preset("smoke"), data_dir, run, progress=False, checkpoint_every=every)
+    monkeypatch.setattr(loop.LossLog, "add_val", real_add_val)
+    train_run(preset("smoke"), data_dir, run, progress=False, checkpoint_every=every)
+    assert killed
+    assert (run / stage / "losses.csv").read_text() == (ref_run / stage / "losses.csv").read_text()
+    _assert_same_weights(_weights(ref_run, stage), _weights(run, stage))

@@ -142,19 +142,24 @@ class LossLog:
         self.sums: dict[str, float] = {}
         self.count = 0
         self.rows: list[dict] = []
+        self._rows_at_checkpoint: int | None = None  # set by load_state
         if self.path.is_file():
             self.rows = list(csv.DictReader(io.StringIO(self.path.read_text())))
 
     def state(self) -> dict:
-        return {"sums": dict(self.sums), "count": self.count}
+        return {"sums": dict(self.sums), "count": self.count, "rows": len(self.rows)}
 
     def load_state(self, state: dict) -> None:
         self.sums = {k: float(v) for k, v in state.get("sums", {}).items()}
         self.count = int(state.get("count", 0))
+        self._rows_at_checkpoint = state.get("rows")
 
     def truncate(self, step: int) -> None:
-        """Keep the rows of steps <= ``step`` (those covered by the checkpoint)."""
-        self.rows = [r for r in self.rows if int(r["step"]) <= step]
+        """Keep the rows the checkpoint covers: as many as it recorded (a validation row of the
+        checkpoint's own step written after it is dropped too, so the resumed run's validation
+        does not write it twice), or, for a checkpoint without that count, the rows of steps <= ``step``."""
+        n = self._rows_at_checkpoint
+        self.rows = self.rows[: int(n)] if n is not None else [r for r in self.rows if int(r["step"]) <= step]
         self.flush()
 
     def reset(self) -> None:
