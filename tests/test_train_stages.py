@@ -236,7 +236,7 @@ def test_interrupted_run_resumes_to_bit_identical_weights(smoke_run, data_dir, t
         _assert_same_weights(_weights(ref_run, stage), _weights(run, stage))
         assert (run / stage / "losses.csv").read_text() == (ref_run / stage / "losses.csv").read_text()
         done, ref_done = (json.loads((r / stage / "DONE").read_text()) for r in (run, ref_run))
-        for key in ("steps", "epochs", "val", "lengths", "final_length", "reached_end"):
+        for key in ("steps", "epochs", "val", "lengths", "final_length", "reached_end", "final"):
             assert done.get(key) == ref_done.get(key), (stage, key)
 
 
@@ -472,3 +472,30 @@ def test_a_kill_after_a_validation_row_before_its_checkpoint_does_not_log_it_twi
     assert killed
     assert (run / stage / "losses.csv").read_text() == (ref_run / stage / "losses.csv").read_text()
     _assert_same_weights(_weights(ref_run, stage), _weights(run, stage))
+
+
+@pytest.mark.parametrize("stage", ["autoencoder", "vae"])
+def test_a_kill_between_the_last_checkpoint_and_done_resumes_to_the_same_summary(smoke_run, data_dir, tmp_path,
+                                                                                 monkeypatch, stage):
+    import importlib
+
+    from t2mlab.train import loop
+
+    ref_run, _ = smoke_run
+    module = importlib.import_module("t2mlab.train.vae" if stage == "vae" else "t2mlab.train.loop")
+    real = loop.mark_done
+
+    def die_before_done(run_dir, name, stage_hash, summary):
+        if name == stage:
+            raise StageStopped(f"killed before {name}/DONE")
+        real(run_dir, name, stage_hash, summary)
+
+    monkeypatch.setattr(module, "mark_done", die_before_done)
+    run = tmp_path / "r"
+    with pytest.raises(StageStopped):
+        train_run(preset("smoke"), data_dir, run, progress=False)
+    monkeypatch.setattr(module, "mark_done", real)
+    train_run(preset("smoke"), data_dir, run, progress=False)  # resumes after the last step: trains nothing
+    done, ref = (json.loads((r / stage / "DONE").read_text()) for r in (run, ref_run))
+    assert done["final"] == ref["final"] is not None and done["steps"] == ref["steps"]
+    assert done["sec_per_step"] is not None  # the step timer came back with the checkpoint

@@ -340,11 +340,16 @@ class StepTimer:
     On a shared machine the CPU time is the better estimate of the wall time on an idle one.
     """
 
-    def __init__(self):
-        self.total = 0.0
-        self.cpu = 0.0
-        self.steps = 0
+    def __init__(self, state: dict | None = None):
+        """``state`` (from ``state()``, kept in a checkpoint) continues a resumed stage's means."""
+        state = state or {}
+        self.total = float(state.get("total", 0.0))
+        self.cpu = float(state.get("cpu", 0.0))
+        self.steps = int(state.get("steps", 0))
         self._t = self._c = None
+
+    def state(self) -> dict:
+        return {"total": self.total, "cpu": self.cpu, "steps": self.steps}
 
     def start(self):
         self._t, self._c = time.perf_counter(), time.process_time()
@@ -386,9 +391,11 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, seed: int, mo
     Returns the summary that is also written to ``RUN/<stage>/DONE``.
     """
     run_dir = Path(run_dir)
-    prog = {"step": 0, "epoch": 0, "batch": 0, "seconds": 0.0, "last_val": None}
+    # "last" (the last step's losses) and "timer" ride in the checkpoint, so a stage resumed after
+    # its last step (killed before DONE) reports them as the uninterrupted run does
+    prog = {"step": 0, "epoch": 0, "batch": 0, "seconds": 0.0, "last_val": None, "last": {}, "timer": None}
     resume_stage(run_dir, stage, models, optimizers, log, prog)
-    timer = StepTimer()
+    timer = StepTimer(prog["timer"])
     total = None
     if max_steps > 0:
         total = max_steps
@@ -399,6 +406,7 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, seed: int, mo
 
     def save():
         prog["seconds"] = seconds0 + time.perf_counter() - t_stage
+        prog["timer"] = timer.state()
         save_stage(run_dir, stage, stage_hash, models, optimizers, prog, log)
 
     try:
@@ -412,6 +420,7 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, seed: int, mo
                 timer.start()
                 last = train_step(batch, prog["step"])
                 timer.stop()
+                prog["last"] = {k: float(v) for k, v in last.items()}
                 check_finite_loss(stage, prog["step"] + 1, last, run_dir)
                 prog["step"] += 1
                 prog["batch"] += 1
@@ -438,7 +447,7 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, seed: int, mo
     summary = {"steps": prog["step"], "epochs": prog["epoch"], "seconds": round(prog["seconds"], 3),
                "sec_per_step": (timer.mean if timer.steps else None),
                "cpu_sec_per_step": (timer.cpu_mean if timer.steps else None),
-               "final": {k: round(float(v), 6) for k, v in last.items()} if last else None,
+               "final": {k: round(float(v), 6) for k, v in prog["last"].items()} if prog["last"] else None,
                "val": prog["last_val"]}
     mark_done(run_dir, stage, stage_hash, summary)
     return summary

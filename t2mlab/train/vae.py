@@ -210,15 +210,17 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
     val_cap = VAL_BATCHES if budgeted else None
     log = LossLog(run_dir / STAGE / "losses.csv", LOSS_COLUMNS, t.log_every)
     prog = {"step": 0, "epoch": 0, "length": v.curriculum_start, "epoch_in_length": 0, "batch": 0,
-            "length_steps": 0, "min_val": math.inf, "stop_cnt": 0, "seconds": 0.0, "lengths": []}
+            "length_steps": 0, "min_val": math.inf, "stop_cnt": 0, "seconds": 0.0, "lengths": [],
+            "last": {}, "timer": None}  # the last step's losses and the step timer ride in the checkpoint
     resume_stage(run_dir, STAGE, models, optimizers, log, prog)
-    timer = StepTimer()
+    timer = StepTimer(prog["timer"])
     t0, seconds0 = time.perf_counter(), prog["seconds"]
     bar = progress_bar(t.vae_max_steps or None, STAGE, progress, initial=prog["step"])
     last: dict = {}
 
     def save():
         prog["seconds"] = seconds0 + time.perf_counter() - t0
+        prog["timer"] = timer.state()
         save_stage(run_dir, STAGE, h, models, optimizers, prog, log)
 
     def next_length(reason: str):
@@ -258,6 +260,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
                     timer.start()
                     last = train_step(batch, prog["step"])
                     timer.stop()
+                    prog["last"] = {k: float(v) for k, v in last.items()}
                     check_finite_loss(STAGE, prog["step"] + 1, last, run_dir)
                     prog["step"] += 1
                     prog["batch"] += 1
@@ -306,7 +309,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
                # every length up to curriculum_end was visited (no total-budget cut)
                "reached_end": bool(prog["lengths"]) and prog["lengths"][-1]["length"] >= v.curriculum_end,
                "lengths": prog["lengths"],
-               "final": {k: round(float(x), 6) for k, x in last.items()} if last else None}
+               "final": {k: round(float(x), 6) for k, x in prog["last"].items()} if prog["last"] else None}
     mark_done(run_dir, STAGE, h, summary)
     return summary
 
