@@ -456,8 +456,8 @@ def compare_means(
 # ----------------------------------------------------------------------------- model B
 
 
-def _seed_stats(by_seed, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per seed: number of replications n_s, their mean, their squared-deviation sum; and all values."""
+def _seed_groups(by_seed, name: str) -> list[np.ndarray]:
+    """One (R_s,) float64 array per training seed, each non-empty and finite (models B and P)."""
     if isinstance(by_seed, np.ndarray) and by_seed.ndim == 2:
         by_seed = list(by_seed)
     if isinstance(by_seed, np.ndarray) or not isinstance(by_seed, Sequence) or len(by_seed) == 0:
@@ -470,6 +470,12 @@ def _seed_stats(by_seed, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray,
         if arr.size == 0 or not np.isfinite(arr).all():
             raise T2MLabError(f"{name}, seed {s}: values must be a non-empty list of finite numbers")
         groups.append(arr)
+    return groups
+
+
+def _seed_stats(by_seed, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per seed: number of replications n_s, their mean, their squared-deviation sum; and all values."""
+    groups = _seed_groups(by_seed, name)
     n = np.array([g.size for g in groups], dtype=np.float64)  # (S,)
     ybar = np.array([g.mean() for g in groups])  # (S,)
     ssw = np.array([((g - g.mean()) ** 2).sum() for g in groups])  # (S,)
@@ -586,32 +592,25 @@ def _loglik_paired(mu, log_tau, z_tau, log_sig, z_sig, n: np.ndarray, ybar: np.n
 
 
 def _pair_stats(values_by_seed, reference_by_seed, variant: str, reference: str):
-    """Per seed: pair count n_s, bivariate mean (2,), scatter matrix (2, 2); and all values."""
-    groups = []
-    for who, data in ((variant, values_by_seed), (reference, reference_by_seed)):
-        if isinstance(data, np.ndarray) and data.ndim == 2:
-            data = list(data)
-        if isinstance(data, np.ndarray) or not isinstance(data, Sequence) or len(data) == 0:
-            raise T2MLabError(f"{who!r} must be a non-empty list with one array of replication values per "
-                              "training seed (or an (S, R) array)")
-        groups.append([np.asarray(v, dtype=np.float64).ravel() for v in data])
-    if len(groups[0]) != len(groups[1]):
-        raise T2MLabError(f"paired comparison needs the same training seeds: {variant!r} has {len(groups[0])}, "
-                          f"{reference!r} {len(groups[1])}; compare unpaired (compare_hierarchical) instead")
-    n, ybar, wss, flat = [], [], [], []
-    for s, (v, r) in enumerate(zip(*groups)):
-        if v.size != r.size or v.size == 0:
+    """Per seed: pair count n_s, bivariate mean (2,), scatter matrix (2, 2); and the pairs, one
+    (R_s, 2) array per seed (column 0 the variant, 1 the reference)."""
+    v_groups = _seed_groups(values_by_seed, f"variant {variant!r}")
+    r_groups = _seed_groups(reference_by_seed, f"reference {reference!r}")
+    if len(v_groups) != len(r_groups):
+        raise T2MLabError(f"paired comparison needs the same training seeds: {variant!r} has {len(v_groups)}, "
+                          f"{reference!r} {len(r_groups)}; compare unpaired (compare_hierarchical) instead")
+    n, ybar, wss, pairs = [], [], [], []
+    for s, (v, r) in enumerate(zip(v_groups, r_groups)):
+        if v.size != r.size:
             raise T2MLabError(f"seed {s}: paired comparison needs one reference value per variant value, got "
                               f"{v.size} and {r.size}; compare unpaired (compare_hierarchical) instead")
-        if not (np.isfinite(v).all() and np.isfinite(r).all()):
-            raise T2MLabError(f"seed {s}: values must be finite numbers; drop or fix the failed replications first")
         y = np.stack([v, r], axis=1)  # (R_s, 2)
         dev = y - y.mean(axis=0)
         n.append(v.size)
         ybar.append(y.mean(axis=0))
         wss.append(dev.T @ dev)
-        flat.append(y)
-    return (np.array(n, dtype=np.float64), np.array(ybar), np.array(wss), np.concatenate(flat))
+        pairs.append(y)
+    return np.array(n, dtype=np.float64), np.array(ybar), np.array(wss), pairs
 
 
 def compare_paired(
@@ -638,7 +637,8 @@ def compare_paired(
     seed, the same R_s in both, or (S, R) arrays.
     """
     _direction(higher_is_better, target)
-    n, ybar, wss, flat_values = _pair_stats(values_by_seed, reference_by_seed, variant, reference)
+    n, ybar, wss, pairs = _pair_stats(values_by_seed, reference_by_seed, variant, reference)
+    flat_values = np.concatenate(pairs)  # (sum R_s, 2)
     loc, s0 = _data_scale(flat_values.ravel(), f"{metric or 'this metric'}")
     seeds = n.size
     if n.min() < 2 and seeds < 2:
@@ -648,10 +648,8 @@ def compare_paired(
     if n.max() < 2:
         notes.append("one replication per seed, so tau and sigma_eval are not separable (only their sum is)")
     w = wss.sum(axis=0)  # pooled within-seed scatter (2, 2)
-    starts = np.concatenate([[0], np.cumsum(n).astype(int)])
     for g, who in enumerate((variant, reference)):
-        spread_g = [np.ptp(flat_values[a:b, g]) for a, b in zip(starts[:-1], starts[1:])]
-        if n.max() >= 2 and max(spread_g) == 0:
+        if n.max() >= 2 and max(np.ptp(y[:, g]) for y in pairs) == 0:
             raise T2MLabError(
                 f"the replications of {who!r} are identical within every seed, so the evaluation noise is zero; "
                 "check that replications resample"
@@ -740,16 +738,16 @@ def compare_to_reference(
             f"pass reference= one of {variants}"
         )
     rng = _as_rng(rng)
-    ref_cells = _by_seed(recs, reference, metric)
     ref_pairs = _by_seed_and_replication(recs, reference)
+    ref_cells = {s: list(reps.values()) for s, reps in ref_pairs.items()}  # _by_seed's {seed: [values]}
     out = []
     for variant in variants:
         if variant == reference:
             continue
-        cells = _by_seed(recs, variant, metric)
+        pairs = _by_seed_and_replication(recs, variant)
+        cells = {s: list(reps.values()) for s, reps in pairs.items()}
         kw = dict(higher_is_better=higher_is_better, target=target, rng=rng, settings=settings)
         kw.update(variant=variant, reference=reference, metric=metric)
-        pairs = _by_seed_and_replication(recs, variant)
         matched = pairs.keys() == ref_pairs.keys() and all(pairs[s].keys() == ref_pairs[s].keys() for s in pairs)
         if paired and not matched:
             raise T2MLabError(f"{variant!r} and {reference!r} do not have the same (seed, replication) cells on "
