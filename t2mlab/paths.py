@@ -35,18 +35,33 @@ def check_cache_dir() -> Path:
         raise T2MLabError(f"{err} (point T2MLAB_CACHE at a writable folder)") from None
 
 
+def embedded_corpus_name(motions: int, seed: int) -> str:
+    """The cache folder name of the embedded corpus: ``synth-<motions>-seed<seed>-<generator hash>``,
+    the hash of the generator's default config (a change of the defaults never serves a stale corpus)."""
+    from t2mlab.data.synthetic import SynthConfig
+
+    key = hashlib.sha256(repr(SynthConfig()).encode()).hexdigest()[:10]
+    return f"synth-{int(motions)}-seed{int(seed)}-{key}"
+
+
+def is_embedded_corpus_name(name: str) -> bool:
+    """Whether a folder name has ``embedded_corpus_name``'s form (any size, seed and generator hash)."""
+    parts = str(name).split("-")
+    return (len(parts) == 4 and parts[0] == "synth" and parts[1].isdigit() and parts[2].startswith("seed")
+            and parts[2][4:].isdigit() and len(parts[3]) == 10 and parts[3].isalnum())
+
+
 def embedded_corpus(motions: int | None = None, seed: int = 0, *, progress: bool = False, workers: int = 1) -> Path:
     """The embedded corpus of ``motions`` base motions (default size if None) and ``seed``, cached.
 
     The folder name carries the size, the seed and a hash of the generator's default config,
     so a change of the generator's defaults never serves a stale corpus.
     """
-    from t2mlab.data.synthetic import SynthConfig, generate_corpus
+    from t2mlab.data.synthetic import generate_corpus
     from t2mlab.data.synthetic.corpus import DEFAULT_MOTIONS
 
     motions = DEFAULT_MOTIONS if motions is None else int(motions)
-    key = hashlib.sha256(repr(SynthConfig()).encode()).hexdigest()[:10]
-    folder = cache_dir() / "corpus" / f"synth-{motions}-seed{seed}-{key}"
+    folder = cache_dir() / "corpus" / embedded_corpus_name(motions, seed)
     marker = folder / ".complete"  # written after the last file: a killed generation is redone
     if not marker.is_file():
         check_cache_dir()  # only to write: a finished corpus in a read-only cache is still served

@@ -117,15 +117,6 @@ def cell_key(cfg_hash: str, spec: AblationSpec, evaluator_key: str, fingerprint:
     return _key({"config": cfg_hash, "eval": spec.eval_options(), "evaluator": evaluator_key, "data": fingerprint})
 
 
-def _embedded_corpus_name(path) -> str | None:
-    """The folder name of an embedded corpus (``synth-<motions>-seed<seed>-<generator hash>``), else None."""
-    name = Path(str(path)).name
-    parts = name.split("-")
-    ok = (len(parts) == 4 and parts[0] == "synth" and parts[1].isdigit() and parts[2].startswith("seed")
-          and parts[2][4:].isdigit() and len(parts[3]) == 10 and parts[3].isalnum())
-    return name if ok else None
-
-
 def _foreign_fingerprint(stored: dict, ckey_for, data: Path, fp: str) -> str | None:
     """The data fingerprint of a stored cell computed on THIS embedded corpus as generated on
     another CPU, or None.
@@ -137,10 +128,12 @@ def _foreign_fingerprint(stored: dict, ckey_for, data: Path, fp: str) -> str | N
     this machine's, and its corpus folder names the same size, seed and generator. Real datasets are files, not generated: for them a fingerprint change
     means other data, and nothing is reused.
     """
+    from t2mlab.paths import is_embedded_corpus_name
+
     prov = stored.get("provenance") or {}
     old = prov.get("data_fingerprint")
-    name = _embedded_corpus_name(prov.get("data", ""))
-    if not old or old == fp or name is None or name != _embedded_corpus_name(data):
+    name = Path(str(prov.get("data", ""))).name
+    if not old or old == fp or not is_embedded_corpus_name(name) or name != Path(data).name:
         return None
     return old if stored.get("key") == ckey_for(old) else None
 
