@@ -162,15 +162,6 @@ def _load_spacy():
 SPACY_MARKER = {"format": "t2mlab-tagger-choice", "backend": "spacy"}  # a run's tagger.json when spaCy tags
 
 
-def spacy_available() -> bool:
-    """Whether spaCy and its English model load here (the ``spacy`` extra)."""
-    try:
-        _load_spacy()
-    except T2MLabError:
-        return False
-    return True
-
-
 def run_tagger(run_dir: str | Path, captions: Iterable | None = None, *, seed: int = 0) -> CaptionTagger:
     """The caption tagger of a run folder (``RUN/tagger.json``), made on first use.
 
@@ -197,9 +188,13 @@ def run_tagger(run_dir: str | Path, captions: Iterable | None = None, *, seed: i
                 except T2MLabError as err:
                     raise T2MLabError(f"run {run_dir} tags captions with spaCy, but {err}") from None
         return Tagger.load(path)
-    if spacy_available():
+    try:
+        nlp = _load_spacy()  # loaded once: the model takes a while
+    except T2MLabError:
+        nlp = None  # the spacy extra is not installed here
+    if nlp is not None:
         write_json(path, {**SPACY_MARKER, "model": "en_core_web_sm"})
-        return SpacyTagger(_load_spacy())
+        return SpacyTagger(nlp)
     tagger = Tagger.fit(captions, seed=seed)
     tagger.save(path)
     return tagger
