@@ -75,6 +75,26 @@ def motion_is_finite(folder: HumanML3DFolder, motion_id: str) -> bool:
     return _FINITE[key]
 
 
+def report_nonfinite(who: str, split: str, root, skipped: list[str], *, kept: bool, unit: str, pool: str) -> None:
+    """After ``who`` skipped the motions ``skipped`` for NaN or inf features: one warning naming
+    them, or, when nothing usable was ``kept``, one error (``unit`` is what is missing, "item" or
+    "motion"; ``pool`` which motions were looked at). Used by ``build_items`` and the
+    autoencoder's ``MotionWindowDataset``."""
+    if not skipped:
+        return
+    if not kept:
+        raise T2MLabError(
+            f"split {split!r} of {root} has no usable {unit}: all {len(skipped)} {pool} hold NaN or inf features "
+            f"(first: new_joint_vecs/{skipped[0]}.npy), which would train a NaN model; fix or regenerate them "
+            f"(`python -m t2mlab data check {root}` lists every one)")
+    warnings.warn(
+        f"{who} skipped {len(skipped)} ids of split {split!r} whose features hold NaN or inf "
+        f"({', '.join(skipped[:4])}{', ...' if len(skipped) > 4 else ''}), which would train a NaN model; "
+        f"`python -m t2mlab data check {root}` lists them",
+        stacklevel=3,
+    )
+
+
 def _as_folder(folder: HumanML3DFolder | str | Path) -> HumanML3DFolder:
     return folder if isinstance(folder, HumanML3DFolder) else HumanML3DFolder(folder)
 
@@ -149,18 +169,8 @@ def build_items(
             f"unreadable (first: {unreadable[0]}); run `python -m t2mlab data check {folder.root}`",
             stacklevel=2,
         )
-    if nonfinite and not items:
-        raise T2MLabError(
-            f"split {split!r} of {folder.root} has no usable item: all {len(nonfinite)} motions that pass the "
-            f"length filter hold NaN or inf features (first: new_joint_vecs/{nonfinite[0]}.npy), which would train "
-            f"a NaN model; fix or regenerate them (`python -m t2mlab data check {folder.root}` lists every one)")
-    if nonfinite:
-        warnings.warn(
-            f"build_items skipped {len(nonfinite)} ids of split {split!r} whose features hold NaN or inf "
-            f"({', '.join(nonfinite[:4])}{', ...' if len(nonfinite) > 4 else ''}), which would train a NaN model; "
-            f"`python -m t2mlab data check {folder.root}` lists them",
-            stacklevel=2,
-        )
+    report_nonfinite("build_items", split, folder.root, nonfinite, kept=bool(items), unit="item",
+                     pool="motions that pass the length filter")
     if not items:
         raise T2MLabError(
             f"split {split!r} of {folder.root} has no item with {min_len} <= frames < {max_len}; "

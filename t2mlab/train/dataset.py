@@ -36,7 +36,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
 from t2mlab.data.humanml3d import HumanML3DFolder
-from t2mlab.data.items import MotionItem, crop_length, item_features, motion_is_finite, random_caption
+from t2mlab.data.items import MotionItem, crop_length, item_features, motion_is_finite, random_caption, report_nonfinite
 from t2mlab.data.normalize import training_std
 from t2mlab.errors import T2MLabError
 from t2mlab.text.caption import encode_caption, frame_tokens
@@ -169,19 +169,9 @@ class MotionWindowDataset(Dataset):
                 f"unreadable (first: {unreadable[0]}); run `python -m t2mlab data check {folder.root}`",
                 stacklevel=2,
             )
-        if nonfinite:
-            warnings.warn(
-                f"MotionWindowDataset skipped {len(nonfinite)} ids of split {split!r} whose features hold NaN or inf "
-                f"({', '.join(nonfinite[:4])}{', ...' if len(nonfinite) > 4 else ''}), which would train a NaN model; "
-                f"`python -m t2mlab data check {folder.root}` lists them",
-                stacklevel=2,
-            )
         self.cumsum = np.cumsum([0] + counts)  # (N + 1,)
-        if self.cumsum[-1] == 0 and nonfinite:
-            raise T2MLabError(
-                f"split {split!r} of {folder.root} has no usable motion: all {len(nonfinite)} long enough for the "
-                f"autoencoder window hold NaN or inf features (first: new_joint_vecs/{nonfinite[0]}.npy), which "
-                f"would train a NaN model; fix or regenerate them (`python -m t2mlab data check {folder.root}`)")
+        report_nonfinite("MotionWindowDataset", split, folder.root, nonfinite, kept=self.cumsum[-1] > 0,
+                         unit="motion", pool="motions long enough for the autoencoder window")
         if self.cumsum[-1] == 0:
             raise T2MLabError(f"split {split!r} of {folder.root} has no motion longer than the autoencoder window of "
                               f"{self.window} frames; lower autoencoder.window or use a bigger corpus")
