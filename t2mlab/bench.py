@@ -177,8 +177,8 @@ def matmul_peak(n: int = 2048, repeats: int = 5, dtype: torch.dtype = torch.floa
     ``torch.mm`` (MKL in x86 builds) and, where this torch build has them, the packed
     products of ``models.packed`` (MKL's and oneDNN's, weight packed once for n rows). One
     library alone would flatter the fraction of peak on some CPUs: on the AMD EPYC this
-    project ran on, oneDNN multiplied 1.2-1.5x faster than MKL (2048², two threads). ``by_backend`` keeps each
-    rate, ``backend`` names the fastest. Uses the current ``torch.get_num_threads()`` threads;
+    project ran on, oneDNN multiplied 1.2-1.5x faster than MKL (2048², two threads).
+    ``by_backend`` keeps each rate, ``backend`` names the fastest (``_peak_of``). Uses the current ``torch.get_num_threads()`` threads;
     the best time is the least disturbed (``run_bench`` measures it at the start and at the
     end and keeps the better).
     """
@@ -201,11 +201,26 @@ def matmul_peak(n: int = 2048, repeats: int = 5, dtype: torch.dtype = torch.floa
         by_backend[name] = {"seconds": min(times), "gflops": gflops(flops, min(times)),
                             # per CPU-second of all threads: the per-core rate, much less disturbed by load
                             "gflops_per_cpu_second": gflops(flops, max(min(times.cpu), 1e-9))}
+    return _peak_of(by_backend, n=n, dtype=str(dtype).replace("torch.", ""), threads=torch.get_num_threads())
+
+
+def _peak_of(by_backend: dict, **meta) -> dict:
+    """The peak record of per-library rates: the fastest library's, with the best per-CPU-second rate."""
     best = max(by_backend, key=lambda k: by_backend[k]["gflops"])
-    return {"n": n, "dtype": str(dtype).replace("torch.", ""), "threads": torch.get_num_threads(),
-            "backend": best, **by_backend[best],
+    return {**meta, "backend": best, **by_backend[best],
             "gflops_per_cpu_second": max(r["gflops_per_cpu_second"] for r in by_backend.values()),
             "by_backend": by_backend}
+
+
+def _best_of_peaks(a: dict, b: dict) -> dict:
+    """Two ``matmul_peak`` records merged library by library (on a shared machine the faster
+    measurement is the less disturbed one)."""
+    merged = {}
+    for name in {**a["by_backend"], **b["by_backend"]}:
+        runs = [p["by_backend"][name] for p in (a, b) if name in p["by_backend"]]
+        fast = max(runs, key=lambda r: r["gflops"])
+        merged[name] = {**fast, "gflops_per_cpu_second": max(r["gflops_per_cpu_second"] for r in runs)}
+    return _peak_of(merged, **{k: a[k] for k in ("n", "dtype", "threads")})
 
 
 def count_flops(fn: Callable[[], object]) -> int:
@@ -607,15 +622,7 @@ def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | Non
     if "render" in plan.names:
         add(bench_render(plan.cheap_repeats, w + 1))
     # the peak again at the end: on a shared machine the better of the two is the less disturbed
-    again = matmul_peak(repeats=3 if plan.quick else 5)
-    if again["gflops"] > peak["gflops"]:
-        peak.update({k: again[k] for k in ("backend", "seconds", "gflops")})
-    peak["gflops_per_cpu_second"] = max(peak["gflops_per_cpu_second"], again["gflops_per_cpu_second"])
-    for name, rec in again["by_backend"].items():
-        old = peak["by_backend"].setdefault(name, rec)
-        for key in ("gflops", "gflops_per_cpu_second"):
-            old[key] = max(old[key], rec[key])
-        old["seconds"] = min(old["seconds"], rec["seconds"])
+    peak = info["matmul_peak"] = _best_of_peaks(peak, matmul_peak(repeats=3 if plan.quick else 5))
     for rec in records:
         if "gflops" in rec:
             rec["fraction_of_peak"] = rec["gflops"] / peak["gflops"]

@@ -78,6 +78,18 @@ def test_matmul_flop_count_and_rate_of_a_known_size():
     assert peak["gflops"] == pytest.approx(2 * 64**3 / peak["seconds"] / 1e9)
 
 
+def test_two_peak_measurements_merge_library_by_library():
+    def rec(gf, cpu):
+        return {"seconds": 1.0 / gf, "gflops": gf, "gflops_per_cpu_second": cpu}
+
+    a = bench._peak_of({"mm": rec(90.0, 50.0), "onednn": rec(100.0, 55.0)}, n=8, dtype="float32", threads=2)
+    b = bench._peak_of({"mm": rec(95.0, 48.0), "onednn": rec(99.0, 60.0)}, n=8, dtype="float32", threads=2)
+    m = bench._best_of_peaks(a, b)
+    assert m["by_backend"]["mm"] == rec(95.0, 50.0) and m["by_backend"]["onednn"] == rec(100.0, 60.0)
+    assert (m["backend"], m["gflops"], m["seconds"], m["gflops_per_cpu_second"]) == ("onednn", 100.0, 0.01, 60.0)
+    assert (m["n"], m["threads"]) == (8, 2)
+
+
 def test_matmul_peak_is_the_fastest_library_and_keeps_each_rate():
     from t2mlab.models import packed
 
