@@ -267,11 +267,43 @@ def test_kill_9_then_rerun_finishes_only_unfinished_cells_with_the_same_numbers(
         assert not redone & set(finished), "a finished cell was recomputed"
         assert redone | set(finished) == {f"{v}-seed0.json" for v in VARIANTS}
         assert {n: (out / "cells" / n).stat().st_mtime_ns for n in finished} == finished
+        assert not list((out / "cells").glob("*.partial"))  # every evaluation journal is gone once its cell is saved
         starts = (out / "runner.log").read_text().count
         assert all(starts(f"start cell:{n[:-5]}\n") == 1 for n in finished)
         records, _ = collect_records(make_plan(spec, out=out, work=work))
         clean_records, _ = collect_records(make_plan(spec, out=clean["out"], work=clean["work"]))
     assert _values(records) == _values(clean_records)
+
+
+def test_a_cell_that_stopped_mid_evaluation_runs_only_its_missing_replications(clean, tmp_path):
+    from t2mlab.eval import protocol as P
+
+    spec = dataclasses.replace(clean["spec"], variants=tuple(v for v in clean["spec"].variants if v.name == "full"))
+    real_replication, ran = P._replication, []
+
+    def failing_at(stop):
+        def replication(S, r, rs):
+            if r == stop:
+                raise RuntimeError("stopped mid-evaluation")
+            ran.append(r)
+            return real_replication(S, r, rs)
+        return replication
+
+    out = tmp_path / "out"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("T2MLAB_CACHE", str(clean["root"] / "cache"))
+        mp.setattr(P, "_replication", failing_at(2))
+        first = run_ablation(spec, out=out, work=clean["work"], workers=1, threads=1, progress=False, report=False)
+        assert first.failed and ran == [0, 1]
+        assert (out / "cells" / "full-seed0.json.partial").is_file() and not (out / "cells" / "full-seed0.json").exists()
+        ran.clear()
+        mp.setattr(P, "_replication", failing_at(None))
+        again = run_ablation(spec, out=out, work=clean["work"], workers=1, threads=1, progress=False, report=False)
+    assert not again.failed and ran == [2]
+    assert not list((out / "cells").glob("*.partial"))
+    cell = json.loads((out / "cells" / "full-seed0.json").read_text())
+    stored = json.loads((clean["out"] / "cells" / "full-seed0.json").read_text())
+    assert cell["records"] == stored["records"]  # the same numbers as the uninterrupted grid
 
 
 def test_several_training_seeds_reuse_the_stored_stages_and_switch_to_the_paired_hierarchical_model(clean, tmp_path):

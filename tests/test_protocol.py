@@ -226,6 +226,74 @@ def test_real_motions_alone_give_the_same_row_as_beside_a_model(setup, result):
         assert _values(alone, P.GT_NAME, metric) == _values(result, P.GT_NAME, metric)
 
 
+def test_a_killed_evaluation_resumes_at_the_first_missing_replication_with_the_same_records(
+        setup, result, tmp_path, monkeypatch):
+    out = tmp_path / "res.json"
+    journal = P.journal_path(out)
+    real_replication, ran = P._replication, []
+
+    def killed_at_2(S, r, rs):
+        if r == 2:
+            raise KeyboardInterrupt  # Ctrl-C (or a kill) during the third replication
+        ran.append(r)
+        return real_replication(S, r, rs)
+
+    monkeypatch.setattr(P, "_replication", killed_at_2)
+    with pytest.raises(KeyboardInterrupt):
+        P.cli_evaluate(setup["run"], setup["corpus"], R, out, None, 5, evaluator=setup["ev"], **SMALL)
+    assert ran == [0, 1] and not out.exists()
+    kept = json.loads(journal.read_text())
+    assert sorted(kept["replications"]) == ["0", "1"]
+    assert not list(tmp_path.glob(".*tmp"))  # the journal too is written through a renamed temporary file
+
+    def counted(S, r, rs):
+        ran.append(r)
+        return real_replication(S, r, rs)
+
+    monkeypatch.setattr(P, "_replication", counted)
+    ran.clear()
+    assert P.cli_evaluate(setup["run"], setup["corpus"], R, out, None, 5, evaluator=setup["ev"], **SMALL) == 0
+    assert ran == [2]  # the two finished replications are not run again
+    saved = json.loads(out.read_text())
+    assert saved["records"] == result.records  # bit for bit the uninterrupted evaluation
+    assert saved["replications"][2]["seed"] == result.replications[2]["seed"]
+    assert saved["provenance"]["replications_resumed"] == [0, 1]
+    assert not journal.exists()  # deleted once the result is saved
+
+    # a journal of another evaluation (here another seed) is never mixed in
+    ran.clear()
+    with pytest.raises(KeyboardInterrupt):
+        monkeypatch.setattr(P, "_replication", killed_at_2)
+        P.cli_evaluate(setup["run"], setup["corpus"], R, out, None, 6, evaluator=setup["ev"], **SMALL)
+    monkeypatch.setattr(P, "_replication", counted)
+    ran.clear()
+    with pytest.warns(UserWarning, match=r"belongs to another evaluation \(it differs in .*seed"):
+        P.cli_evaluate(setup["run"], setup["corpus"], R, out, None, 5, evaluator=setup["ev"], **SMALL)
+    assert ran == [0, 1, 2] and json.loads(out.read_text())["records"] == result.records
+    # nor is a damaged one (a half-written file cannot come from the atomic writer, but a disk can fail)
+    journal.write_text('{"format": "t2mlab-evaluate-journal-1", "repl')
+    ran.clear()
+    with pytest.warns(UserWarning, match="journal .* is unreadable"):
+        P.cli_evaluate(setup["run"], setup["corpus"], 1, out, None, 5, evaluator=setup["ev"], **SMALL)
+    assert ran == [0] and not journal.exists()
+
+
+def test_the_journal_key_changes_with_the_weights(setup):
+    import torch
+
+    from t2mlab.eval.journal import weights_sha256
+
+    gen = P.MotionGenerator.from_run(setup["run"])
+    before = weights_sha256(gen.vae, gen.decoder, gen.length_estimator)
+    again = P.MotionGenerator.from_run(setup["run"])  # the same weights loaded again
+    assert weights_sha256(again.vae, again.decoder, again.length_estimator) == before
+    with torch.no_grad():
+        next(gen.vae.parameters()).view(-1)[0] += 1e-6
+    assert weights_sha256(gen.vae, gen.decoder, gen.length_estimator) != before
+    assert weights_sha256(gen.vae, None, gen.length_estimator) != weights_sha256(gen.vae, gen.decoder,
+                                                                                gen.length_estimator)
+
+
 def test_protocol_sizes_are_checked_together_before_the_evaluator_is_trained(setup, monkeypatch, capsys):
     monkeypatch.setattr(P, "train_evaluator", lambda *a, **k: pytest.fail("trained before checking the sizes"))
     n = len(build_items(HumanML3DFolder(setup["corpus"]), "test"))  # 12 of the 40-motion corpus

@@ -318,7 +318,8 @@ def _train_evaluator(p: dict, progress: bool) -> dict:
 def _run_cell(p: dict, progress: bool) -> dict:
     from t2mlab.ablation.report import text2length_entries
     from t2mlab.eval.evaluator import train_evaluator
-    from t2mlab.eval.protocol import evaluate
+    from t2mlab.eval.journal import discard_journal
+    from t2mlab.eval.protocol import evaluate, journal_path
     from t2mlab.provenance import code_revision
     from t2mlab.train.runner import prepare_run
 
@@ -331,7 +332,8 @@ def _run_cell(p: dict, progress: bool) -> dict:
     prepare_run(cfg, p["data"], run_dir, data_fingerprint=p["fingerprint"])
     ev = train_evaluator(from_json(p["base_cfg"]), p["data"], p["cache_root"], progress=False)  # cached: loads
     t0 = time.perf_counter()
-    res = evaluate({p["variant"]: run_dir}, p["data"], ev, progress=progress, **p["eval"])
+    journal = journal_path(p["file"])  # a killed cell resumes its evaluation at the first missing replication
+    res = evaluate({p["variant"]: run_dir}, p["data"], ev, progress=progress, journal=journal, **p["eval"])
     stage_done = {s: read_json(Path(src) / s / "DONE", "stage marker") for s, src in p["stages"].items()}
     result = {
         "format": "t2mlab-ablation-cell-1",
@@ -355,6 +357,7 @@ def _run_cell(p: dict, progress: bool) -> dict:
         entries = text2length_entries(cfg, run_dir, p["data"], n_captions, cell_name(p["variant"], p["seed"]))
         result["text2length"] = {"n_captions": n_captions, "entries": entries}
     write_json(p["file"], result)  # atomic: the cell is done exactly when this file exists
+    discard_journal(journal)
     return {"file": p["file"]}
 
 

@@ -62,6 +62,7 @@ from t2mlab.config import RunConfig, config_hash, resolve_device
 from t2mlab.data.humanml3d import HumanML3DFolder
 from t2mlab.data.items import build_items
 from t2mlab.errors import T2MLabError
+from t2mlab.eval import journal as J
 from t2mlab.eval import metrics as M
 from t2mlab.eval.evaluator import EvaluatorHandle, load_evaluator, train_evaluator, vectors_sha256
 from t2mlab.eval.stats import summarize
@@ -559,8 +560,8 @@ def _worker_run(args):
     return _replication(_WORKER_SETUP, r, rs)
 
 
-def _run_replications(setup: _Setup, rep_seeds: list[int], workers: int):
-    """Yield each replication's result in order, in this process or in ``workers`` processes.
+def _run_replications(setup: _Setup, jobs: list[tuple[int, int]], workers: int):
+    """Yield the result of each ``(replication, seed)`` job in order, here or in ``workers`` processes.
 
     A replication depends only on its index and seed, and every replication runs on one torch
     thread (``REPLICATION_THREADS``: in a worker process, and in this process too), so any
@@ -568,7 +569,8 @@ def _run_replications(setup: _Setup, rep_seeds: list[int], workers: int):
     worker processes are spawned (not forked: forking after torch has started its thread pool
     can hang).
     """
-    jobs = list(enumerate(rep_seeds))
+    if not jobs:
+        return
     if workers <= 1 or len(jobs) == 1:
         old = torch.get_num_threads()
         torch.set_num_threads(REPLICATION_THREADS)
@@ -588,7 +590,7 @@ def _run_replications(setup: _Setup, rep_seeds: list[int], workers: int):
 def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20, length_protocol: str | None = None,
              seed: int = 0, batch_size: int = M.POOL_SIZE, mm_num_samples: int = 100, mm_num_repeats: int = 30,
              diversity_times: int = M.DIVERSITY_TIMES, mm_times: int = M.MM_NUM_TIMES, progress: bool = True,
-             cache_root=None, workers: int = 1) -> EvalResult:
+             cache_root=None, workers: int = 1, journal=None) -> EvalResult:
     """Run the replicated protocol for one run (or several) on ``folder``'s test split.
 
     ``run_or_generator``: a run folder, a ``MotionGenerator``, or a list / ``{name: run}``
@@ -602,6 +604,10 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     ``workers`` > 1 runs replications in that many spawned processes (same results, about
     ``workers`` times faster on as many cores; ``python -m t2mlab`` and notebooks are fine,
     a plain script must call this under ``if __name__ == "__main__":``, as always with spawn).
+    ``journal``: a file that keeps every finished replication (``eval.journal``), so that a
+    killed evaluation called again with the same journal runs only the missing replications and
+    gives the same result; the caller deletes it (``discard_journal``) once the result is saved.
+    ``python -m t2mlab evaluate`` and the ablation runner keep one beside their result file.
     """
     gens = [] if run_or_generator is None else _as_generators(run_or_generator)
     if not gens and run_or_generator is not None:
@@ -688,22 +694,19 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     rep_seeds = [_mix(seed, "replication", r) for r in range(R)]
     setup = _Setup(gens, ev, gt_ds, run_ds, gen_sha, ev_sha, protocols, n_items, pool, mm_n, mm_k, mm_times,
                    diversity_times, data_seed)
-    records, reps, converted = [], [], {}
+    fingerprint = data_fingerprint(folder.root)
+    key = _journal_key(setup, folder, fingerprint, ev_vectors, ev_mean, ev_std, seed)
+    done = {r: v for r, v in J.read_journal(journal, key).items() if r < R}
+    reused = sorted(done)
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=R, desc="evaluate", unit="rep")
-    for r, (rows, rep_info, conv) in enumerate(_run_replications(setup, rep_seeds, workers)):
-        converted.update(conv)
-        for model, row in rows.items():
-            train_seed = (gens[0].cfg.train.seed if gens else 0) if model == GT_NAME else next(
-                g.cfg.train.seed for g in gens if g.name == model)
-            for metric in METRICS:
-                if metric in row:
-                    records.append({"model": model, "variant": model, "seed": train_seed, "replication": r,
-                                    "eval_seed": rep_seeds[r], "metric": metric, "value": float(row[metric])})
-        reps.append(rep_info)
+        bar = tqdm(total=R, initial=len(done), desc="evaluate", unit="rep")
+    todo = [(r, rs) for r, rs in enumerate(rep_seeds) if r not in done]
+    for (r, _), (rows, rep_info, conv) in zip(todo, _run_replications(setup, todo, workers)):
+        done[r] = J.plain({"rows": rows, "info": rep_info, "converted": conv})
+        J.write_journal(journal, key, done)
         if bar is not None:
             bar.update(1)
             shown = {"real": f"{rows[GT_NAME]['top1']:.3f}"}
@@ -712,24 +715,65 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
             bar.set_postfix(**shown)
     if bar is not None:
         bar.close()
+    records, reps, converted = [], [], {}
+    for r in range(R):
+        rows, rep_info = done[r]["rows"], done[r]["info"]
+        converted.update(done[r]["converted"])
+        for model in (GT_NAME, *names):  # a fixed order (a journal's JSON keeps its keys sorted)
+            row = rows[model]
+            train_seed = (gens[0].cfg.train.seed if gens else 0) if model == GT_NAME else next(
+                g.cfg.train.seed for g in gens if g.name == model)
+            for metric in METRICS:
+                if metric in row:
+                    records.append({"model": model, "variant": model, "seed": train_seed, "replication": r,
+                                    "eval_seed": rep_seeds[r], "metric": metric, "value": float(row[metric])})
+        reps.append(rep_info)
     provenance = {
         "models": {g.name: {"run": None if g.run_dir is None else str(g.run_dir), "config_hash": g.config_hash,
                             "preset": g.cfg.preset, "length_protocol": protocols[g.name],
                             "train_seed": g.cfg.train.seed, "normalisation_converted": converted.get(g.name, False),
                             "own_word_vectors": gen_sha[g.name] != ev_sha, **g.info} for g in gens},
         "config_hash": gens[0].config_hash if len(gens) == 1 else {g.name: g.config_hash for g in gens} or None,
-        "data": str(folder.root), "data_fingerprint": data_fingerprint(folder.root),
+        "data": str(folder.root), "data_fingerprint": fingerprint,
         "evaluator": ev.describe(), "evaluator_checksum": ev.checksum, "code_revision": code_revision(),
         "seeds": {"seed": seed, "data_seed": data_seed, "replications": rep_seeds},
         "protocol": {"replications": R, "batch_size": pool, "top_k": M.TOP_K, "diversity_times": diversity_times,
                      "mm_num_samples": mm_n, "mm_num_repeats": mm_k, "mm_times": mm_times,
                      "length_protocol": length_protocol, "test_items": n_items, "workers": workers,
-                                  "replication_threads": REPLICATION_THREADS,
-                                  "interval": "mean +- 1.96 std/sqrt(R), population std"},
+                     "replication_threads": REPLICATION_THREADS,
+                     "interval": "mean +- 1.96 std/sqrt(R), population std"},
+        "replications_resumed": reused,
         "machine": machine_info(), "seconds": time.perf_counter() - t_start,
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     return EvalResult(records, summarize(records), provenance, reps)
+
+
+def _journal_key(setup: _Setup, folder: HumanML3DFolder, fingerprint: str, ev_vectors, ev_mean, ev_std,
+                 seed: int) -> dict:
+    """Everything a replication's numbers depend on (``eval.journal``): what may be resumed."""
+    S, machine = setup, machine_info()
+    return {
+        "models": {g.name: {"config_hash": g.config_hash, "device": str(g.device), "protocol": S.protocols[g.name],
+                            "weights": J.weights_sha256(g.vae, g.decoder, g.length_estimator),
+                            "vectors": S.gen_sha[g.name], "normalisation": J.array_sha256(g.mean, g.std)}
+                   for g in S.gens},
+        "evaluator": S.ev.checksum, "evaluator_vectors": S.ev_sha,
+        "evaluator_normalisation": J.array_sha256(ev_mean, ev_std),
+        "data": str(Path(folder.root).resolve()), "data_fingerprint": fingerprint,
+        "test_items": J.text_sha256(f"{it.name} {it.start_frame} {it.end_frame}" for it in S.gt_ds.items),
+        "seed": seed, "data_seed": S.data_seed,
+        "sizes": {"batch_size": S.pool, "mm_num_samples": S.mm_n, "mm_num_repeats": S.mm_k,
+                  "mm_times": S.mm_times, "diversity_times": S.diversity_times},
+        "replication_threads": REPLICATION_THREADS, "code_revision": code_revision(),
+        "machine": {k: machine[k] for k in ("cpu_model", "torch", "numpy", "float32_packing_backend")},
+    }
+
+
+def journal_path(result_file) -> Path:
+    """Where the finished replications of the evaluation that writes ``result_file`` are kept."""
+    result_file = Path(result_file)
+    return result_file.with_name(result_file.name + ".partial")
 
 
 def _lengths_sha(m_len: np.ndarray) -> str:
@@ -742,7 +786,9 @@ def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: s
                  *, evaluator=None, cache_root=None, workers: int = 1, progress: bool = True, **options) -> int:
     """``python -m t2mlab evaluate RUN --data DIR [--replications R] --out RESULTS.json``.
 
-    Prints the summary table and writes records, summary and provenance to ``out``.
+    Prints the summary table and writes records, summary and provenance to ``out``. Finished
+    replications are kept in ``out.partial`` until then: a killed evaluation run again with
+    the same arguments runs only the missing ones (``eval.journal``).
     ``evaluator`` (a cache folder or an official ``finest.tar``) and ``options`` (the
     protocol sizes of ``evaluate``; the CLI passes ``--batch-size``, ``--mm-num-samples`` and
     ``--diversity-times`` when given, the official constants otherwise).
@@ -751,9 +797,13 @@ def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: s
         raise T2MLabError("evaluate needs --out RESULTS.json to write the results to")
     if not str(out).endswith(".json"):
         raise T2MLabError(f"--out must name a .json file, got {out}")
+    journal = journal_path(out)
     result = evaluate(run, data, evaluator, replications=replications, length_protocol=length_protocol, seed=seed,
-                      progress=progress, cache_root=cache_root, workers=workers, **options)
+                      progress=progress, cache_root=cache_root, workers=workers, journal=journal, **options)
     result.save(out)
+    J.discard_journal(journal)
+    if result.provenance["replications_resumed"]:
+        print(f"resumed: {len(result.provenance['replications_resumed'])} replication(s) reused from {journal}")
     print(result.table())
     secs = result.provenance["seconds"]
     plural = "" if replications == 1 else "s"
