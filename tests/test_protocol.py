@@ -134,6 +134,11 @@ def test_json_written_atomically_with_provenance(setup, result, tmp_path):
     assert prov["evaluator_checksum"] == setup["ev"].checksum
     assert prov["data_fingerprint"] == data_fingerprint(setup["corpus"])
     assert prov["config_hash"] == P.MotionGenerator.from_run(setup["run"]).config_hash
+    from t2mlab.config import config_hash, from_dict
+
+    # the whole config, not only its hash, and absolute paths whatever the caller typed
+    assert config_hash(from_dict(prov["models"]["run"]["config"])) == prov["config_hash"]
+    assert prov["models"]["run"]["run"] == str(setup["run"].resolve()) and prov["data"] == str(setup["corpus"].resolve())
     assert prov["code_revision"]
     assert len(prov["seeds"]["replications"]) == 1 and prov["seeds"]["seed"] == 5
     assert prov["protocol"]["batch_size"] == SMALL["batch_size"]

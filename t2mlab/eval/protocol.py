@@ -58,7 +58,7 @@ import numpy as np
 import torch
 
 from t2mlab.checkpoint import load_config
-from t2mlab.config import RunConfig, config_hash, resolve_device
+from t2mlab.config import RunConfig, config_hash, resolve_device, to_dict
 from t2mlab.data.humanml3d import HumanML3DFolder
 from t2mlab.data.items import build_items
 from t2mlab.errors import T2MLabError
@@ -729,12 +729,13 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
                                     "eval_seed": rep_seeds[r], "metric": metric, "value": float(row[metric])})
         reps.append(rep_info)
     provenance = {
-        "models": {g.name: {"run": None if g.run_dir is None else str(g.run_dir), "config_hash": g.config_hash,
+        "models": {g.name: {"run": None if g.run_dir is None else str(Path(g.run_dir).resolve()),
+                            "config_hash": g.config_hash, "config": to_dict(g.cfg),
                             "preset": g.cfg.preset, "length_protocol": protocols[g.name],
                             "train_seed": g.cfg.train.seed, "normalisation_converted": converted.get(g.name, False),
                             "own_word_vectors": gen_sha[g.name] != ev_sha, **g.info} for g in gens},
         "config_hash": gens[0].config_hash if len(gens) == 1 else {g.name: g.config_hash for g in gens} or None,
-        "data": str(folder.root), "data_fingerprint": fingerprint,
+        "data": str(Path(folder.root).resolve()), "data_fingerprint": fingerprint,
         "evaluator": ev.describe(), "evaluator_checksum": ev.checksum, "code_revision": code_revision(),
         "seeds": {"seed": seed, "data_seed": data_seed, "replications": rep_seeds},
         "protocol": {"replications": R, "batch_size": pool, "top_k": M.TOP_K, "diversity_times": diversity_times,
