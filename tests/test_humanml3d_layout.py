@@ -178,6 +178,37 @@ def test_writer_refuses_an_existing_dataset_unless_overwrite_and_then_drops_stal
     assert len(list((tmp_path / "texts").glob("*.txt"))) == 6
 
 
+@pytest.mark.parametrize("over_an_old_dataset", [True, False])
+def test_a_write_stopped_midway_is_refused_by_readers_and_replaced_by_the_next_write(tmp_path, monkeypatch,
+                                                                                   over_an_old_dataset):
+    from t2mlab.data import humanml3d as H
+
+    root = tmp_path / "data"
+    if over_an_old_dataset:
+        write_small(root, np.random.default_rng(1), n_base=4)  # 8 old motions, other values
+    real_write, calls = H._atomic_write, []
+
+    def killed_after_5(path, data):
+        if len(calls) == 5:
+            raise KeyboardInterrupt  # stands for a kill: files 1-5 are new, the rest old or missing
+        calls.append(path)
+        real_write(path, data)
+
+    monkeypatch.setattr(H, "_atomic_write", killed_after_5)
+    with pytest.raises(KeyboardInterrupt):
+        write_small(root, np.random.default_rng(2), n_base=3, overwrite=True)
+    monkeypatch.setattr(H, "_atomic_write", real_write)
+    with pytest.raises(T2MLabError, match=r"is incomplete: writing it stopped.*run the command that wrote it again"):
+        HumanML3DFolder(root)
+    # the same command again (no overwrite needed: the folder is an unfinished write of ours)
+    write_small(root, np.random.default_rng(2), n_base=3)
+    write_small(tmp_path / "fresh", np.random.default_rng(2), n_base=3)
+    assert tree_bytes(root) == tree_bytes(tmp_path / "fresh")  # the old motions' files are gone too
+    assert HumanML3DFolder(root).ids() == HumanML3DFolder(tmp_path / "fresh").ids()
+    with pytest.raises(T2MLabError, match="overwrite=True"):  # a finished dataset is protected again
+        write_small(root, np.random.default_rng(2), n_base=3)
+
+
 def test_writer_rejects_inconsistent_inputs(tmp_path, rng):
     features, joints = small_corpus(rng, {"000001": 45})
     ok = dict(features=features, texts={"000001": [WALK]}, splits={"train": ["000001"], "val": [], "test": []})

@@ -84,6 +84,10 @@ class HumanML3DFolder:
             raise T2MLabError(f"dataset folder {self.root} is a file, not a folder; {LAYOUT_HINT}")
         if not self.root.is_dir():
             raise T2MLabError(f"dataset folder {self.root} does not exist; {LAYOUT_HINT}")
+        if is_incomplete(self.root):
+            raise T2MLabError(f"dataset folder {self.root} is incomplete: writing it stopped before the end (it still "
+                              f"holds {INCOMPLETE_MARKER}); run the command that wrote it again (e.g. `python -m "
+                              f"t2mlab data synth --out {self.root}`), which replaces it")
         for sub in ("new_joint_vecs", "texts"):
             if not (self.root / sub).is_dir():
                 raise T2MLabError(f"dataset folder {self.root} has no {sub}/ subfolder; {LAYOUT_HINT}")
@@ -224,11 +228,22 @@ def _validate_id(motion_id: str) -> None:
 
 
 DATASET_LAYOUT = ("new_joint_vecs", "new_joints", "texts", "Mean.npy", "Std.npy") + tuple(f"{s}.txt" for s in SPLITS)
+#: present while ``write_dataset`` writes a folder, deleted after its last file: a folder that
+#: still holds it was left by a killed write (new files beside old ones, or missing ones)
+INCOMPLETE_MARKER = ".t2mlab-incomplete"
+
+
+def is_incomplete(root: str | Path) -> bool:
+    """Whether ``root`` holds a dataset whose writing stopped before it finished."""
+    return (Path(root) / INCOMPLETE_MARKER).exists()
 
 
 def check_no_dataset(root: str | Path) -> None:
-    """Raise unless ``root`` is free for a new dataset (absent, or holding none of its files)."""
+    """Raise unless ``root`` is free for a new dataset (absent, holding none of its files, or
+    left incomplete by a stopped ``write_dataset``, which a new write replaces)."""
     root = Path(root)
+    if is_incomplete(root):
+        return
     if root.is_dir() and any((root / entry).exists() for entry in DATASET_LAYOUT):
         raise T2MLabError(f"{root} already holds a dataset; choose an empty folder, or overwrite it "
                           "(CLI: --force; Python: overwrite=True)")
@@ -253,7 +268,9 @@ def write_dataset(
     features with ``mean_std`` (as HumanML3D does, over every file). Arrays are saved as
     float32 and ids sorted; every file goes to a temp file first, then ``os.replace``.
     An existing dataset folder is refused unless ``overwrite=True``, which also deletes
-    files of ids that are no longer written. Returns the root.
+    files of ids that are no longer written. While it writes, ``INCOMPLETE_MARKER`` marks the
+    folder, so a killed write is never read as a dataset (``HumanML3DFolder`` refuses it) and
+    the next write replaces it without ``overwrite``. Returns the root.
     """
     root = Path(root)
     if not features:
@@ -311,6 +328,10 @@ def write_dataset(
 
     if not overwrite:
         check_no_dataset(root)
+    replace_old = overwrite or is_incomplete(root)
+    root.mkdir(parents=True, exist_ok=True)
+    marker = root / INCOMPLETE_MARKER
+    marker.write_text("t2mlab is writing this dataset; if no process is, the write was stopped: run it again\n")
     folders = {"new_joint_vecs": root / "new_joint_vecs", "texts": root / "texts"}
     if joints is not None:
         folders["new_joints"] = root / "new_joints"
@@ -327,7 +348,7 @@ def write_dataset(
     _atomic_write(root / "Mean.npy", _npy_bytes(mean))
     _atomic_write(root / "Std.npy", _npy_bytes(std))
 
-    if overwrite:  # drop files of ids that are no longer part of the dataset
+    if replace_old:  # drop files of ids that are no longer part of the dataset
         keep = set(ids)
         for sub, suffix in (("new_joint_vecs", ".npy"), ("new_joints", ".npy"), ("texts", ".txt")):
             folder = root / sub
@@ -338,6 +359,7 @@ def write_dataset(
                     path.unlink()
             if sub == "new_joints" and joints is None and not any(folder.iterdir()):
                 folder.rmdir()
+    marker.unlink()  # last: the folder is a whole dataset from here on
     return root
 
 
