@@ -186,7 +186,7 @@ def test_a_write_stopped_midway_is_refused_by_readers_and_replaced_by_the_next_w
     root = tmp_path / "data"
     if over_an_old_dataset:
         write_small(root, np.random.default_rng(1), n_base=4)  # 8 old motions, other values
-    real_write, calls = H._atomic_write, []
+    real_write, calls = H.write_bytes, []
 
     def killed_after_5(path, data):
         if len(calls) == 5:
@@ -194,10 +194,10 @@ def test_a_write_stopped_midway_is_refused_by_readers_and_replaced_by_the_next_w
         calls.append(path)
         real_write(path, data)
 
-    monkeypatch.setattr(H, "_atomic_write", killed_after_5)
+    monkeypatch.setattr(H, "write_bytes", killed_after_5)
     with pytest.raises(KeyboardInterrupt):
         write_small(root, np.random.default_rng(2), n_base=3, overwrite=True)
-    monkeypatch.setattr(H, "_atomic_write", real_write)
+    monkeypatch.setattr(H, "write_bytes", real_write)
     with pytest.raises(T2MLabError, match=r"is incomplete: writing it stopped.*run the command that wrote it again"):
         HumanML3DFolder(root)
     # the same command again (no overwrite needed: the folder is an unfinished write of ours)

@@ -38,12 +38,7 @@ from t2mlab.ablation.tables import (
 )
 from t2mlab.errors import T2MLabError
 from t2mlab.eval.protocol import DIRECTION, GT_NAME, LABELS, METRICS
-from t2mlab.io import atomic_path, read_json, write_json
-
-def _write_text(path: Path, text: str) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(text)
-
+from t2mlab.io import atomic_path, read_json, write_json, write_text
 
 def _save_figure(fig, path: Path, dpi: int = 110) -> None:
     with atomic_path(path) as tmp:
@@ -233,8 +228,7 @@ def write_report(plan, *, progress: bool = False) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     records, cell_prov = collect_records(plan)
     labels = {v.name: v.label for v in spec.variants}
-    with atomic_path(out / "records.jsonl") as tmp:
-        tmp.write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in records))
+    write_text(out / "records.jsonl", "".join(json.dumps(r, sort_keys=True) + "\n" for r in records))
     summary = summarize([{k: r[k] for k in ("variant", "seed", "replication", "metric", "value")} for r in records])
     write_json(out / "summary.json", summary)
 
@@ -243,9 +237,9 @@ def write_report(plan, *, progress: bool = False) -> dict:
     caption = (f"{spec.name}: {spec.preset} preset on {plan.data.name}; best in bold (↑ highest, ↓ lowest, "
                f"→ closest to the real motions). {covers}")
     md = markdown_table(rows, caption)
-    _write_text(out / "table.md", md)
-    _write_text(out / "table.csv", csv_table(rows))
-    _write_text(out / "table.tex", latex_table(rows, caption, label=f"tab:{spec.name}"))
+    write_text(out / "table.md", md)
+    write_text(out / "table.csv", csv_table(rows))
+    write_text(out / "table.tex", latex_table(rows, caption, label=f"tab:{spec.name}"))
 
     comps = bayes_comparisons(records, spec)
     write_json(out / "bayes.json", {"reference": spec.reference, "settings": spec.bayes,
@@ -330,7 +324,7 @@ def write_report(plan, *, progress: bool = False) -> dict:
         secs = c.get("eval_seconds")
         parts.append(f"| {name} | `{c['config_hash']}` | {c['length_protocol']} | "
                      f"{'-' if secs is None else f'{secs:.0f}'} |")
-    _write_text(out / "report.md", "\n".join(parts) + "\n")
+    write_text(out / "report.md", "\n".join(parts) + "\n")
     return {"out": str(out), "table_markdown": md, "summary": summary, "comparisons": comps,
             "paper": paper_rows, "figures": [n for n, _ in figures], "records": len(records)}
 

@@ -280,12 +280,11 @@ def _claim_run_folder(folder: Path, cfg_json: str) -> None:
     ``prepare_run`` refuses a non-empty folder without config.json (it might be a user's);
     it rewrites this file with the data path filled in.
     """
-    from t2mlab.io import atomic_path
+    from t2mlab.io import write_text
 
     folder.mkdir(parents=True, exist_ok=True)
     if not (folder / "config.json").is_file():
-        with atomic_path(folder / "config.json") as tmp:
-            tmp.write_text(cfg_json)
+        write_text(folder / "config.json", cfg_json)
 
 
 def _train_stage(p: dict, progress: bool) -> dict:

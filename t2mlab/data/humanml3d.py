@@ -29,7 +29,7 @@ from t2mlab.data.captions import Caption, format_caption_line, format_texts, par
 from t2mlab.data.normalize import KNOWN_DIMS, mean_std
 from t2mlab.errors import T2MLabError
 from t2mlab.io import load_npy as _io_load_npy
-from t2mlab.io import atomic_path
+from t2mlab.io import write_bytes
 
 
 @dataclass(frozen=True)
@@ -209,11 +209,6 @@ class HumanML3DFolder:
 
 
 # --- writing -------------------------------------------------------------------------------
-def _atomic_write(path: Path, data: bytes) -> None:
-    with atomic_path(path) as tmp:  # temp file beside the target, then os.replace
-        tmp.write_bytes(data)
-
-
 def _npy_bytes(array: np.ndarray) -> bytes:
     buffer = io.BytesIO()
     np.save(buffer, np.ascontiguousarray(array, dtype=np.float32), allow_pickle=False)
@@ -339,14 +334,14 @@ def write_dataset(
         folder.mkdir(parents=True, exist_ok=True)
 
     for motion_id in ids:
-        _atomic_write(folders["new_joint_vecs"] / f"{motion_id}.npy", _npy_bytes(features[motion_id]))
+        write_bytes(folders["new_joint_vecs"] / f"{motion_id}.npy", _npy_bytes(features[motion_id]))
         if joints is not None:
-            _atomic_write(folders["new_joints"] / f"{motion_id}.npy", _npy_bytes(joints[motion_id]))
-        _atomic_write(folders["texts"] / f"{motion_id}.txt", text_files[motion_id])
+            write_bytes(folders["new_joints"] / f"{motion_id}.npy", _npy_bytes(joints[motion_id]))
+        write_bytes(folders["texts"] / f"{motion_id}.txt", text_files[motion_id])
     for name in sorted(splits):
-        _atomic_write(root / f"{name}.txt", "".join(f"{i}\n" for i in sorted(splits[name])).encode("utf-8"))
-    _atomic_write(root / "Mean.npy", _npy_bytes(mean))
-    _atomic_write(root / "Std.npy", _npy_bytes(std))
+        write_bytes(root / f"{name}.txt", "".join(f"{i}\n" for i in sorted(splits[name])).encode("utf-8"))
+    write_bytes(root / "Mean.npy", _npy_bytes(mean))
+    write_bytes(root / "Std.npy", _npy_bytes(std))
 
     if replace_old:  # drop files of ids that are no longer part of the dataset
         keep = set(ids)

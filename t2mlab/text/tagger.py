@@ -41,7 +41,7 @@ from typing import Iterable
 import numpy as np
 
 from t2mlab.errors import T2MLabError
-from t2mlab.io import atomic_path
+from t2mlab.io import write_text
 from t2mlab.text.lexicon import CLOSED_CLASS_OPTIONS, NOT_LY_ADVERBS, lemma_candidates, rule_lemma, rule_tag_guess
 from t2mlab.text.tokenize import check_caption, format_token, surface_tokens
 
@@ -405,8 +405,7 @@ class Tagger:
         """Write the tagger as JSON (atomically: temp file, then ``os.replace``)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_path(path) as tmp:  # readable as the umask allows, not mkstemp's 0600
-            tmp.write_text(json.dumps(self.to_dict(), separators=(",", ":")), encoding="utf-8")
+        write_text(path, json.dumps(self.to_dict(), separators=(",", ":")))
         return path
 
     @classmethod

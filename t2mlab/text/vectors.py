@@ -33,7 +33,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from t2mlab.errors import T2MLabError
-from t2mlab.io import atomic_path
+from t2mlab.io import write_bytes
 
 SPECIALS = ("sos", "eos", "unk")
 # Typical per-entry scale of glove.6B.300d (row norms about 0.4 * sqrt(300) ~ 7); the
@@ -139,10 +139,10 @@ class WordVectors:
         folder.mkdir(parents=True, exist_ok=True)
         buf = io.BytesIO()
         np.save(buf, self.matrix, allow_pickle=False)
-        _atomic_write(folder / f"{name}.npy", buf.getvalue())
+        write_bytes(folder / f"{name}.npy", buf.getvalue())
         info = {"words": self.words, "source": self.source, "meta": self.meta, "shape": list(self.matrix.shape)}
         # the JSON is written last: its presence marks a complete pair
-        _atomic_write(folder / f"{name}.json", json.dumps(info).encode("utf-8"))
+        write_bytes(folder / f"{name}.json", json.dumps(info).encode("utf-8"))
         return folder / f"{name}.json"
 
     @classmethod
@@ -170,12 +170,6 @@ class WordVectors:
         except T2MLabError as err:
             raise T2MLabError(f"the saved word vectors {name}.npy/.json in {folder} are damaged ({err}); delete "
                               "both files and recompute them") from None
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    # temp file beside the target, then os.replace; readable as the umask allows (not 0600)
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
 
 
 def _with_specials(words: list[str], rows: list[np.ndarray], seed: int) -> tuple[list[str], np.ndarray, list[str]]:

@@ -34,7 +34,7 @@ import torch
 
 from t2mlab.checkpoint import load_checkpoint, save_checkpoint
 from t2mlab.errors import T2MLabError
-from t2mlab.io import atomic_path
+from t2mlab.io import write_text
 
 CHECKPOINT_FORMAT = "t2mlab-stage-1"
 STAGES = ("autoencoder", "length", "vae")
@@ -195,8 +195,7 @@ class LossLog:
         writer.writeheader()
         for r in self.rows:
             writer.writerow(r)
-        with atomic_path(self.path) as tmp:
-            tmp.write_text(buf.getvalue())
+        write_text(self.path, buf.getvalue())
 
 
 def read_losses(path: str | Path) -> list[dict]:

@@ -37,7 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-from t2mlab.config import RunConfig, config_hash, from_json, preset, to_dict, to_json
+from t2mlab.checkpoint import save_config
+from t2mlab.config import RunConfig, config_hash, from_json, preset, to_dict
 from t2mlab.data.humanml3d import HumanML3DFolder
 from t2mlab.data.items import MotionItem, build_items
 from t2mlab.errors import T2MLabError
@@ -235,7 +236,7 @@ def _set_up_run(cfg: RunConfig, folder, run_dir: Path, fp: str, signature, hashe
 
     run_dir.mkdir(parents=True, exist_ok=True)
     cfg_to_save = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, path=str(Path(folder.root).resolve())))
-    write_text_atomic(run_dir / "config.json", to_json(cfg_to_save))
+    save_config(run_dir, cfg_to_save)
 
     ctx = RunContext(cfg=cfg, folder=folder, run_dir=run_dir, mean=None, std=None, vectors=None, tagger=None,
                      hashes=hashes)
@@ -315,13 +316,6 @@ def _cached_fingerprint(run_dir: Path, signature: str) -> str | None:
     except T2MLabError:
         return None
     return prov.get("data_fingerprint") if prov.get("data_stat_signature") == signature else None
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    from t2mlab.io import atomic_path
-
-    with atomic_path(path) as tmp:
-        tmp.write_text(text)
 
 
 # ------------------------------------------------------------------------- the pipeline
