@@ -215,6 +215,33 @@ def test_word_vectors_validate_and_round_trip(tmp_path):
         wv.nearest("run")
 
 
+def test_a_vector_pair_cut_by_a_kill_is_never_read_as_a_table(tmp_path, monkeypatch):
+    import t2mlab.text.vectors as V
+
+    old = WordVectors(["sos", "eos", "unk", "walk"], np.ones((4, 3), np.float32), source="old")
+    new = WordVectors(["sos", "eos", "unk", "walk"], np.full((4, 3), 2.0, np.float32), source="new")
+    old.save(tmp_path, "vectors")
+    real_write = V.write_bytes
+
+    def killed_before_the_json(path, data):
+        if path.suffix == ".json":
+            raise KeyboardInterrupt  # the new npy is in place, the JSON not yet
+        real_write(path, data)
+
+    monkeypatch.setattr(V, "write_bytes", killed_before_the_json)
+    with pytest.raises(KeyboardInterrupt):
+        new.save(tmp_path, "vectors")
+    monkeypatch.setattr(V, "write_bytes", real_write)
+    with pytest.raises(T2MLabError, match="no saved word vectors"):  # the old JSON went first
+        WordVectors.load(tmp_path, "vectors")
+    # a pair mixed any other way (e.g. files copied by hand) fails the recorded checksum
+    new.save(tmp_path / "b", "vectors")
+    old.save(tmp_path / "c", "vectors")
+    (tmp_path / "b" / "vectors.npy").write_bytes((tmp_path / "c" / "vectors.npy").read_bytes())
+    with pytest.raises(T2MLabError, match="not the ones vectors.json describes"):
+        WordVectors.load(tmp_path / "b", "vectors")
+
+
 def test_load_vectors_dispatches_on_the_source(tmp_path, our_vab_folder):
     from t2mlab.text import load_vectors
 

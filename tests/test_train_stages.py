@@ -397,6 +397,32 @@ def test_glove_vectors_cover_the_words_of_every_split_not_only_the_training_capt
         assert w in ctx.vectors and not np.array_equal(ctx.vectors.vector(w), ctx.vectors.vector("unk"))
 
 
+def test_assets_rewritten_when_a_kill_came_are_rebuilt_not_trusted(data_dir, tmp_path, monkeypatch):
+    import t2mlab.train.runner as TR
+
+    run = tmp_path / "run"
+    first = TR.prepare_run(preset("smoke"), data_dir, run)  # PPMI vectors; assets.json marks them
+    glove = tmp_path / "glove.txt"
+    rng = np.random.default_rng(0)
+    glove.write_text("".join(f"{w} {' '.join(f'{x:.4f}' for x in rng.normal(size=preset('smoke').text.word_dim))}\n"
+                             for w in first.vectors.words[3:]))
+    real_write_json = TR.write_json
+
+    def killed_before_the_marker(path, obj):
+        if str(path).endswith("assets.json"):
+            raise KeyboardInterrupt  # the GloVe vectors are written, their marker not yet
+        real_write_json(path, obj)
+
+    monkeypatch.setattr(TR, "write_json", killed_before_the_marker)
+    with pytest.raises(KeyboardInterrupt):
+        TR.prepare_run(preset("smoke", [f"text.vectors=glove:{glove}"]), data_dir, run)
+    monkeypatch.setattr(TR, "write_json", real_write_json)
+    assert not (run / "assets.json").exists()  # the old marker went before the first asset was rewritten
+    again = TR.prepare_run(preset("smoke"), data_dir, run)  # the PPMI run again: rebuilt, not the GloVe table
+    assert again.vectors.source == first.vectors.source
+    np.testing.assert_array_equal(again.vectors.matrix, first.vectors.matrix)
+
+
 def test_a_refused_config_leaves_no_half_made_run_and_an_existing_run_untouched(smoke_run, data_dir, tmp_path):
     # a VAE batch that no curriculum length can fill: refused after setting up, the new folder removed
     with pytest.raises(T2MLabError, match="would train 0 steps"):

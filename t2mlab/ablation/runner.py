@@ -46,7 +46,7 @@ from pathlib import Path
 from t2mlab.ablation.spec import AblationSpec, cell_name, load_spec
 from t2mlab.config import config_hash, from_json, to_dict, to_json
 from t2mlab.errors import T2MLabError
-from t2mlab.io import read_json, write_json
+from t2mlab.io import atomic_path, read_json, write_json
 
 EXECUTORS = ("local", "slurm", "submitit-local")
 STAGE_ORDER = ("autoencoder", "length", "vae")
@@ -268,10 +268,8 @@ def _copy_assets(src: Path, dst: Path) -> None:
     for rel in ASSET_FILES:
         s, d = src / rel, dst / rel
         if s.is_file() and not d.is_file():
-            d.parent.mkdir(parents=True, exist_ok=True)
-            tmp = d.with_name(f".{d.name}.{os.getpid()}.tmp")
-            shutil.copyfile(s, tmp)
-            os.replace(tmp, d)
+            with atomic_path(d) as tmp:  # assets.json, the marker, is copied last
+                shutil.copyfile(s, tmp)
 
 
 def _claim_run_folder(folder: Path, cfg_json: str) -> None:

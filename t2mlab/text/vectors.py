@@ -134,14 +134,18 @@ class WordVectors:
 
     # -------------------------------------------------------------- persistence (no pickle)
     def save(self, folder: str | Path, name: str = "word_vectors") -> Path:
-        """Write ``<name>.npy`` (matrix) and ``<name>.json`` (words, source, meta) atomically."""
+        """Write ``<name>.npy`` (matrix) and ``<name>.json`` (words, source, meta, the npy's
+        SHA-256) atomically; the JSON goes first and comes back last, so a pair cut by a kill
+        is never read as a table (``load`` also checks the npy against its recorded hash)."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         buf = io.BytesIO()
         np.save(buf, self.matrix, allow_pickle=False)
-        write_bytes(folder / f"{name}.npy", buf.getvalue())
-        info = {"words": self.words, "source": self.source, "meta": self.meta, "shape": list(self.matrix.shape)}
-        # the JSON is written last: its presence marks a complete pair
+        data = buf.getvalue()
+        (folder / f"{name}.json").unlink(missing_ok=True)  # an old JSON beside the new npy would pass for a pair
+        write_bytes(folder / f"{name}.npy", data)
+        info = {"words": self.words, "source": self.source, "meta": self.meta, "shape": list(self.matrix.shape),
+                "npy_sha256": hashlib.sha256(data).hexdigest()}
         write_bytes(folder / f"{name}.json", json.dumps(info).encode("utf-8"))
         return folder / f"{name}.json"
 
@@ -156,9 +160,14 @@ class WordVectors:
                               "and recompute them (a run folder's are rebuilt by rerunning `python -m t2mlab train`)")
         try:
             info = json.loads(js.read_text(encoding="utf-8"))
-            matrix = np.load(npy, allow_pickle=False)
+            raw = npy.read_bytes()
+            matrix = np.load(io.BytesIO(raw), allow_pickle=False)
         except (ValueError, OSError, EOFError, UnicodeDecodeError):
             raise damaged from None
+        if isinstance(info, dict) and "npy_sha256" in info and info["npy_sha256"] != hashlib.sha256(raw).hexdigest():
+            raise T2MLabError(f"the saved word vectors {name}.npy in {folder} are not the ones {name}.json describes "
+                              "(another save replaced one of the pair); delete both files and recompute them (a run "
+                              "folder's are rebuilt by rerunning `python -m t2mlab train`)")
         # the JSON must be save's object: a list of words, its source and meta (e.g. not `[]`)
         if (not isinstance(info, dict) or not isinstance(info.get("words"), list)
                 or not isinstance(info.get("source", ""), str) or not isinstance(info.get("meta", {}), dict)

@@ -248,6 +248,7 @@ def _set_up_run(cfg: RunConfig, folder, run_dir: Path, fp: str, signature, hashe
         ctx.vectors = WordVectors.load(run_dir, "vectors")
         ctx.tagger = run_tagger(run_dir)
     else:
+        assets_file.unlink(missing_ok=True)  # first: a kill while the assets are rewritten leaves no stale marker
         ctx.mean, ctx.std = run_mean_std(folder, cfg)
         save_npy(run_dir / "meta" / "mean.npy", ctx.mean)
         save_npy(run_dir / "meta" / "std.npy", ctx.std)

@@ -142,6 +142,7 @@ def generate_corpus(out_dir: str | os.PathLike, *, motions: int = DEFAULT_MOTION
         mid = "M" + it.motion_id
         features[mid], joints[mid], texts[mid] = it.m_features, it.m_joints, it.m_captions
     splits = make_splits([it.motion_id for it in items], np.random.default_rng(np.random.SeedSequence([int(seed), 2**31])))
+    (out / SYNTH_RECORD).unlink(missing_ok=True)  # the old corpus's record must not outlive its files
     root = write_dataset(out, features=features, joints=joints, texts=texts, splits=splits, overwrite=overwrite)
     _write_record(root, motions, seed, config)
     return root
