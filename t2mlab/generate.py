@@ -327,6 +327,9 @@ def save_generation(gen: Generation, out) -> dict:
     from t2mlab.io import generation_paths, save_npy, write_json
 
     paths = generation_paths(out)
+    # first: without OUT.json the readers refuse the set, so a kill below never leaves old and new arrays
+    # that pass for one set (OUT.json comes back last, with every array's sha256)
+    Path(paths["info"]).unlink(missing_ok=True)
     if gen.attention[0] is None:
         # a run without attention writes none; an older OUT_attention.npy would not belong to this set
         Path(paths.pop("attention")).unlink(missing_ok=True)

@@ -192,7 +192,10 @@ def generation_lengths(path: str | os.PathLike, n: int, T: int) -> np.ndarray | 
 
     ``path`` is one of generate's arrays (``OUT.npy``, ``OUT_features.npy`` or
     ``OUT_attention.npy``); the lengths file is ``OUT_lengths.npy``. A lengths file that does
-    not fit the batch (n motions of at most T frames) is a ``T2MLabError``.
+    not fit the batch (n motions of at most T frames) is a ``T2MLabError``, and so is a set
+    that ``OUT.json`` (written last, with each array's sha256) does not vouch for: no
+    ``OUT.json`` beside the lengths (a generate stopped before its end), or ``path`` or the
+    lengths with other bytes than it records (arrays of two generate runs mixed).
     """
     path = Path(path)
     name = path.name
@@ -203,11 +206,31 @@ def generation_lengths(path: str | os.PathLike, n: int, T: int) -> np.ndarray | 
     lengths_path = path.with_name(name + "_lengths.npy")
     if not lengths_path.is_file():
         return None
+    _check_generation_set(path.with_name(name + ".json"), (path, lengths_path))
     lengths = load_npy(lengths_path, "lengths")
     if lengths.shape != (n,) or not np.issubdtype(lengths.dtype, np.integer) or lengths.min() < 1 or lengths.max() > T:
         raise T2MLabError(f"{lengths_path} (shape {lengths.shape}) does not fit the batch in {path} ({n} motions of "
                           f"at most {T} frames); regenerate both with `python -m t2mlab generate` or delete it.")
     return lengths.astype(np.int64)
+
+
+def _check_generation_set(info_path: Path, arrays) -> None:
+    """Refuse arrays that the set's ``OUT.json`` does not record with these very bytes."""
+    from t2mlab.provenance import file_sha256
+
+    regenerate = "regenerate the set with `python -m t2mlab generate`"
+    if not info_path.is_file():
+        raise T2MLabError(f"{arrays[1]} has no {info_path.name} beside it, which generate writes last: the generate "
+                          f"that wrote it stopped before its end (or the file was deleted); {regenerate} (for a "
+                          f"batch of your own, write {info_path.name} holding {{}} beside it).")
+    files = read_json(info_path, "generation record").get("files")
+    if not isinstance(files, dict):
+        return  # a record without checksums (hand-made): nothing to compare
+    recorded = {f.get("name"): f.get("sha256") for f in files.values() if isinstance(f, dict)}
+    for array in arrays:
+        if array.name in recorded and recorded[array.name] != file_sha256(array):
+            raise T2MLabError(f"{array} is not the array {info_path.name} records (its bytes differ): the set mixes "
+                              f"files of two generate runs, as a stopped generate leaves it; {regenerate}.")
 
 
 def pick_motions(array: np.ndarray, path: str | os.PathLike, single_ndim: int, index: int | None = None,

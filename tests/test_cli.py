@@ -91,6 +91,7 @@ def test_features_and_joints_refuse_a_batch_unless_index_picks_one_cropped_to_it
     np.save(tmp_path / "walk.npy", joints_batch)
     np.save(tmp_path / "walk_features.npy", feats_batch)
     np.save(tmp_path / "walk_lengths.npy", np.array([40, 30]))
+    (tmp_path / "walk.json").write_text("{}")  # a hand-made set's record: no checksums to compare
     for argv in (["features", str(tmp_path / "walk.npy")], ["joints", str(tmp_path / "walk_features.npy")]):
         assert main(argv + ["--out", str(tmp_path / "x.npy")]) == 2
         err = capsys.readouterr().err

@@ -287,3 +287,36 @@ def test_the_saved_json_records_where_a_generation_came_from_and_its_arrays_hash
     for k, p in paths.items():
         if k != "info":
             assert info["files"][k]["sha256"] == file_sha256(p)
+
+
+def test_a_generation_set_cut_or_mixed_by_a_kill_is_refused_by_its_readers(run, tmp_path, monkeypatch):
+    import t2mlab.io as io_module
+    from t2mlab.errors import T2MLabError
+    from t2mlab.generate import save_generation
+    from t2mlab.io import pick_motions
+
+    first = generate(run, TEXT, n=2, length=48, seed=3)
+    second = generate(run, TEXT, n=2, length=60, seed=4)
+    out = tmp_path / "g.npy"
+    save_generation(first, out)
+    assert [len(m) for m in pick_motions(np.load(out), out, 3)] == [48, 48]
+    real_save, calls = io_module.save_npy, []
+
+    def killed_at_the_lengths(path, array):
+        if str(path).endswith("_lengths.npy"):
+            raise KeyboardInterrupt  # the new joints and features are written; the old lengths are still there
+        real_save(path, array)
+
+    monkeypatch.setattr(io_module, "save_npy", killed_at_the_lengths)
+    with pytest.raises(KeyboardInterrupt):
+        save_generation(second, out)
+    monkeypatch.setattr(io_module, "save_npy", real_save)
+    with pytest.raises(T2MLabError, match=r"has no g.json beside it.*stopped before its end"):
+        pick_motions(np.load(out), out, 3)  # before: new 60-frame motions cropped to the old 48
+    save_generation(second, out)
+    assert [len(m) for m in pick_motions(np.load(out), out, 3)] == [60, 60]
+    # arrays of two complete sets mixed: the recorded sha256 tells
+    save_generation(first, tmp_path / "h.npy")
+    (tmp_path / "h.npy").write_bytes(out.read_bytes())
+    with pytest.raises(T2MLabError, match="is not the array h.json records"):
+        pick_motions(np.load(tmp_path / "h.npy"), tmp_path / "h.npy", 3)

@@ -154,6 +154,7 @@ def _batch(tmp_path, lengths=(5, 3)):
     joints = np.stack([np.concatenate([walking(L), np.repeat(walking(L)[-1:], T - L, 0)]) for L in lengths])
     np.save(tmp_path / "walk.npy", joints.astype(np.float32))
     np.save(tmp_path / "walk_lengths.npy", np.array(lengths, dtype=np.int64))
+    (tmp_path / "walk.json").write_text("{}")  # a hand-made set's record: no checksums to compare
     return tmp_path / "walk.npy"
 
 
