@@ -172,6 +172,31 @@ def test_report_outputs_exist_and_the_table_has_every_row(clean):
     assert (clean["out"] / "metrics.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_a_report_stopped_midway_is_never_taken_for_a_whole_one(clean, tmp_path, monkeypatch):
+    import t2mlab.ablation.report as R
+    from t2mlab.provenance import file_sha256
+
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"], out)
+    plan = make_plan(clean["spec"], out=out, work=clean["work"])
+
+    def stopped(*args, **kwargs):
+        raise KeyboardInterrupt  # Ctrl-C during the emcee fits: the tables are new, bayes.json is not
+
+    monkeypatch.setattr(R, "bayes_comparisons", stopped)
+    with pytest.raises(KeyboardInterrupt):
+        write_report(plan)
+    assert not (out / "report.md").exists() and not (out / "provenance.json").exists()
+    monkeypatch.undo()
+    # a smaller grid into the same folder: no figure of the bigger one is left behind
+    only_full = dataclasses.replace(clean["spec"], variants=tuple(v for v in clean["spec"].variants if v.name == "full"))
+    result = write_report(make_plan(only_full, out=out, work=clean["work"]))
+    assert "posteriors.png" not in result["figures"] and not (out / "posteriors.png").exists()
+    prov = json.loads((out / "provenance.json").read_text())
+    assert set(prov["outputs_sha256"]) >= {"table.md", "bayes.json", "metrics.png"}
+    assert all(file_sha256(out / name) == sha for name, sha in prov["outputs_sha256"].items())
+
+
 def test_length_plots_come_from_the_stored_cells_not_the_cache(clean, tmp_path):
     """Each cell with a length estimator stores text2length's distributions; the report plots the
     reference cell's, so the plots are the same on a machine whose cache and work folder are empty."""

@@ -219,13 +219,20 @@ def length_distributions(plan, n_captions: int) -> tuple[list[dict], str | None]
 
 # ----------------------------------------------------------------------------- the report
 def write_report(plan, *, progress: bool = False) -> dict:
-    """Write every output of a finished grid into ``plan.out``; returns paths and the Markdown table."""
+    """Write every output of a finished grid into ``plan.out``; returns paths and the Markdown table.
+
+    ``report.md`` and ``provenance.json`` (with the sha256 of every other output) are deleted
+    first and written last, so a report stopped midway is never taken for a whole one (the
+    rerun rewrites it); figures of an earlier report that this one does not draw are removed.
+    """
     from t2mlab.eval.stats import summarize
-    from t2mlab.provenance import code_revision
+    from t2mlab.provenance import code_revision, file_sha256
     from t2mlab.viz.plots import plot_length_distribution, plot_metric_bars, plot_posterior_differences
 
     spec, out = plan.spec, Path(plan.out)
     out.mkdir(parents=True, exist_ok=True)
+    for vouching in ("report.md", "provenance.json"):
+        (out / vouching).unlink(missing_ok=True)
     records, cell_prov = collect_records(plan)
     labels = {v.name: v.label for v in spec.variants}
     write_text(out / "records.jsonl", "".join(json.dumps(r, sort_keys=True) + "\n" for r in records))
@@ -287,6 +294,13 @@ def write_report(plan, *, progress: bool = False) -> dict:
         "cells_from_another_cpu": dict(plan.foreign),
         "length_plots": length_info, "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
+    drawn = {name for name, _ in figures}
+    for stale in [*out.glob("length_*.png"), out / "posteriors.png"]:  # an earlier report's, not redrawn
+        if stale.name not in drawn:
+            stale.unlink(missing_ok=True)
+    provenance["outputs_sha256"] = {name: file_sha256(out / name) for name in
+                                    ["records.jsonl", "summary.json", "table.md", "table.csv", "table.tex",
+                                     "bayes.json", "paper.json", *sorted(drawn)]}
     write_json(out / "provenance.json", provenance)
 
     n_cells = len(plan.cells)
