@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import socket
 import tempfile
 import warnings
 from contextlib import contextmanager
@@ -20,12 +22,60 @@ import numpy as np
 from t2mlab.errors import T2MLabError
 
 
+#: this machine in temporary-file names ("-" and "." would make the names ambiguous)
+_HOST = re.sub(r"[^A-Za-z0-9_]", "_", socket.gethostname()) or "host"
+#: ``.<target name>.t2m-<host>-<pid>-<random>[.suffix]``, the names ``atomic_path`` gives
+_TEMP_NAME = re.compile(r"^\..+\.t2m-(?P<host>[A-Za-z0-9_]+)-(?P<pid>\d+)-[A-Za-z0-9_]+(\.[A-Za-z0-9]+)?$")
+_SWEPT: set[str] = set()
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def sweep_stale_temps(folder: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files that writers on this machine left in ``folder`` when they
+    were killed (SIGKILL or a job's time limit skip every clean-up): the files ``atomic_path``
+    names after this host and a process that no longer runs. Returns the deleted paths."""
+    removed = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for entry in entries:
+        m = _TEMP_NAME.match(entry.name) if entry.name.startswith(".") else None
+        if m is None or m["host"] != _HOST or int(m["pid"]) == os.getpid() or _pid_alive(int(m["pid"])):
+            continue
+        try:
+            if entry.is_file(follow_symlinks=False):
+                os.unlink(entry.path)
+                removed.append(Path(entry.path))
+        except OSError:
+            pass
+    return removed
+
+
 @contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds."""
+def atomic_path(path: str | os.PathLike, *, suffix: str = ".tmp") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds.
+
+    The temporary name carries this host and process (``_TEMP_NAME``), so the first write
+    into a folder in a process deletes what killed writers left there (``sweep_stale_temps``).
+    ``suffix`` is the temporary file's (``path.suffix`` for writers that pick a format by it).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    folder = str(path.parent.resolve())
+    if folder not in _SWEPT:
+        _SWEPT.add(folder)
+        sweep_stale_temps(folder)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.t2m-{_HOST}-{os.getpid()}-", suffix=suffix)
     os.close(fd)
     # mkstemp creates 0600 files; results are ordinary files, readable as the umask allows
     umask = os.umask(0)

@@ -13,8 +13,6 @@ then-``os.replace`` writer every picture and BVH file goes through.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
@@ -22,6 +20,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from t2mlab.errors import T2MLabError
+from t2mlab.io import atomic_path
 
 # RGB, 0..255. Left = blues, right = reds/oranges, spine = dark grey.
 PART_COLOURS: dict[str, tuple[int, int, int]] = {
@@ -142,20 +141,7 @@ def as_joints(motion: Any, skeleton: Any = None, *, what: str = "motion", allow_
 
 @contextmanager
 def atomic_output(path: Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``path`` (same suffix); move it onto ``path`` on success.
-
-    Like ``t2mlab.io.atomic_path``, but the temporary file keeps the suffix (ffmpeg and the
-    GIF writer choose the container from it) and gets the usual permissions.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    tmp_path = Path(tmp)
-    try:
-        yield tmp_path
-        os.chmod(tmp_path, 0o644)  # mkstemp makes 0600; pictures are meant to be shared
-        os.replace(tmp_path, path)
-    finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
+    """``t2mlab.io.atomic_path`` with a temporary file that keeps ``path``'s suffix (ffmpeg
+    and the GIF writer choose the container from it)."""
+    with atomic_path(path, suffix=Path(path).suffix) as tmp:
+        yield tmp
