@@ -38,9 +38,12 @@ def test_train_generate_and_evaluate_on_the_device_and_generate_on_the_cpu(corpu
     here = generate(run, TEXT, n=2, seed=3, device=device)
     cpu = generate(run, TEXT, n=2, seed=3, device="cpu")  # checkpoints are saved device-free
     assert list(here.lengths) == list(cpu.lengths)  # lengths are drawn on the CPU generator
+    std = np.load(run / "meta" / "std.npy")  # (D,): compare in each feature's own scale
     for a, b in zip(here.features, cpu.features):
         assert np.isfinite(a).all() and a.shape == b.shape
-        np.testing.assert_allclose(a, b, atol=1e-2 if device == "cuda" else 0)  # GPU rounding differs
+        # GPU rounding differs (cuDNN convolutions may use TF32); 5 % of a feature's std still catches
+        # a feature zeroed or swapped on the device, which a plain atol of 1e-2 did not for the small ones
+        np.testing.assert_allclose(a / std, b / std, atol=5e-2 if device == "cuda" else 0)
     ev = train_evaluator(cfg, corpus, tmp_path / "evaluators", progress=False)
     result = P.evaluate(run, corpus, ev, replications=2, seed=1, **SMALL)
     assert all(math.isfinite(r["value"]) for r in result.records)

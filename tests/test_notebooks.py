@@ -16,7 +16,6 @@ from nbclient import NotebookClient
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 PAIRS = sorted(NOTEBOOKS.glob("[0-9][0-9]_*.py"))
-SMOKE_SECONDS = 60  # the budget for one notebook in smoke mode, kernel start included
 
 
 def _sources(nb) -> list[tuple[str, str]]:
@@ -67,6 +66,6 @@ def test_notebook_runs_top_to_bottom_in_smoke_mode(script, notebook_cache, monke
     start = time.perf_counter()
     client.execute()
     seconds = time.perf_counter() - start
-    print(f"{script.stem}: {seconds:.1f} s")
+    print(f"{script.stem}: {seconds:.1f} s")  # measured, not asserted (the machine's speed varies)
     figures = sum(1 for c in nb.cells if c.cell_type == "code" for o in c.outputs if "image/png" in o.get("data", {}))
     assert figures >= 1, "every notebook leaves the reader with at least one picture"

@@ -298,6 +298,8 @@ def test_spacy_backend_applies_the_same_conventions():
     try:
         spacy_tagger = get_tagger("spacy")
     except T2MLabError as err:
+        if "no English model" not in str(err):
+            raise  # spaCy is installed: any other failure of its backend is a failure, not a skip
         pytest.skip(str(err))
     toks = spacy_tagger.tokenize("The man walks 3 steps to the left, then kicks.")
     words = [t.split("/")[0] for t in toks]
