@@ -245,6 +245,26 @@ def test_interrupted_evaluator_resumes_to_bit_identical_weights(uninterrupted, c
     assert sorted(p.name for p in again.path.iterdir()) == sorted(p.name for p in uninterrupted.path.iterdir())
 
 
+def test_a_kill_after_the_last_step_but_before_the_entry_is_written_redoes_no_training(
+        uninterrupted, corpus, tmp_path, monkeypatch):
+    cfg = preset("smoke", RESUME)
+    real_save_npy = E.save_npy
+
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt  # the weights are saved, the entry's other files and evaluator.json not yet
+
+    monkeypatch.setattr(E, "save_npy", killed)
+    with pytest.raises(KeyboardInterrupt):
+        E.train_evaluator(cfg, corpus, tmp_path, progress=False, checkpoint_every=2)
+    monkeypatch.setattr(E, "save_npy", real_save_npy)
+    seen = []
+    again = E.train_evaluator(cfg, corpus, tmp_path, progress=False, checkpoint_every=2,
+                              hook=lambda stage, step, losses: seen.append((stage, step)))
+    assert seen == []  # neither the autoencoder nor the encoders train again
+    assert again.checksum == uninterrupted.checksum
+    assert again.info["train_log"]["val_loss"] == uninterrupted.info["train_log"]["val_loss"]
+
+
 def test_twins_training_the_same_evaluator_train_it_once(uninterrupted, corpus, tmp_path):
     from concurrent.futures import ThreadPoolExecutor
 

@@ -453,8 +453,15 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
         step, epoch, batch_i, seconds0 = state["step"], state["epoch"], state["batch"], state["seconds"]
         log = state["log"]
         best = dict(state["best"])
-        if best["state"] is not None:  # back on the model's device, as a live copy is (the file records it)
-            best["state"] = tuple({k: v.to(device) for k, v in best["state"][net].items()} for net in ("text", "motion"))
+        if best["state"] is not None:
+            # a state dict as the live run copies it: on the model's device and with the module's version
+            # metadata, which the checkpoint's plain dict lost (it is pickled into evaluator.pt, so into its checksum)
+            restored = []
+            for net, module in (("text", text), ("motion", motion)):
+                scratch = copy.deepcopy(module)
+                scratch.load_state_dict(best["state"][net])
+                restored.append(copy.deepcopy(scratch.state_dict()))
+            best["state"] = tuple(restored)
     bar = _bar(max_steps, "evaluator", progress)
     if bar is not None and step:
         bar.update(step)
@@ -513,6 +520,8 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
                         "state": (copy.deepcopy(text.state_dict()), copy.deepcopy(motion.state_dict()))}
             epoch += 1
             batch_i = 0
+        if ckpt is not None:  # after the last validation: a kill before the entry is written redoes no step
+            save()
     finally:
         if bar is not None:
             bar.close()
