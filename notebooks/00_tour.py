@@ -52,7 +52,7 @@ MOTIONS = 60 if SMOKE else None                 # None = the default corpus size
 # lab: the preset on a 2-core CPU: about 10 minutes of training (one run shared with 06, 07, 08 and 10),
 # about 10 minutes for the evaluator the first time (then cached) and 5 for 20 replications
 # (measured: 6 minutes for the whole notebook with the run and the evaluator cached). The times in this
-# series are from the project's 2-core Intel Xeon; a 2-core AMD EPYC (Zen 2) takes about 2.5-3x as long.
+# series are from the project's 2-core Intel Xeon; a 2-core AMD EPYC (Zen 2) takes about 2-3x as long.
 OVERRIDES = list(NOTEBOOK_SMOKE_OVERRIDES) if SMOKE else []
 EVAL_OVERRIDES = list(NOTEBOOK_SMOKE_EVAL_OVERRIDES) if SMOKE else []
 TEXT = "a person jumps forward and then waves with both hands"

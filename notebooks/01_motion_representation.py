@@ -3,10 +3,11 @@
 # We build the HumanML3D pose features of T2M slice by slice from joint positions, with every quirk of the official code, check each slice against `t2mlab.representation`, and turn the features back into joints.
 
 # %% [markdown]
-# T2M (Guo et al., CVPR 2022, Sec. 3) never sees joint positions directly. Every frame is a
-# 263-d vector: how the root turns and moves, how high it is, where the joints are relative
-# to the root, how each bone is rotated, how fast every joint moves, and whether the feet touch
-# the floor. This notebook builds that vector by hand.
+# T2M (Guo et al., CVPR 2022; the pose representation is in Sec. 5, "Pose Representation")
+# never sees joint positions directly. Every frame is a 263-d vector: how the root turns and
+# moves, how high it is, where the joints are relative to the root, how each bone is rotated,
+# how fast every joint moves, and whether the feet touch the floor. This notebook builds that
+# vector by hand.
 #
 # Plan: the skeleton → forward kinematics → one motion from the embedded corpus → the seven
 # feature slices (each checked against the library) → the official quirks → the round trip →
@@ -127,7 +128,7 @@ def about(axis, degrees):
 local = np.tile([1.0, 0, 0, 0], (J, 1))                  # (J, 4) identity everywhere
 for j in (3, 6, 9):
     local[j] = about("x", 15)                            # bend the spine forward, 45 degrees in total
-local[skel.joint_index("left_shoulder")] = about("x", -80)  # bone shoulder->elbow: lift the arm forward
+local[skel.joint_index("left_shoulder")] = about("x", -80)  # bone left_collar->left_shoulder and the arm below: lift forward
 root = np.array([0.0, 0.95, 0.0])
 
 for official in (True, False):
@@ -397,14 +398,20 @@ print(f"rot vel row 0: {np.degrees(motion[0, 0]):+.2f} deg, rows 1-5: {np.degree
 assert abs(motion[0, 0] - motion[1, 0]) > abs(motion[2, 0] - motion[1, 0])
 
 # %% [markdown]
-# **Smoothing hides fast turns.** A 360° spin in place lasts well under a second, far shorter
-# than σ = 1 s: the smoothed forward vectors of a whole turn average out and the features barely
-# see it (the body's turning is then encoded in ric and rot6d instead).
+# **Smoothing hides fast turns.** The 360° spin in place below is a 25-frame action (1.25 s at
+# 20 fps) whose body turns through the whole circle in 16 of those frames (0.8 s): short against
+# the smoothing, whose kernel (σ = 20 frames, 1 s) reaches 80 frames to each side. The smoothed
+# forward vectors of a whole turn average out and the features barely see it (the body's turning
+# is then encoded in ric and rot6d instead).
 
 # %%
 spin = synthesize(np.random.default_rng(SEED), SynthConfig(),
                   actions=[Action("walk", direction="forward", reps=4), Action("spin", side="left", angle=360.0)])
 spin_feats = joints_to_features(spin.joints.astype(np.float64), skel)
+spin_action = spin.plan[-1]                                 # the spin's place on the clip's timeline
+turning = np.flatnonzero(np.abs(np.diff(spin.tracks.heading)) > 1e-9)   # frames where the body's heading moves
+print(f"the spin action: {spin_action.frames} frames ({spin_action.frames / skel.fps:.2f} s); the body turns "
+      f"during {len(turning)} frames ({len(turning) / skel.fps:.2f} s)")
 print(f"spin clip: the heading features turn {np.degrees(2 * spin_feats[:, 0].sum()):.1f} degrees in total")
 assert abs(np.degrees(2 * spin_feats[:, 0].sum())) < 30
 
@@ -463,10 +470,12 @@ fig
 # %% [markdown]
 # ## 6. The real HumanML3D clip
 #
-# If this checkout has the fixture `../shared/fixtures/humanml3d/` (clip 012314, a tennis serve,
-# from the public release), we decode its shipped features and compare with the shipped joints,
-# which were made by `recover_from_ric` (float32). Point `T2MLAB_HUMANML3D` at your own
-# HumanML3D folder to look at its first clip instead. Without either, this section only says so.
+# If this checkout has the fixture `../shared/fixtures/humanml3d/` (a path from the repository
+# root; `FIXTURE` above is `../../shared/...` because the notebook runs in `notebooks/`; clip
+# 012314, a tennis serve, from the public release), we decode its shipped features and compare
+# with the shipped joints, which were made by `recover_from_ric` (float32). Point
+# `T2MLAB_HUMANML3D` at your own HumanML3D folder to look at its first clip instead. Without
+# either, this section only says so.
 
 # %%
 real = None

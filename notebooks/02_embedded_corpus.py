@@ -167,8 +167,9 @@ show(filmstrip(rows, n_keyframes=6, captions=["style_noise = 0", "style_noise = 
 # (`$T2MLAB_CACHE`, default `~/.cache/t2mlab`) the first time and returns the folder afterwards.
 # Each motion has its own seed `(seed, index)`, so the same seed gives byte-identical files.
 # In smoke mode (60 motions) this takes a second or two; **the default size (3000 base
-# motions) takes about 40 s the first time on a 2-core machine**, then it is read from the cache. The command line
-# does the same: `python -m t2mlab data synth --out DIR --motions N --seed S`.
+# motions) takes about 40 s the first time on the project's 2-core Intel Xeon** (its 2-core AMD
+# EPYC takes about 2-3x as long), then it is read from the cache. The command line does the
+# same: `python -m t2mlab data synth --out DIR --motions N --seed S`.
 
 # %%
 DATA = embedded_corpus(MOTIONS, seed=SEED)

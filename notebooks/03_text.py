@@ -3,10 +3,12 @@
 # How a caption becomes the text encoder's input in T2M: HumanML3D tokens, a tagger learned from the corpus, the 15-way POS one-hot with the five motion-word categories, word vectors built from scratch, and the padded 22-row caption tensors.
 
 # %% [markdown]
-# T2M's text encoder (paper Sec. 3.1) reads each word as a 300-d GloVe vector **plus** an
-# embedded part-of-speech one-hot, in which five kinds of motion words (direction, body part,
-# object, action, descriptor) get their own slots. This notebook builds each piece and checks
-# it against `t2mlab.text`. Data: the embedded corpus ([02](02_embedded_corpus.ipynb)).
+# T2M's text encoder (paper Sec. 3.3, "Text Encoder") reads each word as a 300-d GloVe vector
+# **plus** an embedded part-of-speech one-hot, in which motion words get their own slots. The
+# paper lists four kinds (direction, body part, object, action); the official code adds a fifth,
+# descriptor (`Desc_VIP`: slowly, quickly, happily, ...), and t2mlab follows the code. This
+# notebook builds each piece and checks it against `t2mlab.text`. Data: the embedded corpus
+# ([02](02_embedded_corpus.ipynb)).
 
 # %%
 from collections import Counter, defaultdict
@@ -41,6 +43,7 @@ import os
 SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
+# Times: the project's 2-core Intel Xeon; its 2-core AMD EPYC (Zen 2) takes about 2-3x as long.
 SEED = 0
 
 # %%
@@ -104,11 +107,15 @@ print("most common errors (stored -> predicted):", result["errors"][:5])
 assert result["accuracy"] >= baseline_acc and result["accuracy"] > 0.9
 
 # %% [markdown]
-# The difference lies in ambiguous words, decided by context: "left" as a direction (ADJ/NOUN)
-# or "turn" as a noun or a verb.
+# The difference lies in ambiguous words, decided by context: "turn" as a verb or a noun, and
+# "left", which the tagger makes an adverb in "turns left", an adjective in "the left foot" and
+# a noun in "to the left" (the stored tokens use all three). Both words are on motion-word lists
+# (section 3), whose slot overrides the tag, so for these two the tag never reaches the model;
+# for other words ("step" as a noun or a verb) it does.
 
 # %%
-for t in ("A person turns left and kicks with the left foot.", "The person makes a left turn, then sits down."):
+for t in ("A person turns left and kicks with the left foot.", "The person makes a left turn, then sits down.",
+          "A man walks to the left."):
     print(tagger.tokenize(t))
 
 # %% [markdown]
@@ -160,8 +167,8 @@ assert motion_category("left") == "Loc_VIP" and motion_category("walk") == "Act_
 #    keep the positive part;
 # 4. SVD; rows `U_k sqrt(S_k)`; rescale every row to GloVe's typical norm `0.4 sqrt(E)`.
 #
-# (The library adds a fifth step, a word-identity vector mixed into each row, explained in
-# section 4 below; `identity=0.0` turns it off, which is what we compare against here.)
+# (The library adds a fifth step, a word-identity vector mixed into each row, explained at the
+# end of this section; `identity=0.0` turns it off, which is what we compare against here.)
 
 # %%
 toy = [
@@ -229,11 +236,12 @@ print("same geometry as ppmi_svd_vectors; e.g. cos(slowly, quickly) =", round(li
 # %% [markdown]
 # Now the real thing: 300-d vectors from the corpus's training captions, and each word's nearest
 # neighbours by cosine. With a corpus this small expect coarse neighbourhoods (GloVe learned
-# from 6 billion tokens; this from a few thousand).
+# from 6 billion tokens; this from about 200,000 at the default corpus size, 14,400 training
+# captions, and about 4,000 in smoke mode: the count is printed).
 
 # %%
 word_vectors = ppmi_svd_vectors([c.tokens for c in train], dim=300, seed=SEED, cache_dir=None)
-print(word_vectors)
+print(word_vectors, f"from {sum(len(c.tokens) for c in train):,} tokens of {len(train):,} captions")
 for w in ("walk", "kick", "slowly", "arm", "circle"):
     if w in word_vectors:
         print(f"{w:8s} ->", ", ".join(f"{n} {s:.2f}" for n, s in word_vectors.nearest(w, 4)))
@@ -336,8 +344,10 @@ assert (cap_len_b[:-1] >= cap_len_b[1:]).all()
 # ## Summary
 #
 # * Tokens follow HumanML3D: no hyphens, alphabetic only, nouns and verbs lemmatised (except
-#   "left"). The tagger learned from the training captions tags held-out captions far better than
-#   a most-frequent-tag baseline (both accuracies printed above).
+#   "left"). The tagger learned from the training captions beats a most-frequent-tag baseline on
+#   held-out captions (both accuracies printed above): at the default corpus size the baseline
+#   already gets about 98% of the test tokens right (0.978), and the learned tagger removes its
+#   remaining ~2% of errors (1.000); on the small smoke corpus both are lower.
 # * Each token gets one of 15 POS slots; the five motion-word categories override the tag.
 # * The PPMI+SVD stand-in for GloVe, written in a few lines, has the same geometry as
 #   `ppmi_svd_vectors(identity=0)`. Because the training split includes mirrored captions, pure

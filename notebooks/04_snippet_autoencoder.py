@@ -37,7 +37,8 @@ SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code,
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # smoke: 200 steps at a 10x larger step size so the curves move in seconds (official lr is 1e-4);
-# lab: the preset's 1000 steps at 256/128 widths, about 1 minute on a 2-core CPU
+# lab: the preset's 1000 steps at 256/128 widths, about 1 minute on the project's 2-core Intel Xeon
+# (times in this series are from the Xeon; its 2-core AMD EPYC (Zen 2) takes about 2-3x as long)
 OVERRIDES = ["train.autoencoder_max_steps=200", "autoencoder.batch_size=16", "autoencoder.lr=1e-3"] if SMOKE else []
 
 # %%
@@ -120,9 +121,11 @@ print(f"code 5 sees frames {frames[0]}..{frames[-1]} ({len(frames)} frames); cod
 assert len(frames) == 4 + (4 - 1) * 2 and frames[0] == 4 * 5 - 3
 
 # %% [markdown]
-# Two kernel-4, stride-2 layers see `4 + 3·2 = 10` frames (the paper rounds this to "an 8-frame
-# receptive field, around 0.5 s"); neighbouring codes overlap by 6 frames, which is one reason
-# consecutive codes are similar.
+# Two kernel-4, stride-2 layers see `4 + 3·2 = 10` frames: the second layer reads 4 outputs of
+# the first, 2 frames apart, each of which reads 4 frames. The paper states "a 8-frame
+# receptive field, amounting to around 0.5 second"; 10 frames at 20 fps are the 0.5 s (8 would
+# be 0.4 s). Neighbouring codes overlap by 6 frames, which is one reason consecutive codes are
+# similar.
 #
 # ## 2. The same networks in the library
 #
@@ -178,7 +181,8 @@ print({k: round(float(v), 4) for k, v in lib_terms.items()})
 # every training motion, two Adam optimisers (encoder and decoder), dropout active, validation
 # on the val split after each epoch. It writes `RUN/autoencoder/{checkpoint.pt, losses.csv,
 # DONE}`; a second call with the same config reuses the finished stage. In smoke mode it
-# takes a few seconds; with the `lab` preset about 1 minute (62-73 s in the Table 4 runs, one thread).
+# takes a few seconds; with the `lab` preset about 1 minute on the Xeon (62-73 s in the Table 4
+# runs, one thread).
 
 # %%
 RUN = cache_dir() / "notebook_runs" / f"04_{PRESET}_{config_hash(cfg)[:10]}"

@@ -5,9 +5,11 @@
 # %% [markdown]
 # Before generating, T2M decides a length (paper Sec. 3.2): "walks forward" should be short,
 # "walks forward, jumps, then sits down" longer, "slowly" longer than "quickly". The estimator
-# predicts a **distribution** over snippet counts k = 1..49 (class k = k snippets = 4k frames,
-# up to 200 frames = 10 s), trained with cross entropy; at test time a length is *sampled* from
-# it, which is one source of T2M's diversity.
+# predicts a **distribution** over 50 classes k = 0..49 (class k = k snippets = 4k frames; the
+# paper's T_max = 50 snippets would be 200 frames, 10 s), trained with cross entropy; at test
+# time a length is *sampled* from it, which is one source of T2M's diversity. The data use only
+# part of the range: clips are kept at 40-199 frames, so `4 floor(T/4)` gives k = 10..49 (40-196
+# frames), and the official coin of section 1 sometimes takes one snippet less (down to k = 9).
 
 # %%
 import numpy as np
@@ -37,7 +39,8 @@ SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code,
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # smoke: 100 steps, hidden 32, a 30x larger step size so something is learned in seconds (official lr 1e-4);
-# lab: the preset (hidden 128, 600 steps), about 40 s on a 2-core CPU
+# lab: the preset (hidden 128, 600 steps), about 40 s on the project's 2-core Intel Xeon
+# (times in this series are from the Xeon; its 2-core AMD EPYC (Zen 2) takes about 2-3x as long)
 OVERRIDES = ["train.length_max_steps=100", "length.batch_size=32", "length.lr=3e-3", "length.hidden=32",
              "length.epochs=100"] if SMOKE else []
 
@@ -51,8 +54,8 @@ cfg = preset(PRESET, OVERRIDES)
 DATA = embedded_corpus(MOTIONS)
 RUN = cache_dir() / "notebook_runs" / f"05_{PRESET}_{config_hash(cfg)[:10]}"
 ctx = prepare_run(cfg, DATA, RUN)
-E, P, H, K = cfg.text.word_dim, cfg.text.pos_dim, cfg.length.hidden, cfg.length.n_bins
-print(f"E = {E}, P = {P}, hidden H = {H}, {K} length classes of {cfg.data.unit_length} frames")
+E, P, H, N_BINS = cfg.text.word_dim, cfg.text.pos_dim, cfg.length.hidden, cfg.length.n_bins
+print(f"E = {E}, P = {P}, hidden H = {H}, N_BINS = {N_BINS} length classes of {cfg.data.unit_length} frames")
 
 # %% [markdown]
 # ## 1. The labels
@@ -72,7 +75,7 @@ T_items = torch.tensor([train_ds.items[int(j)].length for j in batch["index"]]) 
 print(f"{len(train_ds)} training items; {len(labels)} samples: lengths {int(T_items.min())}-{int(T_items.max())} "
       f"frames, labels {int(labels.min())}-{int(labels.max())}; one snippet dropped in "
       f"{float((labels < T_items // 4).float().mean()):.0%} of them")
-assert labels.max() < K and ((labels == T_items // 4) | (labels == T_items // 4 - 1)).all()
+assert labels.max() < N_BINS and ((labels == T_items // 4) | (labels == T_items // 4 - 1)).all()
 
 # %% [markdown]
 # ## 2. The estimator, from scratch
@@ -112,8 +115,8 @@ class MyLengthEstimator(nn.Module):
         return self.output(torch.stack(finals))                   # (B, n_bins)
 
 
-mine = MyLengthEstimator(E, P, H, K)
-model = MotionLenEstimatorBiGRU(E, P, H, K)
+mine = MyLengthEstimator(E, P, H, N_BINS)
+model = MotionLenEstimatorBiGRU(E, P, H, N_BINS)
 model.load_state_dict(mine.state_dict())
 with torch.no_grad():
     torch.testing.assert_close(model(word_emb[:16], pos_onehot[:16], cap_len[:16]),
@@ -125,7 +128,8 @@ print("same logits as MotionLenEstimatorBiGRU;", sum(p.numel() for p in model.pa
 #
 # `train_length_estimator`: cross entropy on `m_len // 4`, Adam, gradient norm clipped at 0.5
 # (official). It writes `RUN/length/{checkpoint.pt, losses.csv, DONE}` and reuses a finished
-# stage. Smoke mode: seconds; `lab` preset: about 40 s (38-56 s in the Table 4 runs, one thread).
+# stage. Smoke mode: seconds; `lab` preset: about 40 s on the Xeon (38-56 s in the Table 4 runs,
+# one thread).
 
 # %%
 summary = train_length_estimator(cfg, DATA, RUN, ctx=ctx, progress=not SMOKE)
@@ -136,9 +140,9 @@ plot_loss_curves(train_rows, columns=["loss", "accuracy"], group="split")
 # %%
 model = load_length_estimator(cfg, RUN)                     # eval mode
 with torch.no_grad():
-    logits = model(word_emb, pos_onehot, cap_len)           # (B, K)
+    logits = model(word_emb, pos_onehot, cap_len)           # (B, N_BINS)
 loss = F.cross_entropy(logits, labels)
-uniform = np.log(K)
+uniform = np.log(N_BINS)
 print(f"cross entropy on the training items: {loss:.3f} (uniform guess {uniform:.3f}); "
       f"top-1 {float((logits.argmax(1) == labels).float().mean()):.2f}, "
       f"within one class {float(((logits.argmax(1) - labels).abs() <= 1).float().mean()):.2f}")
@@ -174,11 +178,11 @@ empirical = {
 encoded = [encode_text(text, ctx.tagger, ctx.vectors) for text in queries.values()]
 q_emb, q_pos, q_len, order = collate_captions(encoded, to_torch=True)
 with torch.no_grad():
-    q_logits = model(q_emb, q_pos, q_len)                   # (4, K) in collate order
+    q_logits = model(q_emb, q_pos, q_len)                   # (4, N_BINS) in collate order
 q_logits = q_logits[torch.argsort(order)]                   # back to the order of `queries`
-probs = torch.softmax(q_logits, dim=-1).numpy()             # (4, K)
+probs = torch.softmax(q_logits, dim=-1).numpy()             # (4, N_BINS)
 np.testing.assert_allclose(probs.sum(1), 1, rtol=1e-5)
-frames = np.arange(K) * 4 + 2                               # class centres in frames
+frames = np.arange(N_BINS) * 4 + 2                          # class centres in frames
 for (name, text), p in zip(queries.items(), probs):
     print(f"{name:13s} mean {float(p @ frames):5.1f} frames | data: {np.mean(empirical[name]) if empirical[name] else float('nan'):5.1f} "
           f"frames over {len(empirical[name])} captions | {text}")
@@ -193,7 +197,7 @@ fig = Figure(figsize=(7, 3), layout="constrained")
 ax = fig.add_subplot(1, 1, 1)
 for name in ("slowly", "quickly"):
     p = probs[list(queries).index(name)]
-    ax.plot(np.arange(K) * 4, p, drawstyle="steps-post", label=f"{queries[name]!r}: mean {p @ frames:.0f} frames")
+    ax.plot(np.arange(N_BINS) * 4, p, drawstyle="steps-post", label=f"{queries[name]!r}: mean {p @ frames:.0f} frames")
 ax.set_xlabel("motion length (frames)")
 ax.set_ylabel("p(length | text)")
 ax.set_title("text2length: the adverb alone")
@@ -216,14 +220,14 @@ fig
 m, R = cfg.generate.min_mov_length, cfg.generate.resample
 p = probs[list(queries).index("one action")]
 q = p[:m].sum()
-p_rule = np.where(np.arange(K) >= m, p * sum(q ** r for r in range(R + 1)), p * q ** R)
+p_rule = np.where(np.arange(N_BINS) >= m, p * sum(q ** r for r in range(R + 1)), p * q ** R)
 assert abs(p_rule.sum() - 1) < 1e-6
 
 N = 20000
 g = torch.Generator().manual_seed(0)
-draws = sample_snippet_lengths(q_logits[list(queries).index("one action")].expand(N, K), generator=g,
+draws = sample_snippet_lengths(q_logits[list(queries).index("one action")].expand(N, N_BINS), generator=g,
                                min_mov_length=m, resample=R)          # (N,) snippet counts
-freq = np.bincount(draws.numpy(), minlength=K) / N
+freq = np.bincount(draws.numpy(), minlength=N_BINS) / N
 tv = 0.5 * np.abs(freq - p_rule).sum()
 print(f"P(k < {m}) = {q:.3f} before the rule, {p_rule[:m].sum():.4f} after; sampled {freq[:m].sum():.4f}; "
       f"total variation between samples and formula {tv:.3f}")
@@ -232,9 +236,9 @@ assert tv < 0.03 and (draws.numpy() < m).mean() <= q + 0.01
 # %%
 fig = Figure(figsize=(7, 3), layout="constrained")
 ax = fig.add_subplot(1, 1, 1)
-ax.bar(np.arange(K) * 4, p, width=3.6, align="edge", alpha=0.5, label="softmax p(k)")
-ax.step(np.arange(K) * 4, p_rule, where="post", color="k", label="after the resampling rule (formula)")
-ax.plot(np.arange(K) * 4 + 2, freq, "o", ms=3, color="#dd8452", label=f"{N} draws of sample_snippet_lengths")
+ax.bar(np.arange(N_BINS) * 4, p, width=3.6, align="edge", alpha=0.5, label="softmax p(k)")
+ax.step(np.arange(N_BINS) * 4, p_rule, where="post", color="k", label="after the resampling rule (formula)")
+ax.plot(np.arange(N_BINS) * 4 + 2, freq, "o", ms=3, color="#dd8452", label=f"{N} draws of sample_snippet_lengths")
 ax.axvline(m * 4, color="grey", ls=":", lw=1)
 ax.set_xlabel("motion length (frames)")
 ax.set_ylabel("probability")

@@ -48,7 +48,8 @@ SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code,
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # smoke: a few dozen VAE steps so the attention is no longer the initial one (seconds);
-# lab: the preset's budgets for all three stages, about 10 minutes on a 2-core CPU
+# lab: the preset's budgets for all three stages, about 10 minutes on the project's 2-core Intel Xeon
+# (times in this series are from the Xeon; its 2-core AMD EPYC (Zen 2) takes about 2-3x as long)
 OVERRIDES = (["train.autoencoder_max_steps=60", "train.vae_max_steps=45", "train.vae_max_steps_per_stage=15",
               "vae.max_sub_epoch=5", "vae.lr=2e-3"] if SMOKE else [])
 
@@ -66,8 +67,13 @@ print(f"C = {C}, A = {A}, Z = {Z}, word features 2H = {H_text}, "
 #
 # `prepare_run` gives the run's tagger and word vectors ([03 text](03_text.ipynb)). Four
 # captions of different lengths make a batch; each is already 22 rows (sos, words, eos, then `unk`
-# padding, as `encode_text` makes them), so `collate_captions` only sorts them longest first. Random "target codes" stand in for the autoencoder's
-# codes for now: the parity checks do not need real ones.
+# padding, as `t2mlab.text.encode_text` makes them), so `collate_captions` only sorts them longest
+# first: row b of the batch is caption `order[b]`, and everything per row below (`m_lens`
+# included) follows that sorted order. Random "target codes" stand in for the autoencoder's
+# codes for now: the parity checks do not need real ones. The loop below runs S = 6 steps
+# (24 frames) while `m_lens` asks for 40, 32, 24 and 28 frames (10, 8, 6 and 7 steps): a motion
+# may be longer than the steps a loop runs (the curriculum of [07](07_training.ipynb) trains on
+# such crops), and the time to arrival still counts down from `m_len // 4`.
 
 # %%
 # named like the series run of 00/07/08/10: with the lab preset the config is the same, so the
@@ -80,14 +86,15 @@ encoded = [encode_text(t, ctx.tagger, ctx.vectors, max_text_len=cfg.text.max_tex
 word_emb, pos_onehot, cap_len, order = collate_captions(encoded, to_torch=True)  # (B, L, E), (B, L, P), (B,)
 B, S = len(texts), 6                                            # 6 steps = 24 frames
 codes = torch.randn(B, S, C)                                    # (B, S, C) stand-in targets
-m_lens = torch.tensor([40, 32, 24, 28])                         # frames: tta starts at m_len // 4
+m_lens = torch.tensor([40, 32, 24, 28])                         # (B,) frames per sorted row; tta starts at m_len // 4
 print("cap_len (sos and eos included):", cap_len.tolist(), "; word_emb", tuple(word_emb.shape))
 assert (cap_len[:-1] >= cap_len[1:]).all() and word_emb.shape[:2] == (B, cfg.text.max_text_len + 2)
 
 # %% [markdown]
 # The library's `TemporalVAE` at this config, untrained; we will copy its weights into our own
-# networks. `encode_text` runs the BiGRU text encoder: one feature per word and one for the
-# sentence (which initialises every hidden state).
+# networks. Its method `model.encode_text` (not `t2mlab.text.encode_text` of the cell above,
+# which turned text into tensors) runs the BiGRU text encoder over those tensors: one feature
+# per word and one for the sentence (which initialises every hidden state).
 
 # %%
 model = TemporalVAE(cfg).eval()
@@ -125,7 +132,7 @@ torch.testing.assert_close(lib_pe(torch.arange(60)), my_pe, atol=1e-5, rtol=1e-5
 print(f"our table equals PositionalEncoding for tta 0..59 at H = {H_dec}")
 
 # %%
-tta_example = (m_lens[0] // 4 - torch.arange(m_lens[0] // 4))  # (S,) 10, 9, ..., 1
+tta_example = (m_lens[0] // 4 - torch.arange(m_lens[0] // 4))  # (m_lens[0] // 4,) = (10,): 10, 9, ..., 1
 similarity = my_pe @ my_pe.T / H_dec                            # (60, 60) how alike two arrival times look
 fig = Figure(figsize=(11, 3.4), layout="constrained")
 ax = fig.add_subplot(1, 2, 1)

@@ -4,7 +4,7 @@
 
 # %% [markdown]
 # [06 the temporal VAE](06_temporal_vae.ipynb) built the networks. The official trainer
-# (`CompTrainerV6`, paper Sec. 3.3 and 4.2) trains them with two tricks:
+# (`CompTrainerV6`; paper Sec. 3.3, "Training Scheme") trains them with two tricks:
 #
 # * a **curriculum** over motion length: first only 10 snippets (40 frames) of every motion,
 #   then 11, 12, ... up to 49, moving on when the validation loss stops improving;
@@ -41,7 +41,8 @@ SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code,
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # smoke: larger steps and a few dozen steps per stage so the curves move (about 10 s of training);
-# lab: the preset's step budgets for the three stages, about 10 minutes in all on a 2-core CPU.
+# lab: the preset's step budgets for the three stages, about 10 minutes in all on the project's 2-core
+# Intel Xeon (times in this series are from the Xeon; its 2-core AMD EPYC (Zen 2) takes about 2-3x as long).
 # 10_generate_and_render and 00_tour use the same settings, so they reuse this run folder.
 OVERRIDES = list(NOTEBOOK_SMOKE_OVERRIDES) if SMOKE else []
 
@@ -57,8 +58,9 @@ print(f"curriculum {v.curriculum_start}..{v.curriculum_end} snippets, teacher fo
 # %% [markdown]
 # ## 1. The curriculum
 #
-# At length L the dataset keeps only the motions of at least 4L frames and crops each to 4L
-# frames (`reset_max_len`). `m_len` keeps the length of the window the crop came from, so
+# At curriculum length T_cur (the paper's name; in snippets, so the S of the shape comments) the
+# dataset keeps only the motions of at least 4·T_cur frames and crops each to 4·T_cur frames
+# (`reset_max_len`). `m_len` keeps the length of the window the crop came from, so
 # time-to-arrival still counts down to the end of the *whole* motion (an official detail: the
 # generator learns the start of long motions before it ever sees their end).
 
@@ -67,26 +69,27 @@ datasets = curriculum_datasets(cfg, ctx)
 train_ds = datasets["train"]
 full_range = range(10, 50)                                     # the paper's curriculum, for the picture
 n_items = []
-for L in full_range:
-    train_ds.reset_max_len(L * unit)
+for T_cur in full_range:
+    train_ds.reset_max_len(T_cur * unit)
     n_items.append(len(train_ds))
-L = v.curriculum_start
-train_ds.reset_max_len(L * unit)
+T_cur = v.curriculum_start
+train_ds.reset_max_len(T_cur * unit)
 sample = train_ds[0]
-print(f"L = {L}: {len(train_ds)} training items, motion crop {sample['motion'].shape}, m_len {sample['m_len']} frames")
-assert sample["motion"].shape == (L * unit, cfg.data.dim_pose) and sample["m_len"] >= L * unit
+print(f"T_cur = {T_cur}: {len(train_ds)} training items, motion crop {sample['motion'].shape}, "
+      f"m_len {sample['m_len']} frames")
+assert sample["motion"].shape == (T_cur * unit, cfg.data.dim_pose) and sample["m_len"] >= T_cur * unit
 assert all(a >= b for a, b in zip(n_items, n_items[1:]))       # longer lengths keep fewer motions
 fig = Figure(figsize=(6, 3), layout="constrained")
 ax = fig.add_subplot(1, 1, 1)
 ax.step(list(full_range), n_items, where="mid")
-ax.set_xlabel("curriculum length L (snippets; x4 frames)")
+ax.set_xlabel("curriculum length T_cur (snippets; x4 frames)")
 ax.set_ylabel("training items kept")
 ax.set_title("the longer the stage, the fewer motions are long enough")
 fig
 
 # %% [markdown]
 # **Moving on.** After each epoch a validation pass (posterior z, no teacher forcing) decides
-# whether to stay at L. A new minimum resets a counter; otherwise the counter grows up to
+# whether to stay at T_cur. A new minimum resets a counter; otherwise the counter grows up to
 # `patience` and the next non-improving epoch ends the length; a loss 0.1 above the minimum
 # also ends it. Written out, and checked against `early_stopping` on a made-up series:
 
@@ -144,14 +147,14 @@ assert abs(coins.mean() - v.tf_ratio) < 0.04
 summary_ae = train_run(cfg, DATA, RUN, stages=("autoencoder",), progress=not SMOKE)["autoencoder"]
 encoder, decoder = load_autoencoder(cfg, RUN)
 batch = collate([train_ds[i] for i in range(v.batch_size)])
-motion, m_len = batch["motion"], batch["m_len"]                # (B, 4L, D) normalised, (B,)
+motion, m_len = batch["motion"], batch["m_len"]                # (B, T, D) normalised, T = 4 T_cur; (B,)
 word_emb, pos_onehot, cap_len = batch["word_emb"], batch["pos_onehot"], batch["cap_len"]
 with torch.no_grad():
-    codes = encoder(drop_contacts(motion))                     # (B, L, C) targets from the frozen encoder
+    codes = encoder(drop_contacts(motion))                     # (B, S, C), S = T_cur: targets from the frozen encoder
 
 vae, _, _ = build_vae_for_training(cfg, RUN, "cpu")            # start code = the encoder's code of the mean pose
 out = vae(word_emb, pos_onehot, cap_len, codes, m_len, teacher_force=False, generator=torch.Generator().manual_seed(0))
-fake_motion = decoder(out.codes)                               # (B, 4L, D)
+fake_motion = decoder(out.codes)                               # (B, T, D)
 
 
 def my_eq6(out, codes, fake_motion, motion, lam_kld=v.lambda_kld):
@@ -171,14 +174,14 @@ print({k: round(float(x.detach()), 4) for k, x in lib.items()})
 # `train_run` trains what is missing (here text2length and the VAE), writing
 # `RUN/<stage>/{checkpoint.pt, losses.csv, DONE}`; a second call with the same config reuses
 # everything. In smoke mode this takes seconds and the curriculum runs over lengths
-# 2..4 snippets; with the `lab` preset about 10 minutes.
+# 2..4 snippets; with the `lab` preset about 10 minutes on the Xeon.
 
 # %%
 summaries = train_run(cfg, DATA, RUN, progress=not SMOKE)
 s = summaries["vae"]
 print(f"VAE: {s['steps']} steps{' (reused)' if s.get('reused') else ''}; per length:")
 for rec in s["lengths"]:
-    print(f"  L = {rec['length']}: {rec['epochs']} epochs, {rec['steps']} steps, {rec['items']} items, ended by {rec['end']}")
+    print(f"  T_cur = {rec['length']}: {rec['epochs']} epochs, {rec['steps']} steps, {rec['items']} items, ended by {rec['end']}")
 rows = read_losses(RUN / "vae" / "losses.csv")
 plot_loss_curves(rows, columns=["loss", "rec_mot", "rec_code", "kl"], group="split", logy=True)
 
@@ -193,7 +196,7 @@ fig = Figure(figsize=(9, 2.8), layout="constrained")
 ax = fig.add_subplot(1, 2, 1)
 ax.step(steps, [r["length"] for r in train_rows], where="post")
 ax.set_xlabel("step")
-ax.set_ylabel("L (snippets)")
+ax.set_ylabel("T_cur (snippets)")
 ax.set_title("curriculum")
 ax = fig.add_subplot(1, 2, 2)
 ax.bar(steps, [r["teacher_force"] for r in train_rows], width=0.8 * cfg.train.log_every)
@@ -220,21 +223,21 @@ trained, trained_decoder = load_vae(cfg, RUN)
 val_ds = datasets["val"]
 val_ds.reset_max_len(0)
 enough = min(8, len(val_ds))                                   # validation motions wanted in the batch
-L_eval = min((s.get("final_length") or v.curriculum_end) + 6, 49)   # a few steps past the trained lengths
-val_ds.reset_max_len(L_eval * unit)
+S_eval = min((s.get("final_length") or v.curriculum_end) + 6, 49)   # a few steps past the trained lengths
+val_ds.reset_max_len(S_eval * unit)
 while len(val_ds) < enough:                                    # shorten until enough motions are that long
-    L_eval -= 1
-    val_ds.reset_max_len(L_eval * unit)
+    S_eval -= 1
+    val_ds.reset_max_len(S_eval * unit)
 val_batch = collate([val_ds[i] for i in range(min(len(val_ds), 32))])
 with torch.no_grad():
-    codes_val = encoder(drop_contacts(val_batch["motion"]))    # (B, L, C)
+    codes_val = encoder(drop_contacts(val_batch["motion"]))    # (B, S, C), S = S_eval
     args = (val_batch["word_emb"], val_batch["pos_onehot"], val_batch["cap_len"])
     errors = {}
     for name, tf in (("posterior z, teacher forcing", True), ("posterior z, own outputs", False)):
         o = trained(*args, codes_val, val_batch["m_len"], teacher_force=tf, generator=torch.Generator().manual_seed(1))
         errors[name] = (o.codes - codes_val).abs().mean((0, 2))  # (S,) per step
     g = trained.generate(*args, val_batch["m_len"], generator=torch.Generator().manual_seed(1))
-    errors["prior z (generation)"] = (g.codes[:, :L_eval] - codes_val).abs().mean((0, 2))
+    errors["prior z (generation)"] = (g.codes[:, :S_eval] - codes_val).abs().mean((0, 2))
 for name, e in errors.items():
     print(f"{name:30s} mean |code error| {float(e.mean()):.3f}")
 tf_first, free_first = (float(errors[k][0]) for k in list(errors)[:2])
@@ -242,7 +245,7 @@ assert abs(tf_first - free_first) < 1e-5   # step 1 feeds the start code in both
 fig = Figure(figsize=(6, 3.2), layout="constrained")
 ax = fig.add_subplot(1, 1, 1)
 for name, e in errors.items():
-    ax.plot(range(1, L_eval + 1), e.numpy(), marker="o", ms=3, label=name)
+    ax.plot(range(1, S_eval + 1), e.numpy(), marker="o", ms=3, label=name)
 ax.axvline(s.get("final_length") or v.curriculum_end, color="grey", lw=0.8, ls=":")
 ax.set_xlabel("step (snippet); dotted: the longest curriculum length trained")
 ax.set_ylabel("mean |code - target|")
@@ -253,7 +256,7 @@ fig
 # Step 1 is the same in both posterior passes (the start code, the same seeded z). After it,
 # a well-trained model shows the textbook picture: teacher forcing keeps the error low and
 # flat, the free-running passes drift, most of all past the longest curriculum length trained
-# (dotted line), which is what the growing L is for. **In smoke mode** the VAE has had a few
+# (dotted line), which is what the growing T_cur is for. **In smoke mode** the VAE has had a few
 # dozen steps: the three curves lie on top of each other and the error mostly reflects the
 # targets (run without `T2MLAB_SMOKE`, about 10 minutes, to see them separate). Generation's
 # "error" also contains genuine diversity: the prior's z is not the posterior's, so a
@@ -262,8 +265,9 @@ fig
 #
 # ## Summary
 #
-# * The curriculum trains on 4L-frame crops of motions at least 4L frames long, L growing when
-#   the validation loss stalls (`early_stopping`, which our version reproduces).
+# * The curriculum trains on 4·T_cur-frame crops of motions at least 4·T_cur frames long,
+#   T_cur growing when the validation loss stalls (`early_stopping`, which our version
+#   reproduces).
 # * Scheduled sampling throws one seeded coin per batch (p = 0.4 teacher forcing).
 # * Eq. 6 is two SmoothL1 reconstructions (frames, codes) plus 0.01 x KL; ours equals `vae_losses`.
 # * `train_run` wrote `losses.csv` per stage; the per-step code error with and without teacher

@@ -3,7 +3,7 @@
 # We train T2M's text-motion evaluator, rebuild R-precision, MultiModal distance, FID, Diversity and MultiModality from their definitions, check each against `t2mlab.eval.metrics` on the same embeddings, run the replicated protocol, and look at why even real motions miss in a pool of 32.
 
 # %% [markdown]
-# T2M's numbers (paper Sec. 5.1.1, Tables 1 and 4) are not measured on poses but on the
+# T2M's numbers (paper Sec. 5.1.1, Tables 2-4) are not measured on poses but on the
 # embeddings of a separate **evaluator**: a text encoder and a motion encoder trained
 # contrastively so that a caption lands near its motion. Every metric is a distance in that
 # space. The evaluator is a measuring instrument: trained once per dataset and shared by all
@@ -20,9 +20,8 @@ from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES, NOTEBOOK_SMOKE_OVERRIDE
 from t2mlab.data import HumanML3DFolder
 from t2mlab.data.items import build_items
 from t2mlab.eval import metrics as M
-from t2mlab.eval.evaluator import train_evaluator
-from t2mlab.eval.protocol import evaluate
-from t2mlab.generate import generate, load_run
+from t2mlab.eval.evaluator import train_evaluator, vectors_sha256
+from t2mlab.eval.protocol import MotionGenerator, embed_generated, evaluate
 from t2mlab.paths import cache_dir, embedded_corpus
 from t2mlab.train import collate, read_losses, text_datasets, train_run
 
@@ -35,6 +34,7 @@ PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # the evaluator: smoke trains it for 50 steps at a 10x step size (seconds); lab uses the preset (2400 steps,
 # about 10 minutes the first time; cached afterwards). The generator is the run of 07_training (same settings: reused).
+# Times: the project's 2-core Intel Xeon; its 2-core AMD EPYC (Zen 2) takes about 2-3x as long.
 EVAL_OVERRIDES = list(NOTEBOOK_SMOKE_EVAL_OVERRIDES) if SMOKE else []
 RUN_OVERRIDES = list(NOTEBOOK_SMOKE_OVERRIDES) if SMOKE else []
 REPLICATIONS = 3 if SMOKE else 20               # the paper reports 20; lab: about 15 s per replication
@@ -160,7 +160,8 @@ print(f"FID real vs real (second pass) = {lib_fid:.4f}")
 # **Diversity**: the mean distance between two random index sets of motions (300 in the
 # protocol; two independent draws, so a pair can be (i, i)). **MultiModality**: the same
 # within the motions generated for *one* text (30 per text, 10 pairs, 100 texts), which needs
-# a generator: the run of [07 training](07_training.ipynb) (trained here if missing; seconds).
+# a generator: the run of [07 training](07_training.ipynb) (reused if 07 has run; trained here
+# if missing: seconds in smoke mode, about 10 minutes with the `lab` preset).
 
 # %%
 def my_diversity(emb, times, seed):
@@ -174,22 +175,32 @@ times = min(M.DIVERSITY_TIMES, N - 1)
 np.testing.assert_allclose(my_diversity(motion_emb, times, 5), M.diversity(motion_emb, times, rng=5), rtol=1e-6)
 print(f"Diversity of real motions ({times} pairs) = {M.diversity(motion_emb, times, rng=5):.3f}")
 
+# %% [markdown]
+# The generated embeddings come from the protocol's own `embed_generated`, the function
+# `evaluate` calls (below): it generates every row's motion (batched by length), zero-pads it
+# to 196 frames, re-expresses it in the evaluator's normalisation when the run was normalised
+# otherwise, and embeds it. Here each text is repeated K times, with a length drawn from
+# text2length for each sample.
+
 # %%
 run_cfg = preset(PRESET, RUN_OVERRIDES)
 RUN = cache_dir() / "notebook_runs" / f"series_{PRESET}_{config_hash(run_cfg)[:10]}"
 train_run(run_cfg, DATA, RUN, progress=not SMOKE)
-assert np.allclose(load_run(RUN).mean, ev.mean)               # same data statistics: no re-normalisation needed
+gen = MotionGenerator.from_run(RUN)                            # the run as the protocol sees it
+assert vectors_sha256(gen.vectors) == vectors_sha256(ev.vectors)   # same word vectors: the batch's caption tensors fit
 K, MM_TIMES = (12, 5) if SMOKE else (30, 10)
-texts = list(dict.fromkeys(batch["caption"]))[:8 if SMOKE else 100]
-mm_emb = []
-for k, text in enumerate(texts):
-    gen = generate(RUN, text, n=K, seed=k)                     # K motions, lengths from text2length
-    T = eval_cfg.data.max_motion_length
-    motion = np.zeros((K, T, gen.normalized[0].shape[1]), dtype=np.float32)   # (K, 196, D) zero-padded
-    for j, m in enumerate(gen.normalized):                     # run and evaluator share data statistics here
-        motion[j, : min(len(m), T)] = m[:T]
-    mm_emb.append(ev.embed_motions(motion, np.minimum(gen.lengths, T)))   # (K, H)
-mm_emb = np.stack(mm_emb)                                      # (texts, K, H)
+first_row = {}
+for i, caption in enumerate(batch["caption"]):
+    first_row.setdefault(caption, i)
+rows = np.array(list(first_row.values())[: 8 if SMOKE else 100])   # one row per distinct caption
+texts = [batch["caption"][i] for i in rows]
+rep = np.repeat(rows, K)                                       # (texts * K,) each text K times
+word_emb, pos_onehot, cap_len = (np.asarray(batch[k])[rep] for k in ("word_emb", "pos_onehot", "cap_len"))
+tg = torch.Generator().manual_seed(0)
+m_len = gen.sample_lengths(word_emb, pos_onehot, cap_len, tg)   # (texts * K,) frames, from text2length
+emb, converted = embed_generated(gen, ev, word_emb, pos_onehot, cap_len, m_len, tg)   # (texts * K, H)
+assert not converted                                           # run and evaluator share data statistics here
+mm_emb = emb.reshape(len(rows), K, -1)                         # (texts, K, H)
 
 
 def my_multimodality(emb, times, seed):
@@ -272,10 +283,10 @@ for i, j in misses[:2]:
           f"{'  <- a near-duplicate' if twin else ''}")
 
 # %% [markdown]
-# So the "real motions" row of Table 1 (HumanML3D top-1 0.511, not 1.0) is the ceiling this
-# metric can show, and a generated model is judged against it, not against 1. (The official
-# code ranks motions for each text; `rank="texts"` in `t2mlab.eval.metrics` gives the paper's
-# prose, texts for each motion; with hubs the two differ.)
+# So the "real motions" row of the paper's Table 2 (HumanML3D top-1 0.511, not 1.0) is the
+# ceiling this metric can show, and a generated model is judged against it, not against 1. (The
+# official code ranks motions for each text; `rank="texts"` in `t2mlab.eval.metrics` gives the
+# paper's prose, texts for each motion; with hubs the two differ.)
 #
 # ## 5. The protocol
 #
@@ -283,8 +294,9 @@ for i, j in misses[:2]:
 # `final_evaluations.py`: a generation pass over the test split (lengths from text2length),
 # the MultiModality set, two real passes, pools of 32, and `mean ± 1.96 std / sqrt(R)` over R
 # replications (20 in the paper). Smoke mode: 3 replications with pools of 8 on an 18-clip
-# test split, so the numbers mean little; lab: about 15 s per replication
-# (measured: 6 minutes for the whole notebook with the run and the evaluator cached).
+# test split, so the numbers mean little; lab: about 15 s per replication on the project's
+# 2-core Intel Xeon (measured: 6 minutes for the whole notebook with the run and the evaluator
+# cached).
 
 # %%
 n_test = len(items["test"])
@@ -323,9 +335,13 @@ fig
 #
 # 1. Rank texts for each motion (`rank="texts"` in `M.r_precision_pooled`): is the real
 #    motions' top-1 higher or lower, and why can the two differ?
-# 2. Count a tie as a hit in `my_matching` (`<=` instead of `<`). When could that matter?
-# 3. Evaluate with `length_protocol="real"` (the "w/ real length" row of Table 4): which
-#    metrics move?
+# 2. `my_matching` counts only motions *strictly* closer than the text's own, so a tie is a
+#    hit. Count a tie as a miss instead: `rank = int((dist[i] <= dist[i, i]).sum()) - 1` (the
+#    `- 1` removes the own motion, which always ties with itself). The library breaks ties by
+#    column index (`argsort(kind="stable")`): check that in `t2mlab/eval/metrics.py`. When could
+#    the three rules give different numbers?
+# 3. Evaluate with `length_protocol="real"` (the paper's "Ours w/ real length", a row of its
+#    Table 2, which t2mlab's Table 4 adds): which metrics move?
 # 4. Remove duplicate captions from each pool before ranking: how much does the real top-1 rise?
 # 5. Compute FID with only 20 embeddings per set and compare with all of them: why do small
 #    sets inflate FID?

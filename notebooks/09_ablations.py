@@ -4,13 +4,14 @@
 
 # %% [markdown]
 # The paper's Table 4 removes one component at a time: the snippet codes (w/o SnC), the word
-# attention (w/o Att), the POS tags (w/o PoS), the time-to-arrival encoding (w/o PoE), and
-# evaluates "Ours" with the real lengths. In t2mlab each row is a **variant**: a name, the
-# paper's label and config overrides (the switches of `t2mlab.config`, seen in
-# [06](06_temporal_vae.ipynb)). A **grid spec** (`ablations/*.toml`) names the variants, the
-# preset, training seeds and evaluation replications; the runner trains what each variant
-# needs once, evaluates every cell with the protocol of [08](08_evaluation.ipynb), and writes a
-# report.
+# attention (w/o Att), the POS tags (w/o PoS), the time-to-arrival encoding (w/o PoE). "Ours
+# w/ real length", "Ours" evaluated with the ground-truth lengths instead of text2length, is a
+# row of the paper's Table 2; t2mlab's Table 4 adds it as a sixth row. In t2mlab each row is a
+# **variant**: a name, the paper's label and config overrides (the switches of
+# `t2mlab.config`, seen in [06](06_temporal_vae.ipynb)). A **grid spec** (`ablations/*.toml`)
+# names the variants, the preset, training seeds and evaluation replications; the runner trains
+# what each variant needs once, evaluates every cell with the protocol of
+# [08](08_evaluation.ipynb), and writes a report.
 
 # %%
 import json
@@ -35,9 +36,11 @@ import os
 SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size
-# smoke: a 4-row grid at smoke size, 3 replications (about 30 s here); without the switch the notebook
+# smoke: a 4-row grid at smoke size, 3 replications (about 30 s); without the switch the notebook
 # reads the committed reference results of ablations/table4.toml if they exist, else it runs
-# ablations/quick.toml (the six rows at demo size: under 10 minutes on a 2-core CPU).
+# ablations/quick.toml (the six rows at demo size: about 4-5 minutes, 4 min 20 s measured).
+# Times: the project's 2-core Intel Xeon; its 2-core AMD EPYC (Zen 2) takes about 2-3x as long
+# (quick.toml: 9 min 17 s there).
 # The evaluator settings are those of 08_evaluation, so both notebooks share one trained evaluator.
 EVAL_OVERRIDES = list(NOTEBOOK_SMOKE_EVAL_OVERRIDES)
 REFERENCE_RESULTS = Path("../ablations/results/table4")
@@ -234,12 +237,12 @@ assert all(r["paper_delta"] is None or r["paper_delta"] < 0 for r in paper_rows 
 # the two tiers on average over its six seeds: about −10 and −12 points without snippet codes
 # or attention, −3.6 and −2.8 without POS tags or the positional encoding (the POS drop is not
 # credible: two seeds show none), with w/o Att the worst row in four of the six seeds where
-# the paper has w/o SnC. How
-# long the real thing takes on a 2-core CPU (ablations/README.md): `ablations/quick.toml`
-# (six rows at demo size, 5 replications) under 10 minutes; `ablations/table4.toml` (`lab`
-# size, default corpus, 20 replications, official protocol sizes) about an hour per training seed (six: 5 h 32 min), with
-# `python -m t2mlab ablate ablations/table4.toml --workers 2`; a GPU or a Slurm cluster
-# (`--executor slurm`) shortens it.
+# the paper has w/o SnC. How long the real thing takes on the project's 2-core Intel Xeon
+# (ablations/README.md): `ablations/quick.toml` (six rows at demo size, 5 replications) about
+# 4-5 minutes (9-10 on the 2-core AMD EPYC); `ablations/table4.toml` (`lab` size, default
+# corpus, 20 replications, official protocol sizes) about an hour per training seed (six:
+# 5 h 32 min), with `python -m t2mlab ablate ablations/table4.toml --workers 2`; a GPU or a
+# Slurm cluster (`--executor slurm`) shortens it.
 #
 # ## Summary
 #
@@ -260,5 +263,5 @@ assert all(r["paper_delta"] is None or r["paper_delta"] < 0 for r in paper_rows 
 # 3. Add a variant of your own: `{"name": "z2", "label": "z = 2", "overrides": ["vae.z_dim=2"]}`.
 # 4. Raise `replications` to 10: how much narrower do the intervals get (expect about
 #    sqrt(10/3))?
-# 5. Run `ablations/quick.toml` (`python -m t2mlab ablate ablations/quick.toml`, under 10 minutes)
-#    and compare its drops with the paper's.
+# 5. Run `ablations/quick.toml` (`python -m t2mlab ablate ablations/quick.toml`: about 4-5
+#    minutes on the Xeon, 9-10 on the AMD EPYC) and compare its drops with the paper's.

@@ -40,7 +40,8 @@ SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code,
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # the run of 07_training (same settings, so the folder is reused; trained here if missing:
-# seconds in smoke mode, about 10 minutes with the lab preset). Smoke models train for seconds:
+# seconds in smoke mode, about 10 minutes with the lab preset on the project's 2-core Intel Xeon; its
+# 2-core AMD EPYC (Zen 2) takes about 2-3x as long). Smoke models train for seconds:
 # expect jittery, barely text-dependent motions; the lab run gives recognisable ones.
 OVERRIDES = list(NOTEBOOK_SMOKE_OVERRIDES) if SMOKE else []
 TEXT = "a person walks forward, then turns around and waves with the right hand"

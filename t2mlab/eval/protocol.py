@@ -72,7 +72,7 @@ from t2mlab.provenance import code_revision, data_fingerprint, machine_info
 from t2mlab.text.vectors import WordVectors
 
 GT_NAME = "real motions"
-#: metric keys in the paper's Table 1 order, and their column names
+#: metric keys in the order of the paper's Tables 2-4, and their column names
 METRICS = ("top1", "top2", "top3", "fid", "mm_dist", "diversity", "multimodality")
 LABELS = {"top1": "R-precision top-1", "top2": "top-2", "top3": "top-3", "fid": "FID",
           "mm_dist": "MultiModal dist", "diversity": "Diversity", "multimodality": "MultiModality"}
@@ -292,9 +292,18 @@ def _generate_rows(gen: MotionGenerator, word_emb, pos_onehot, cap_len, m_len, g
     return out
 
 
-def _embed_generated(gen: MotionGenerator, ev: EvaluatorHandle, word_emb, pos_onehot, cap_len, m_len,
-                     g: torch.Generator) -> tuple[np.ndarray, bool]:
-    """Generate every row (batched by length) and embed each batch at once. Shapes: -> (N, H)."""
+def embed_generated(gen: MotionGenerator, ev: EvaluatorHandle, word_emb, pos_onehot, cap_len, m_len,
+                    g: torch.Generator) -> tuple[np.ndarray, bool]:
+    """The evaluator's embeddings of motions generated for encoded captions, as the protocol makes them.
+
+    Every row is generated once with its own length (``MotionGenerator.generate``: batched by
+    length, normalised, zero-padded to ``data.max_motion_length``), mapped into the evaluator's
+    normalisation when the run's differs, and embedded with ``ev.embed_motions``. Captions must
+    be encoded with the run's own word vectors (``gen.vectors``); ``g`` draws the prior's noise.
+    Returns ``(emb, converted)``: ``converted`` tells whether the motions were re-normalised.
+
+    Shapes: word_emb (N, L, E), pos_onehot (N, L, P), cap_len (N,), m_len (N,) frames -> (N, H).
+    """
     group = not gen.cfg.vae.attention_mask
     emb = np.zeros((len(cap_len), ev.coemb), np.float32)
     converted = False
@@ -525,7 +534,7 @@ def _replication(setup: _Setup, r: int, rs: int) -> tuple[dict, dict, dict]:
         rng = np.random.default_rng([rs, 1])
         estimated = S.protocols[g.name] == "estimated"
         m_len = _sample_lengths(g, p.word_emb, p.pos_onehot, p.cap_len, tg) if estimated else p.m_len.copy()
-        motion_emb, converted[g.name] = _embed_generated(g, ev, p.word_emb, p.pos_onehot, p.cap_len, m_len, tg)
+        motion_emb, converted[g.name] = embed_generated(g, ev, p.word_emb, p.pos_onehot, p.cap_len, m_len, tg)
         row = _matching_row(gen_text, motion_emb, gt_stats, S.pool, S.diversity_times, rng)
         # MultiModality: mm_n texts x mm_k samples, the first being the main pass's sample;
         # the other mm_k - 1 of every text are generated together (each with a new length)
@@ -533,7 +542,7 @@ def _replication(setup: _Setup, r: int, rs: int) -> tuple[dict, dict, dict]:
         rep_rows = np.tile(mm_rows, S.mm_k - 1)  # ((mm_k - 1) * mm_n,) repeat-major
         sub = (p.word_emb[rep_rows], p.pos_onehot[rep_rows], p.cap_len[rep_rows])
         ml = _sample_lengths(g, *sub, tg) if estimated else m_len[rep_rows]
-        more, _ = _embed_generated(g, ev, *sub, ml, tg)  # ((mm_k - 1) * mm_n, H)
+        more, _ = embed_generated(g, ev, *sub, ml, tg)  # ((mm_k - 1) * mm_n, H)
         mm_emb = np.concatenate([motion_emb[mm_rows][None], more.reshape(S.mm_k - 1, S.mm_n, -1)])  # (K, mm_n, H)
         row["multimodality"] = M.multimodality(mm_emb.transpose(1, 0, 2), S.mm_times, rng=rng)  # (mm_n, K, H)
         rows[g.name] = row
@@ -813,5 +822,5 @@ def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: s
     return 0
 
 
-__all__ = ["evaluate", "cli_evaluate", "EvalResult", "MotionGenerator", "GT_NAME", "METRICS", "LABELS",
-           "DIRECTION", "LENGTH_PROTOCOLS"]
+__all__ = ["evaluate", "cli_evaluate", "EvalResult", "MotionGenerator", "embed_generated", "GT_NAME", "METRICS",
+           "LABELS", "DIRECTION", "LENGTH_PROTOCOLS"]
