@@ -127,6 +127,7 @@ def load_run(run, device: str = "cpu") -> Run:
     from t2mlab.text.tokenize import run_tagger
     from t2mlab.text.vectors import WordVectors
     from t2mlab.train.length import load_length_estimator
+    from t2mlab.train.loop import done_hash
     from t2mlab.train.runner import load_meta_stats
     from t2mlab.train.vae import load_vae
 
@@ -143,11 +144,8 @@ def load_run(run, device: str = "cpu") -> Run:
     for name in ("tagger.json", "vectors.npy", "meta/mean.npy"):
         if not (path / name).is_file():
             raise T2MLabError(f"run folder {path} lacks {name}; rerun `python -m t2mlab train` on it to complete it")
-    if not (path / "vae" / "DONE").is_file():
-        raise T2MLabError(f"run folder {path} has no finished temporal VAE (vae/DONE); run "
-                          f"`python -m t2mlab train --data DIR --out {path} --stage vae` (same flags as before)")
-    vae, decoder = load_vae(cfg, path, device)
-    estimator = load_length_estimator(cfg, path, device) if (path / "length" / "DONE").is_file() else None
+    vae, decoder = load_vae(cfg, path, device)  # a finished stage only (vae/DONE)
+    estimator = load_length_estimator(cfg, path, device) if done_hash(path, "length") is not None else None
     loaded = Run(path, cfg, run_tagger(path), WordVectors.load(path, "vectors"),
                  *load_meta_stats(path, cfg), vae, decoder, estimator, device)
     _CACHE[key] = (stamp, loaded)

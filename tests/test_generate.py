@@ -320,3 +320,23 @@ def test_a_generation_set_cut_or_mixed_by_a_kill_is_refused_by_its_readers(run, 
     (tmp_path / "h.npy").write_bytes(out.read_bytes())
     with pytest.raises(T2MLabError, match="is not the array h.json records"):
         pick_motions(np.load(tmp_path / "h.npy"), tmp_path / "h.npy", 3)
+
+
+def test_a_stage_still_training_is_never_used_for_generation_or_evaluation(run, tmp_path):
+    import shutil
+
+    from t2mlab.errors import T2MLabError
+    from t2mlab.eval.protocol import MotionGenerator
+
+    half = tmp_path / "half"
+    shutil.copytree(run, half)
+    (half / "vae" / "DONE").unlink()  # as during training, or after a kill: the checkpoint of the latest step only
+    for load in (lambda: generate(half, TEXT, n=1, length=48), lambda: MotionGenerator.from_run(half)):
+        with pytest.raises(T2MLabError, match=r"no finished temporal VAE \(vae/DONE; its training stopped before "
+                                              r"the end\); run `python -m t2mlab train .* --stage vae`"):
+            load()
+    shutil.copytree(run / "vae", half / "vae", dirs_exist_ok=True)
+    (half / "length" / "DONE").unlink()  # an unfinished length estimator is not used either
+    assert MotionGenerator.from_run(half).length_estimator is None
+    with pytest.raises(T2MLabError, match="length"):
+        generate(half, TEXT, n=1)  # no length given and no finished estimator to draw one

@@ -108,7 +108,7 @@ class MotionGenerator:
     def from_run(cls, run_dir, *, name: str | None = None, device: str | None = None) -> "MotionGenerator":
         """Load the temporal VAE (+ decoder) and, when trained, the length estimator of a run folder."""
         from t2mlab.train.length import load_length_estimator
-        from t2mlab.train.loop import done_hash, load_stage
+        from t2mlab.train.loop import done_hash
         from t2mlab.train.runner import load_meta_stats
         from t2mlab.train.vae import load_vae
 
@@ -119,7 +119,7 @@ class MotionGenerator:
         cfg = load_config(run_dir)
         device = device or resolve_device(cfg)
         vae, decoder = load_vae(cfg, run_dir, device)
-        est = load_length_estimator(cfg, run_dir, device) if load_stage(run_dir, "length") is not None else None
+        est = load_length_estimator(cfg, run_dir, device) if done_hash(run_dir, "length") is not None else None
         info = {"config_hash": config_hash(cfg), "stages_done": {s: done_hash(run_dir, s) is not None
                                                                  for s in ("autoencoder", "length", "vae")}}
         return cls(name or run_dir.name, cfg, vae, decoder, est, WordVectors.load(run_dir, "vectors"),

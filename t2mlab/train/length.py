@@ -99,13 +99,10 @@ def train_length_estimator(cfg, folder, run_dir, *, progress: bool = True, ctx=N
 
 
 def load_length_estimator(cfg, run_dir, device: str = "cpu"):
-    """The trained length estimator of a run, in eval mode."""
-    from t2mlab.train.loop import load_stage
+    """The trained length estimator of a run (a finished stage: ``length/DONE``), in eval mode."""
+    from t2mlab.train.loop import load_finished_stage
 
-    state = load_stage(Path(run_dir), STAGE)
-    if state is None:
-        raise T2MLabError(f"{run_dir} has no trained length estimator; run `python -m t2mlab train --stage length` "
-                          "first, or give a length")
+    state = load_finished_stage(Path(run_dir), STAGE, "length estimator")
     est = build_length_estimator(cfg)
     est.load_state_dict(state["models"]["estimator"])
     return est.to(device).eval()

@@ -251,6 +251,22 @@ def load_stage(run_dir: Path, stage: str) -> dict | None:
     return state
 
 
+def load_finished_stage(run_dir: Path, stage: str, what: str) -> dict:
+    """The checkpoint state of a FINISHED stage (its ``DONE`` marker is there), for inference.
+
+    A stage still training (or stopped) has a checkpoint of its latest step but no ``DONE``:
+    generating from it, or evaluating it, would silently use half-trained weights, so it is a
+    ``T2MLabError`` naming the command that finishes it.
+    """
+    finish = (f"run `python -m t2mlab train --data DIR --out {run_dir} --stage {stage}` (same flags as before) "
+              "to finish it")
+    if done_hash(run_dir, stage) is None:
+        started = stage_checkpoint(run_dir, stage).is_file()
+        raise T2MLabError(f"run folder {run_dir} has no finished {what} ({stage}/DONE"
+                          f"{'; its training stopped before the end' if started else ''}); {finish}")
+    return load_stage(Path(run_dir), stage)
+
+
 def retrain_hint(run_dir: Path, stage: str) -> str:
     """The fix for a damaged stage: delete its folder and train it again (same flags as before)."""
     work = Path(run_dir).parent  # the evaluator trains its own autoencoder in <work>/autoencoder

@@ -42,7 +42,7 @@ from t2mlab.models import build_temporal_vae, drop_contacts, start_code, vae_los
 from t2mlab.models.precision import precision_context
 from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
-    LossLog, StepTimer, budget_left, check_finite_loss, clip_per_network, done_hash, load_stage, mark_done, mix_seed, progress_bar,
+    LossLog, StepTimer, budget_left, check_finite_loss, clip_per_network, done_hash, load_finished_stage, mark_done, mix_seed, progress_bar,
     resume_stage, reused_summary, save_stage, seed_everything, stage_text_datasets, step_generator,
 )
 
@@ -315,14 +315,12 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
 
 
 def load_vae(cfg, run_dir, device: str = "cpu"):
-    """(TemporalVAE, movement decoder or None) of a trained run, in eval mode.
+    """(TemporalVAE, movement decoder or None) of a trained run (a finished stage: ``vae/DONE``), in eval mode.
 
     Its users that de-normalise the output (``generate.load_run``, the protocol's
     ``MotionGenerator.from_run``) read the run's mean/std with ``train.runner.load_meta_stats``.
     """
-    state = load_stage(Path(run_dir), STAGE)
-    if state is None:
-        raise T2MLabError(f"{run_dir} has no trained temporal VAE; run `python -m t2mlab train --stage vae` first")
+    state = load_finished_stage(Path(run_dir), STAGE, "temporal VAE")
     vae = build_temporal_vae(cfg)
     vae.load_state_dict(state["models"]["vae"])
     decoder = None
