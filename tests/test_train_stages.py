@@ -160,7 +160,11 @@ def test_a_val_split_smaller_than_a_batch_stops_each_length_as_the_official_zero
     assert n_val < 32 <= n_train
     cfg = preset("smoke", ["train.vae_max_steps=0", "train.vae_max_steps_per_stage=0", "vae.batch_size=32",
                            "vae.max_sub_epoch=10", "vae.patience=1", "vae.curriculum_end=3", "train.log_every=1000"])
-    s = train_run(cfg, data_dir, tmp_path / "noval", stages=("autoencoder", "vae"), progress=False)["vae"]
+    with pytest.warns(UserWarning, match=r"the vae stage cannot validate: the val set has \d+ items of at least 8 "
+                                         r"frames, fewer than one batch of 32; as in the official code its loss "
+                                         r"then counts as 0") as seen:
+        s = train_run(cfg, data_dir, tmp_path / "noval", stages=("autoencoder", "vae"), progress=False)["vae"]
+    assert sum("the vae stage cannot validate" in str(w.message) for w in seen) == 1  # once, not per length
     assert [(x["epochs"], x["end"], x["min_val"]) for x in s["lengths"]] == [(3, "early stop", 0.0)] * 2
     assert [x["steps"] for x in s["lengths"]] == [3 * (n_train // 32)] * 2
     assert not [r for r in read_losses(tmp_path / "noval" / "vae" / "losses.csv") if r["split"] == "val"]
@@ -276,7 +280,10 @@ def test_unbounded_budgets_end_each_stage_by_its_epochs(data_dir, tmp_path):
                            "train.length_max_steps=0", "length.batch_size=32", "length.epochs=2",
                            "train.vae_max_steps=0", "train.vae_max_steps_per_stage=0", "vae.batch_size=32",
                            "vae.max_sub_epoch=2", "vae.patience=5", "vae.curriculum_end=3", "train.log_every=1000"])
-    s = train_run(cfg, data_dir, tmp_path / "epochs", progress=False)
+    with pytest.warns(UserWarning) as seen:  # the smoke corpus's val split is smaller than these batches
+        s = train_run(cfg, data_dir, tmp_path / "epochs", progress=False)
+    assert sorted(str(w.message).split(" stage")[0] for w in seen if "cannot validate" in str(w.message)) == \
+        ["the autoencoder", "the length", "the vae"]
     from t2mlab.data import HumanML3DFolder, build_items
     from t2mlab.train.dataset import MotionWindowDataset, run_mean_std
 

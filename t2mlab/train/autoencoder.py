@@ -23,7 +23,9 @@ from t2mlab.config import resolve_device
 from t2mlab.errors import T2MLabError
 from t2mlab.models import autoencoder_loss, build_movement_autoencoder, drop_contacts
 from t2mlab.train.dataset import MotionWindowDataset, make_loader
-from t2mlab.train.loop import LossLog, done_hash, mix_seed, reused_summary, run_epoch_stage, seed_everything
+from t2mlab.train.loop import (
+    LossLog, ValidationCheck, done_hash, mix_seed, reused_summary, run_epoch_stage, seed_everything,
+)
 
 STAGE = "autoencoder"
 VAL_BATCHES = 50  # validation is a monitor only; a fixed subset keeps its cost bounded
@@ -56,10 +58,12 @@ def train_autoencoder(cfg, folder, run_dir, *, progress: bool = True, ctx=None, 
     optimizers = {"movement_encoder": torch.optim.Adam(encoder.parameters(), lr=a.lr),
                   "movement_decoder": torch.optim.Adam(decoder.parameters(), lr=a.lr)}
     train_ds = MotionWindowDataset(ctx.folder, "train", ctx.mean, ctx.std, a.window)
+    val_error = None
     try:
         val_ds = MotionWindowDataset(ctx.folder, "val", ctx.mean, ctx.std, a.window)
-    except T2MLabError:
-        val_ds = None  # a tiny corpus may have no val motion longer than the window
+    except T2MLabError as err:
+        val_ds, val_error = None, str(err)  # a tiny corpus may have no val motion longer than the window
+    check = ValidationCheck(STAGE, a.batch_size)
 
     def loader(epoch, start_batch):
         return make_loader(train_ds, a.batch_size, seed=mix_seed(seed, STAGE, "data"), epoch=epoch,
@@ -82,7 +86,8 @@ def train_autoencoder(cfg, folder, run_dir, *, progress: bool = True, ctx=None, 
 
     @torch.no_grad()
     def validate(epoch):
-        if val_ds is None or len(val_ds) < a.batch_size:
+        if not check.usable(val_ds, "no validation losses are logged (give the dataset val motions longer than "
+                            "the window, or lower autoencoder.batch_size)", val_error):
             return None
         encoder.eval()
         decoder.eval()

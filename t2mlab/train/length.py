@@ -23,7 +23,8 @@ from t2mlab.errors import T2MLabError
 from t2mlab.models import build_length_estimator
 from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
-    LossLog, clip_per_network, done_hash, mix_seed, reused_summary, run_epoch_stage, seed_everything, stage_text_datasets,
+    LossLog, ValidationCheck, clip_per_network, done_hash, mix_seed, reused_summary, run_epoch_stage, seed_everything,
+    stage_text_datasets,
 )
 
 STAGE = "length"
@@ -77,10 +78,13 @@ def train_length_estimator(cfg, folder, run_dir, *, progress: bool = True, ctx=N
         acc = (logits.argmax(-1) == target).float().mean()
         return {"loss": float(loss.detach()), "accuracy": float(acc)}
 
+    check = ValidationCheck(STAGE, c.batch_size)
+
     @torch.no_grad()
     def validate(epoch):
         val = ds.get("val")
-        if val is None or len(val) < c.batch_size:
+        if not check.usable(val, "no validation losses are logged (give the dataset val captions, or lower "
+                            "length.batch_size)", ds.get("val_error")):
             return None
         estimator.eval()
         total, correct, n = 0.0, 0.0, 0

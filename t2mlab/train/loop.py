@@ -484,15 +484,35 @@ def stage_text_datasets(cfg, ctx, stage: str) -> dict:
     """
     from t2mlab.train.dataset import text_datasets
 
-    items = {}
-    for split in ("train", "val"):
-        try:
-            items[split] = ctx.split_items(split)
-        except T2MLabError:
-            if split == "train":
-                raise
-    return text_datasets(ctx.folder, items, ctx.vectors, ctx.mean, ctx.std, cfg, kind="train",
-                         seed=mix_seed(cfg.train.seed, stage))
+    items, val_error = {"train": ctx.split_items("train")}, None
+    try:
+        items["val"] = ctx.split_items("val")
+    except T2MLabError as err:  # no val split, or nothing in it passes the length filter
+        val_error = str(err)
+    ds = text_datasets(ctx.folder, items, ctx.vectors, ctx.mean, ctx.std, cfg, kind="train",
+                       seed=mix_seed(cfg.train.seed, stage))
+    if val_error is not None:
+        ds["val_error"] = val_error  # for ValidationCheck's warning
+    return ds
+
+
+class ValidationCheck:
+    """Whether a stage's val set can be validated on (at least one batch), with ONE warning per
+    stage when it cannot: training goes on, but the user learns that no val losses are logged
+    and what that changes (the VAE's curriculum decides its lengths on them)."""
+
+    def __init__(self, stage: str, batch_size: int):
+        self.stage, self.batch_size, self.warned = stage, int(batch_size), False
+
+    def usable(self, ds, consequence: str, reason: str | None = None, where: str = "") -> bool:
+        if ds is not None and len(ds) >= self.batch_size:
+            return True
+        if not self.warned:
+            self.warned = True
+            have = (f"no val set ({reason})" if reason else "no val set") if ds is None else \
+                f"the val set has {len(ds)} items{where}, fewer than one batch of {self.batch_size}"
+            warnings.warn(f"the {self.stage} stage cannot validate: {have}; {consequence}", stacklevel=2)
+        return False
 
 
 def resume_stage(run_dir, stage: str, models: dict, optimizers: dict, log: "LossLog", prog: dict) -> bool:

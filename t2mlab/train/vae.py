@@ -42,7 +42,7 @@ from t2mlab.models import build_temporal_vae, drop_contacts, start_code, vae_los
 from t2mlab.models.precision import precision_context
 from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
-    LossLog, StepTimer, budget_left, check_finite_loss, clip_per_network, done_hash, load_finished_stage, mark_done, mix_seed, progress_bar,
+    LossLog, StepTimer, budget_left, check_finite_loss, clip_per_network, ValidationCheck, done_hash, load_finished_stage, mark_done, mix_seed, progress_bar,
     resume_stage, reused_summary, save_stage, seed_everything, stage_text_datasets, step_generator,
 )
 
@@ -154,6 +154,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
         models.update(movement_decoder=decoder, movement_encoder=encoder)
     ds = curriculum_datasets(cfg, ctx)
     train_ds, val_ds = ds["train"], ds.get("val")
+    check = ValidationCheck(STAGE, v.batch_size)
 
     def forward(batch, step: int, kind: str):
         motion = batch["motion"].to(device)  # (B, 4L, D)
@@ -192,7 +193,10 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
     @torch.no_grad()
     def validate(epoch):
         # official: networks stay in train mode (they have no dropout), posterior z, tf 0
-        if val_ds is None or len(val_ds) < v.batch_size:
+        consequence = ("each curriculum length then ends on vae.max_sub_epoch or a step budget only" if val_ds is None
+                       else "as in the official code its loss then counts as 0, so a length stops after patience + 2 "
+                            "epochs (lower vae.batch_size or give the dataset more val clips)")
+        if not check.usable(val_ds, consequence, ds.get("val_error"), f" of at least {prog['length'] * unit} frames"):
             return None
         sums, n = {}, 0
         loader = make_loader(val_ds, v.batch_size, seed=mix_seed(seed, STAGE, "val"), epoch=epoch)
