@@ -315,3 +315,30 @@ def test_an_unwritable_cache_is_one_clear_error_before_training(corpus, tmp_path
     monkeypatch.setattr(E, "_fit", lambda *a, **k: pytest.fail("trained before checking the cache folder"))
     with pytest.raises(T2MLabError, match=r"the evaluator cache folder .* cannot be created: .*afile is a file"):
         E.train_evaluator(preset("smoke", SMOKE), corpus, tmp_path / "afile" / "evaluators", progress=False)
+
+
+@pytest.mark.parametrize("source", ["ppmi", "glove"])
+def test_the_evaluator_builds_its_word_vectors_as_a_run_does(corpus, tmp_path, source):
+    from t2mlab.text.vectors import _caption_words
+    from t2mlab.train.runner import prepare_run
+
+    overrides = SMOKE
+    if source == "glove":  # a GloVe file with every word of every split: val/test-only words get their own rows
+        folder = HumanML3DFolder(corpus)
+        words = {w for s in ("train", "val", "test") for it in build_items(folder, s) for c in it.captions
+                 for w in _caption_words(c.tokens)}
+        rng = np.random.default_rng(0)
+        glove = tmp_path / "glove.txt"
+        dim = preset("smoke").text.word_dim
+        glove.write_text("".join(f"{w} {' '.join(f'{x:.4f}' for x in rng.normal(size=dim))}\n" for w in sorted(words)))
+        overrides = SMOKE + [f"text.vectors=glove:{glove}"]
+    cfg = preset("smoke", overrides + ["train.seed=7"])
+    run = prepare_run(cfg, corpus, tmp_path / "run").vectors
+    ev = E.evaluator_vectors(HumanML3DFolder(corpus), cfg, seed=7)
+    assert ev.words == run.words
+    np.testing.assert_array_equal(ev.matrix, run.matrix)
+    if source == "glove":
+        test_only = {w for it in build_items(HumanML3DFolder(corpus), "test") for c in it.captions
+                     for w in _caption_words(c.tokens)} - {w for it in build_items(HumanML3DFolder(corpus), "train")
+                                                           for c in it.captions for w in _caption_words(c.tokens)}
+        assert test_only and test_only <= set(ev.words)  # not unk in the evaluator either

@@ -74,7 +74,7 @@ from t2mlab.io import load_npy, read_json, save_npy, write_json
 from t2mlab.models import build_evaluator, contrastive_loss
 from t2mlab.models.snippet_autoencoder import MovementConvEncoder, drop_contacts
 from t2mlab.provenance import code_revision, data_fingerprint, file_sha256
-from t2mlab.text.vectors import WordVectors, load_vectors
+from t2mlab.text.vectors import WordVectors
 
 WEIGHTS_FILE = "evaluator.pt"  # official layout of text_mot_match/model/finest.tar
 INFO_FILE = "evaluator.json"  # written last: its presence marks a complete cache entry
@@ -299,6 +299,8 @@ def evaluator_config_part(cfg: RunConfig, *, movement_encoder_sha: str | None = 
     text = {k: d["text"][k] for k in ("word_dim", "pos_dim", "max_text_len", "vectors")}
     part = {"evaluator": d["evaluator"], "data": data, "text": text, "seed": int(seed),
             "evaluator_max_steps": cfg.train.evaluator_max_steps}
+    if cfg.text.vectors.startswith("glove:"):  # a new key: older evaluators read GloVe for train words only
+        part["glove_vocabulary"] = "all splits"
     if movement_encoder_sha is None:  # its own snippet autoencoder, trained here
         part["autoencoder"] = d["autoencoder"]
         part["autoencoder_max_steps"] = cfg.train.autoencoder_max_steps
@@ -325,23 +327,20 @@ def default_cache_root() -> Path:
 
 
 def evaluator_vectors(folder: HumanML3DFolder, cfg: RunConfig, seed: int = EVALUATOR_SEED) -> WordVectors:
-    """The evaluator's word vectors per ``cfg.text.vectors``, from the train items' captions.
-
-    Built exactly as a run builds its own (``train.runner``): ``ppmi`` is the PPMI+SVD
-    stand-in for GloVe from the train captions; ``glove:PATH`` / ``our_vab:DIR`` are read from
-    disk. With ``seed`` equal to a run's ``train.seed`` the two tables are identical.
+    """The evaluator's word vectors per ``cfg.text.vectors``, built by the same function as a
+    run's (``train.runner.vectors_for``): ``ppmi`` is the PPMI+SVD stand-in for GloVe from the
+    train captions, ``glove:PATH`` covers the words of every split, ``our_vab:DIR`` is read
+    whole. With ``seed`` equal to a run's ``train.seed`` the two tables are identical.
     """
+    from t2mlab.train.runner import vectors_for  # checks the path and its kind before reading
+
     d = cfg.data
-    items = build_items(folder, "train", min_len=d.min_motion_len, max_len=d.max_motion_len,
-                        unit_length=d.unit_length, seed=seed)
-    tokens = [c.tokens for it in items for c in it.captions]
-    source = cfg.text.vectors
-    if source == "ppmi":
-        return load_vectors("ppmi_svd", train_tokens=tokens, dim=cfg.text.word_dim, seed=seed, cache_dir=None)
-    kind, _, path = source.partition(":")
-    if not Path(path).exists():
-        raise T2MLabError(f"text.vectors points at {path!r}, which does not exist; fix the path or use text.vectors=ppmi")
-    return load_vectors(path, train_tokens=tokens if kind == "glove" else None, dim=cfg.text.word_dim, seed=seed)
+
+    def split_items(split):
+        return build_items(folder, split, min_len=d.min_motion_len, max_len=d.max_motion_len,
+                           unit_length=d.unit_length, seed=seed)
+
+    return vectors_for(cfg, split_items("train"), split_items, seed=seed)
 
 
 def vectors_sha256(vectors: WordVectors) -> str:

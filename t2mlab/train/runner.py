@@ -137,19 +137,20 @@ def open_data(data) -> HumanML3DFolder:
     return HumanML3DFolder(data)
 
 
-def _vectors_for(cfg: RunConfig, train_items: list[MotionItem], split_items=None):
-    """The run's word vectors. PPMI vectors are computed from the training captions. A GloVe
-    file is read for the words of every split's captions (``split_items(split)`` where given):
-    the vectors are pretrained, so a word first seen in a val or test caption keeps its own
-    vector (and its motion-word POS category) instead of becoming unk, like the official
-    vocabulary, which is shared by all splits and datasets."""
+def vectors_for(cfg: RunConfig, train_items: list[MotionItem], split_items=None, *, seed: int | None = None):
+    """A run's (or the evaluator's) word vectors. PPMI vectors are computed from the training
+    captions, seeded by ``seed`` (default ``train.seed``). A GloVe file is read for the words
+    of every split's captions (``split_items(split)`` where given): the vectors are pretrained,
+    so a word first seen in a val or test caption keeps its own vector (and its motion-word POS
+    category) instead of becoming unk, like the official vocabulary, which is shared by all
+    splits and datasets. ``our_vab:DIR`` is read whole."""
+    seed = cfg.train.seed if seed is None else int(seed)
     from t2mlab.text.vectors import load_vectors
 
     tokens = [c.tokens for it in train_items for c in it.captions]
     source = cfg.text.vectors
     if source == "ppmi":
-        return load_vectors("ppmi_svd", train_tokens=tokens, dim=cfg.text.word_dim, seed=cfg.train.seed,
-                            cache_dir=None)
+        return load_vectors("ppmi_svd", train_tokens=tokens, dim=cfg.text.word_dim, seed=seed, cache_dir=None)
     kind, path = _check_vectors_source(cfg)
     if kind == "glove" and split_items is not None:
         for split in ("val", "test"):
@@ -157,8 +158,7 @@ def _vectors_for(cfg: RunConfig, train_items: list[MotionItem], split_items=None
                 tokens += [c.tokens for it in split_items(split) for c in it.captions]
             except T2MLabError:
                 pass  # a dataset without that split
-    return load_vectors(path, train_tokens=tokens if kind == "glove" else None, dim=cfg.text.word_dim,
-                        seed=cfg.train.seed)
+    return load_vectors(path, train_tokens=tokens if kind == "glove" else None, dim=cfg.text.word_dim, seed=seed)
 
 
 def _check_vectors_source(cfg: RunConfig) -> tuple[str, str]:
@@ -255,7 +255,7 @@ def _set_up_run(cfg: RunConfig, folder, run_dir: Path, fp: str, signature, hashe
         train = ctx.split_items("train")
         # spaCy where the extra is installed (the paper's tagger), else learned from these captions
         ctx.tagger = run_tagger(run_dir, [c for it in train for c in it.captions], seed=cfg.train.seed)
-        ctx.vectors = _vectors_for(cfg, train, ctx.split_items)
+        ctx.vectors = vectors_for(cfg, train, ctx.split_items)
         ctx.vectors.save(run_dir, "vectors")
         write_json(assets_file, {"hash": hashes["assets"]})
     write_json(run_dir / "provenance.json", {
