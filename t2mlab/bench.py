@@ -124,13 +124,6 @@ def time_alternating(fns: list[Callable[[], object]], repeats: int = 3, warmup: 
     return out
 
 
-def time_interleaved(fn: Callable[[], object], base: Callable[[], object], repeats: int = 3,
-                     warmup: int = 1) -> tuple[Times, Times]:
-    """``time_alternating([fn, base])``: a unit of work and its baseline, called in turn."""
-    a, b = time_alternating([fn, base], repeats, warmup)
-    return a, b
-
-
 def _record(name: str, preset: str | None, batch: int, times: list[float], **extra) -> dict:
     rec = {"name": name, "preset": preset, "batch": int(batch), "seconds": float(statistics.median(times)),
            "min_seconds": float(min(times)), "repeats": len(times)}
@@ -777,6 +770,6 @@ def cli_bench(out, quick: bool = False, compare=None, threads: int | None = None
 
 
 __all__ = ["NAMES", "OFFICIAL_SECONDS", "BenchPlan", "quick_plan", "full_plan", "run_bench", "time_calls",
-           "Times", "time_alternating", "time_interleaved", "matmul_flops", "gflops", "matmul_peak",
+           "Times", "time_alternating", "matmul_flops", "gflops", "matmul_peak",
            "count_flops", "machine", "compare_reports", "format_table", "format_comparison", "load_report",
            "cli_bench", "autoencoder_step", "length_step"]

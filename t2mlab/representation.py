@@ -39,14 +39,14 @@ from scipy.ndimage import gaussian_filter1d
 
 from t2mlab import quaternion as Q
 from t2mlab.errors import T2MLabError
-from t2mlab.skeleton import Skeleton, forward_kinematics_matrices, get_skeleton
+from t2mlab.skeleton import KIT_TGT_SKEL_ID, T2M_TGT_SKEL_ID, Skeleton, forward_kinematics_matrices, get_skeleton
 
 Array = Any  # numpy.ndarray or torch.Tensor
 
 # sigma of the official heading smoothing (frames); truncate 4 -> radius 80 frames
 HEADING_SMOOTH_SIGMA = 20
 
-_TGT_IDS = {"t2m": "000021", "kit": "03950"}
+_TGT_IDS = {"t2m": T2M_TGT_SKEL_ID, "kit": KIT_TGT_SKEL_ID}  # the clips the official offsets come from
 
 
 # --------------------------------------------------------------------------------------
@@ -95,8 +95,6 @@ def _make_layout(J: int) -> FeatureLayout:
 
 T2M_LAYOUT = _make_layout(22)
 KIT_LAYOUT = _make_layout(21)
-assert T2M_LAYOUT.dim == 263 and KIT_LAYOUT.dim == 251
-assert (T2M_LAYOUT.ric, T2M_LAYOUT.rot6d, T2M_LAYOUT.local_vel) == (slice(4, 67), slice(67, 193), slice(193, 259))
 
 
 def feature_layout(skeleton: "str | Skeleton" = "t2m") -> FeatureLayout:

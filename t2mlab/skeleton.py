@@ -266,7 +266,6 @@ KIT = Skeleton(
 
 SKELETONS = {"t2m": T2M, "kit": KIT}
 
-assert T2M.feature_dim == 263 and KIT.feature_dim == 251
 
 
 def get_skeleton(name: "str | Skeleton") -> Skeleton:

@@ -366,3 +366,13 @@ def test_other_bad_arguments_raise_one_clear_error(clip):
         mirror_joints(np.zeros((4, 21, 3)))
     with pytest.raises(T2MLabError, match="string"):
         mirror_caption(None)
+
+
+def test_the_feature_layouts_have_the_official_sizes_and_slices():
+    from t2mlab.representation import KIT_LAYOUT, T2M_LAYOUT
+    from t2mlab.skeleton import KIT, T2M
+
+    assert (T2M_LAYOUT.dim, KIT_LAYOUT.dim, T2M.feature_dim, KIT.feature_dim) == (263, 251, 263, 251)
+    # root 4 | ric (J-1)*3 | rot6d (J-1)*6 | local velocities J*3 | foot contacts 4
+    assert (T2M_LAYOUT.ric, T2M_LAYOUT.rot6d, T2M_LAYOUT.local_vel) == (slice(4, 67), slice(67, 193), slice(193, 259))
+    assert (KIT_LAYOUT.ric, KIT_LAYOUT.rot6d, KIT_LAYOUT.local_vel) == (slice(4, 64), slice(64, 184), slice(184, 247))

@@ -49,7 +49,6 @@ from t2mlab.errors import T2MLabError
 from t2mlab.io import atomic_path, read_json, write_json
 
 EXECUTORS = ("local", "slurm", "submitit-local")
-STAGE_ORDER = ("autoencoder", "length", "vae")
 ASSET_FILES = ("meta/mean.npy", "meta/std.npy", "tagger.json", "vectors.npy", "vectors.json", "assets.json")
 
 

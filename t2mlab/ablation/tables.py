@@ -191,8 +191,7 @@ def paper_table(rows: Sequence[dict]) -> str:
     """The paper's numbers for the same rows and columns (Table 4, completed from Table 2), Markdown."""
     paper_rows = []
     for r in rows:
-        v = "real motions" if r["variant"] == GT_NAME else r["variant"]
-        cells = {m: paper_value(v, m) for m in METRICS}
+        cells = {m: paper_value(r["variant"], m) for m in METRICS}
         if any(c is not None for c in cells.values()):
             paper_rows.append({"variant": r["variant"], "label": r["label"], "cells": cells, "bold": set()})
     if not paper_rows:

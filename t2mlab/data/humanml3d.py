@@ -400,16 +400,3 @@ def make_splits(
     out["all"] = sorted(out["train_val"] + out["test"])
     return out
 
-
-_ITEM_NAMES = {"MotionItem", "build_items", "item_features", "random_caption", "crop_length", "random_crop",
-               "length_and_caption_stats", "SplitStats"}
-
-
-def __getattr__(name: str):
-    # Items and sampling live in t2mlab.data.items (which imports this module); they are
-    # reachable here too, lazily, so `from t2mlab.data.humanml3d import build_items` works.
-    if name in _ITEM_NAMES:
-        from t2mlab.data import items
-
-        return getattr(items, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

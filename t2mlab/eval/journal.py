@@ -9,7 +9,7 @@ never interrupted.
 
 The journal is one JSON file, rewritten atomically (temporary file, then rename) after each
 replication: ``{"format", "key", "replications": {r: {"rows", "info", "converted"}}}``.
-``key`` is everything a replication depends on (``journal_key``); a journal with another key
+``key`` is everything a replication depends on (``protocol._journal_key``); a journal with another key
 (another run, evaluator, dataset, protocol size, code revision or machine) is ignored and
 replaced, never mixed in. The caller deletes the journal once its final result is saved.
 """

@@ -5,22 +5,17 @@ The reference figures are the official per-step implementation on the project's 
 of 32. A training step here is exactly what the trainer does per batch: frozen movement
 encoder, text encoder + VAE loop (autoregressive, the 60% case of scheduled sampling), movement
 decoder, Eq. 6 losses, backward, per-network gradient clipping and the Adam steps.
-Inputs are random (timing does not depend on values); the best of ``repeats`` is reported,
-because a shared machine only ever adds time. ``vae_step_functions`` gives the two units of
-work as callables, for ``t2mlab.bench`` (medians, FLOP counts, same-run baselines).
+Inputs are random (timing does not depend on values). ``vae_step_functions`` gives the two
+units of work as callables, for ``t2mlab.bench`` (medians, FLOP counts, same-run baselines).
 """
 
 from __future__ import annotations
-
-import time
 
 import torch
 
 from t2mlab.models import (build_movement_autoencoder, build_temporal_vae, drop_contacts,
                            start_code, vae_losses)
 from t2mlab.models.precision import PRECISIONS, precision_context  # noqa: F401 (re-exported)
-
-OFFICIAL_SECONDS = {"train_step": 4.2, "generate_batch": 0.97}
 
 
 def vae_step_functions(cfg, batch_size: int = 32, steps: int = 49, caption_len: int = 22,
@@ -64,7 +59,8 @@ def vae_step_functions(cfg, batch_size: int = 32, steps: int = 49, caption_len: 
         nets = [vae.text_encoder, vae.attention, vae.sent_to_att, vae.prior, vae.posterior,
                 vae.generator]
     nets = [n for n in nets if n is not None]
-    opts = [torch.optim.Adam(n.parameters(), lr=cfg.vae.lr) for n in nets]
+    v = cfg.vae
+    opts = [torch.optim.Adam(n.parameters(), lr=v.lr * (v.dec_lr_scale if n is dec else 1.0)) for n in nets]
 
     def train_step():
         vae.train()
@@ -81,7 +77,8 @@ def vae_step_functions(cfg, batch_size: int = 32, steps: int = 49, caption_len: 
             else:
                 out = vae(word_emb, pos, cap_len, codes, m_lens, teacher_force, generator=g)
             fake = dec(out.codes) if dec is not None else None  # (B, 4S, D)
-            losses = vae_losses(out, codes, fake, motion if dec is not None else None, cfg.vae.lambda_kld)
+            losses = vae_losses(out, codes, fake, motion if dec is not None else None, lambda_kld=v.lambda_kld,
+                                lambda_rec_mot=v.lambda_rec_mot, lambda_rec_code=v.lambda_rec_code)
         for o in opts:
             o.zero_grad(set_to_none=True)
         losses["loss"].backward()
@@ -104,30 +101,3 @@ def vae_step_functions(cfg, batch_size: int = 32, steps: int = 49, caption_len: 
 
     return train_step, generate
 
-
-def benchmark_temporal_vae(cfg, batch_size: int = 32, steps: int = 49, caption_len: int = 22,
-                           repeats: int = 3, teacher_force: bool = False, seed: int = 0,
-                           plain: bool = False) -> dict:
-    """Seconds per training step and per generated batch at ``cfg`` sizes (best of repeats).
-
-    ``plain=True`` times ``TemporalVAE.plain_loop`` instead: the official per-step
-    formulation (keys/values projected every step), a same-machine baseline.
-    """
-    train_step, generate = vae_step_functions(cfg, batch_size, steps, caption_len, teacher_force,
-                                              seed, plain)
-
-    def best(fn):
-        fn()  # warm-up (allocator, MKL)
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t0)
-        return min(times)
-
-    train_s = best(train_step)
-    gen_s = best(generate)
-    return {"train_step_s": train_s, "generate_batch_s": gen_s, "batch_size": batch_size, "steps": steps,
-            "threads": torch.get_num_threads(), "teacher_force": teacher_force, "plain": plain,
-            "speedup_train_vs_official": OFFICIAL_SECONDS["train_step"] / train_s,
-            "speedup_generate_vs_official": OFFICIAL_SECONDS["generate_batch"] / gen_s}

@@ -47,6 +47,7 @@ from collections.abc import Iterator
 import torch
 import torch.nn.functional as F
 
+from t2mlab.errors import T2MLabError
 from t2mlab.provenance import cpuinfo
 
 # weights with fewer elements are not packed. Packing pays where the GEMM is memory-bound
@@ -86,7 +87,7 @@ def weight_packing(enabled: bool = True, min_elements: int | None = None,
     """Turn packing on or off (and optionally change the size threshold or the float32
     backend, one of ``BACKENDS``) inside the block."""
     if backend is not None and backend not in BACKENDS:
-        raise ValueError(f"unknown packing backend {backend!r}; choose one of {BACKENDS}")
+        raise T2MLabError(f"unknown packing backend {backend!r}; choose one of {BACKENDS}")
     old = dict(_state)
     _state["enabled"] = bool(enabled)
     if min_elements is not None:

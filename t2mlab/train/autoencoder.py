@@ -103,7 +103,7 @@ def train_autoencoder(cfg, folder, run_dir, *, progress: bool = True, ctx=None, 
         return {k: v / n for k, v in sums.items()}
 
     log = LossLog(run_dir / STAGE / "losses.csv", ["loss", "rec", "sparsity", "smooth"], cfg.train.log_every)
-    return run_epoch_stage(stage=STAGE, run_dir=run_dir, stage_hash=h, seed=seed, models=models,
+    return run_epoch_stage(stage=STAGE, run_dir=run_dir, stage_hash=h, models=models,
                            optimizers=optimizers, make_loader=loader, train_step=step, validate=validate,
                            epochs=a.epochs, max_steps=cfg.train.autoencoder_max_steps, log=log,
                            progress=progress, checkpoint_every=checkpoint_every, hook=hook)

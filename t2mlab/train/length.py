@@ -96,7 +96,7 @@ def train_length_estimator(cfg, folder, run_dir, *, progress: bool = True, ctx=N
         return {"loss": total / n, "accuracy": correct / n}
 
     log = LossLog(run_dir / STAGE / "losses.csv", ["loss", "accuracy"], cfg.train.log_every)
-    return run_epoch_stage(stage=STAGE, run_dir=run_dir, stage_hash=h, seed=seed, models=models,
+    return run_epoch_stage(stage=STAGE, run_dir=run_dir, stage_hash=h, models=models,
                            optimizers=optimizers, make_loader=loader, train_step=step, validate=validate,
                            epochs=c.epochs, max_steps=cfg.train.length_max_steps, log=log, progress=progress,
                            checkpoint_every=checkpoint_every, hook=hook)

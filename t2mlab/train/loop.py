@@ -393,7 +393,7 @@ __all__ = [
 
 
 # ----------------------------------------------------------------- the epoch-stage driver
-def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, seed: int, models: dict, optimizers: dict,
+def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, models: dict, optimizers: dict,
                     make_loader: Callable, train_step: Callable, validate: Callable | None, epochs: int,
                     max_steps: int, log: LossLog, progress: bool, checkpoint_every: int,
                     hook: Hook | None = None, length=None) -> dict:

@@ -32,7 +32,6 @@ from matplotlib.figure import Figure
 from t2mlab.errors import T2MLabError
 
 UNIT_LENGTH = 4  # frames per snippet code = per text2length class (official unit_length)
-NUM_LENGTH_CLASSES = 50  # official 200 // unit_length
 
 
 _IPYTHON_READY = False

@@ -13,7 +13,7 @@ The recipes live in ``locomotion``, ``jumps``, ``body_actions`` and ``arm_action
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -89,6 +89,3 @@ def action_duration(a: Action, style: MotionStyle) -> float:
     """Natural duration of an action in seconds (its overlay runs along, so it does not count)."""
     return float(PRIMITIVES[a.name].duration(a, style))
 
-
-def with_speed(a: Action, speed: str) -> Action:
-    return replace(a, speed=speed)
