@@ -180,8 +180,10 @@ assert len(folder.ids()) == 2 * len([i for i in folder.ids() if not i.startswith
 # %% [markdown]
 # ## 6. Statistics
 #
-# `corpus_stats` measures what the training code will see: motion lengths, captions per motion,
-# words per caption, the vocabulary and the POS tags.
+# `corpus_stats` measures the files as written: motion lengths, captions per motion, words per
+# caption, the vocabulary and the POS tags. (What training sees comes after the length filter
+# and the cutting of captioned sub-clips: `t2mlab.data.length_and_caption_stats` of
+# `build_items(folder, "train")`.)
 
 # %%
 stats = corpus_stats(folder)
