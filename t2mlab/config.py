@@ -383,6 +383,41 @@ def _set(cfg: RunConfig, key: str, value: Any, hints: dict[str, Any]) -> RunConf
     return replace(cfg, **{section: new_sub})
 
 
+#: config keys that must be > 0 (sizes)
+POSITIVE = (
+    "text.word_dim", "text.pos_dim", "text.max_text_len", "autoencoder.enc_hidden", "autoencoder.dec_hidden",
+    "autoencoder.latent", "autoencoder.window", "length.hidden", "length.n_bins", "vae.text_hidden",
+    "vae.att_dim", "vae.z_dim", "vae.pri_hidden", "vae.pos_hidden", "vae.dec_hidden", "vae.n_layers_pri",
+    "vae.n_layers_pos", "vae.n_layers_dec", "vae.batch_size", "evaluator.text_hidden", "evaluator.motion_hidden",
+    "evaluator.coemb",
+)
+#: finite and > 0 (learning rates, which torch's Adam refuses only after earlier stages trained; feat_bias)
+RATES = (
+    "autoencoder.lr", "length.lr", "vae.lr", "evaluator.lr", "data.feat_bias",
+)
+#: finite and >= 0 (0 is meaningful: no clip, no term, a frozen decoder)
+WEIGHTS = (
+    "autoencoder.lambda_sparsity", "autoencoder.lambda_smooth", "length.clip", "vae.lambda_kld",
+    "vae.lambda_rec_mot", "vae.lambda_rec_code", "vae.dec_lr_scale", "vae.clip", "evaluator.clip",
+    "evaluator.margin",
+)
+#: integers >= 1 (batch sizes, epochs)
+AT_LEAST_ONE = (
+    "autoencoder.batch_size", "autoencoder.epochs", "length.batch_size", "length.epochs", "vae.max_sub_epoch",
+    "evaluator.batch_size", "evaluator.epochs", "train.log_every",
+)
+#: integers >= 0 (step budgets: 0 = unbounded)
+NOT_NEGATIVE = (
+    "vae.patience", "generate.min_mov_length", "generate.resample", "train.autoencoder_max_steps",
+    "train.length_max_steps", "train.vae_max_steps_per_stage", "train.vae_max_steps", "train.evaluator_max_steps",
+)
+
+
+def _values(cfg: RunConfig, keys) -> list[tuple[str, Any]]:
+    """(dotted key, value) of each key: one spelling per field, so a check cannot read another field."""
+    return [(k, getattr(getattr(cfg, k.split(".")[0]), k.split(".")[1])) for k in keys]
+
+
 def validate(cfg: RunConfig) -> None:
     """Check values that a type alone cannot (choices, positivity, cross-field rules)."""
     def need(cond: bool, msg: str) -> None:
@@ -402,23 +437,7 @@ def validate(cfg: RunConfig) -> None:
          f"train.device must be 'auto', 'cpu' or 'cuda[:N]', got {d!r}.")
     need(cfg.train.precision in PRECISIONS,
          f"train.precision must be 'float32' (default) or 'bf16', got {cfg.train.precision!r}.")
-    positive = [
-        ("text.word_dim", cfg.text.word_dim), ("text.pos_dim", cfg.text.pos_dim),
-        ("text.max_text_len", cfg.text.max_text_len),
-        ("autoencoder.enc_hidden", cfg.autoencoder.enc_hidden),
-        ("autoencoder.dec_hidden", cfg.autoencoder.dec_hidden),
-        ("autoencoder.latent", cfg.autoencoder.latent), ("autoencoder.window", cfg.autoencoder.window),
-        ("length.hidden", cfg.length.hidden), ("length.n_bins", cfg.length.n_bins),
-        ("vae.text_hidden", cfg.vae.text_hidden), ("vae.att_dim", cfg.vae.att_dim),
-        ("vae.z_dim", cfg.vae.z_dim), ("vae.pri_hidden", cfg.vae.pri_hidden),
-        ("vae.pos_hidden", cfg.vae.pos_hidden), ("vae.dec_hidden", cfg.vae.dec_hidden),
-        ("vae.n_layers_pri", cfg.vae.n_layers_pri), ("vae.n_layers_pos", cfg.vae.n_layers_pos),
-        ("vae.n_layers_dec", cfg.vae.n_layers_dec), ("vae.batch_size", cfg.vae.batch_size),
-        ("evaluator.text_hidden", cfg.evaluator.text_hidden),
-        ("evaluator.motion_hidden", cfg.evaluator.motion_hidden),
-        ("evaluator.coemb", cfg.evaluator.coemb),
-    ]
-    for key, val in positive:
+    for key, val in _values(cfg, POSITIVE):
         need(val > 0, f"config key {key!r} must be positive, got {val}.")
     need(0.0 <= cfg.vae.tf_ratio <= 1.0, f"vae.tf_ratio must lie in [0, 1], got {cfg.vae.tf_ratio}.")
     need(cfg.preset in PRESETS, f"config key 'preset' must be one of {', '.join(PRESETS)}, got {cfg.preset!r}; "
@@ -437,37 +456,15 @@ def validate(cfg: RunConfig) -> None:
          f"got {cfg.data.max_motion_len}.")
     need(cfg.data.max_motion_length >= cfg.data.unit_length,
          f"config key 'data.max_motion_length' must be at least data.unit_length, got {cfg.data.max_motion_length}.")
-    rates = [("autoencoder.lr", cfg.autoencoder.lr), ("length.lr", cfg.length.lr), ("vae.lr", cfg.vae.lr),
-             ("evaluator.lr", cfg.evaluator.lr), ("data.feat_bias", cfg.data.feat_bias)]
-    for key, val in rates:  # learning rates: torch's Adam refuses <= 0 only after the earlier stages trained
+    for key, val in _values(cfg, RATES):
         need(math.isfinite(val) and val > 0, f"config key {key!r} must be a finite number > 0, got {val}.")
-    weights = [("autoencoder.lambda_sparsity", cfg.autoencoder.lambda_sparsity),
-               ("autoencoder.lambda_smooth", cfg.autoencoder.lambda_smooth), ("length.clip", cfg.length.clip),
-               ("vae.lambda_kld", cfg.vae.lambda_kld), ("vae.lambda_rec_mot", cfg.vae.lambda_rec_mot),
-               ("vae.lambda_rec_code", cfg.vae.lambda_rec_code), ("vae.dec_lr_scale", cfg.vae.dec_lr_scale),
-               ("vae.clip", cfg.vae.clip), ("evaluator.clip", cfg.evaluator.clip),
-               ("evaluator.margin", cfg.evaluator.margin)]
-    for key, val in weights:  # 0 is meaningful (no clip, no term, frozen decoder); nan and inf are not
+    for key, val in _values(cfg, WEIGHTS):  # nan and inf are never meaningful
         need(math.isfinite(val) and val >= 0, f"config key {key!r} must be a finite number >= 0, got {val}.")
     need(0.0 <= cfg.autoencoder.dropout < 1.0,
          f"config key 'autoencoder.dropout' must lie in [0, 1), got {cfg.autoencoder.dropout}.")
-    at_least_one = [
-        ("autoencoder.batch_size", cfg.autoencoder.batch_size), ("autoencoder.epochs", cfg.autoencoder.epochs),
-        ("length.batch_size", cfg.length.batch_size), ("length.epochs", cfg.length.epochs),
-        ("vae.max_sub_epoch", cfg.vae.max_sub_epoch), ("evaluator.batch_size", cfg.evaluator.batch_size),
-        ("evaluator.epochs", cfg.evaluator.epochs), ("train.log_every", cfg.train.log_every),
-    ]
-    for key, val in at_least_one:
+    for key, val in _values(cfg, AT_LEAST_ONE):
         need(val >= 1, f"config key {key!r} must be an integer >= 1, got {val}.")
-    not_negative = [
-        ("vae.patience", cfg.vae.patience), ("generate.min_mov_length", cfg.generate.min_mov_length),
-        ("generate.resample", cfg.generate.resample),
-        ("train.autoencoder_max_steps", cfg.train.autoencoder_max_steps),
-        ("train.length_max_steps", cfg.train.length_max_steps),
-        ("train.vae_max_steps_per_stage", cfg.train.vae_max_steps_per_stage),
-        ("train.vae_max_steps", cfg.train.vae_max_steps), ("train.evaluator_max_steps", cfg.train.evaluator_max_steps),
-    ]
-    for key, val in not_negative:  # step budgets: 0 = unbounded, a negative one meant nothing
+    for key, val in _values(cfg, NOT_NEGATIVE):
         need(val >= 0, f"config key {key!r} must be an integer >= 0, got {val}.")
     # the RNG streams take 32-bit words of the seed (train.loop.mix_seed): a larger seed would
     # alias a smaller one's numbers while being recorded as another seed

@@ -1,6 +1,7 @@
 """Run configuration: presets, dotted overrides with type checks, JSON round trip, hash."""
 
 import json
+import re
 
 import pytest
 
@@ -177,3 +178,26 @@ def test_a_seed_of_2_to_the_32_or_more_is_refused_not_aliased():
     with pytest.raises(T2MLabError, match=r"'train.seed' must be an integer in \[0, 2\*\*32\), got 4294967296"):
         preset("smoke", ["train.seed=4294967296"])
     assert preset("smoke", ["train.seed=4294967295"]).train.seed == 2**32 - 1
+
+
+CROSS_CHECKED = {"data.unit_length", "data.max_motion_length", "data.min_motion_len", "data.max_motion_len",
+                 "autoencoder.dropout", "vae.pe_max_len", "vae.tf_ratio", "vae.curriculum_start",
+                 "vae.curriculum_end", "train.seed"}  # validated by their own rules in config.validate
+
+
+def test_every_numeric_key_has_a_range_check_that_names_it():
+    from t2mlab import config as C
+
+    cfg = preset("paper")
+    groups = {"POSITIVE": (0, "must be positive"), "RATES": (0, "must be a finite number > 0"),
+              "WEIGHTS": (-1, "must be a finite number >= 0"), "AT_LEAST_ONE": (0, "must be an integer >= 1"),
+              "NOT_NEGATIVE": (-1, "must be an integer >= 0")}
+    grouped = set()
+    for name, (bad, words) in groups.items():
+        for key in getattr(C, name):
+            grouped.add(key)
+            with pytest.raises(T2MLabError, match=rf"config key '{re.escape(key)}' {re.escape(words)}"):
+                preset("paper", [f"{key}={bad}"])
+    numeric = {k for k in valid_keys() if k != "preset"
+               and type(getattr(getattr(cfg, k.split(".")[0]), k.split(".")[1])) in (int, float)}
+    assert numeric - grouped == CROSS_CHECKED  # a new numeric field needs a check (or a rule of its own)
