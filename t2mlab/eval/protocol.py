@@ -704,7 +704,7 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     setup = _Setup(gens, ev, gt_ds, run_ds, gen_sha, ev_sha, protocols, n_items, pool, mm_n, mm_k, mm_times,
                    diversity_times, data_seed)
     fingerprint = data_fingerprint(folder.root)
-    key = _journal_key(setup, folder, fingerprint, ev_vectors, ev_mean, ev_std, seed)
+    key = None if journal is None else _journal_key(setup, folder, fingerprint, ev_vectors, ev_mean, ev_std, seed)
     done = {r: v for r, v in J.read_journal(journal, key).items() if r < R}
     reused = sorted(done)
     bar = None
