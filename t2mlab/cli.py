@@ -13,7 +13,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from t2mlab.errors import T2MLabError
+from t2mlab.errors import T2MLabError, one_line_warning
 
 
 # --------------------------------------------------------------------------- data
@@ -264,17 +264,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """Warnings as one ``warning: ...`` line on stderr (not Python's file:line + source form)."""
-    print(f"warning: {message}", file=sys.stderr if file is None else file)
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         with warnings.catch_warnings():  # restores the caller's showwarning on the way out
-            warnings.showwarning = _one_line_warning
+            warnings.showwarning = one_line_warning
             return int(args.handler(args) or 0)
     except T2MLabError as err:
         print(f"error: {err}", file=sys.stderr)

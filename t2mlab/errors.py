@@ -7,5 +7,14 @@ It subclasses ``ValueError`` so ordinary ``except ValueError`` code keeps workin
 """
 
 
+import sys
+
+
 class T2MLabError(ValueError):
     """A user-facing error: bad path, bad text, bad array, bad config key or value."""
+
+
+def one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A ``warnings.showwarning`` that prints ``warning: ...`` as one line on stderr (not
+    Python's file:line + source form); the command line and the ablation workers use it."""
+    print(f"warning: {message}", file=sys.stderr if file is None else file)

@@ -400,8 +400,14 @@ class _InlineExecutor:
 
 
 def _worker_init(threads: int, parent: int) -> None:
-    """Pool worker set-up: torch threads, and exit when the runner that started us is gone (kill -9)."""
+    """Pool worker set-up: torch threads, one-line warnings, and exit when the runner that
+    started us is gone (kill -9)."""
+    import warnings
+
+    from t2mlab.errors import one_line_warning
+
     os.environ["OMP_NUM_THREADS"] = str(threads)
+    warnings.showwarning = one_line_warning  # a worker's warnings read like the command line's
     import torch
 
     torch.set_num_threads(threads)
