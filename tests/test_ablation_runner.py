@@ -351,3 +351,13 @@ def test_several_training_seeds_reuse_the_stored_stages_and_switch_to_the_paired
                           and c["n_seeds"] == {"variant": 2, "reference": 2} for c in fitted)
     prov = json.loads((tmp_path / "out" / "provenance.json").read_text())
     assert prov["real_rows_identical_across_cells"]  # common random numbers: one real-motions row
+
+
+def test_a_worker_prints_warnings_as_one_line_like_the_command_line():
+    code = ("import os, warnings\n"
+            "from t2mlab.ablation.runner import _worker_init\n"
+            "_worker_init(1, os.getppid())\n"
+            "warnings.warn('the vae stage cannot validate')\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.returncode == 0 and proc.stderr == "warning: the vae stage cannot validate\n"
