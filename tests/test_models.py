@@ -100,7 +100,8 @@ def test_fast_vae_loop_matches_plain_official_loop_values_and_gradients(teacher_
         return o, {n: p.grad.clone() for n, p in vae.named_parameters() if p.grad is not None}
 
     fast, g_fast = run(lambda generator: vae(word_emb, pos, cap_len, codes, m_lens, teacher_force, generator))
-    ref, g_ref = run(lambda generator: vae.plain_loop(word_emb, pos, cap_len, m_lens, codes, teacher_force, generator))
+    ref, g_ref = run(lambda generator: vae.plain_loop(word_emb, pos, cap_len, m_lens, codes=codes,
+                                                         teacher_force=teacher_force, generator=generator))
     for key in ("codes", "mu_pri", "logvar_pri", "mu_post", "logvar_post"):
         torch.testing.assert_close(getattr(fast, key), getattr(ref, key), rtol=1e-9, atol=1e-10)
     if attention:
@@ -294,7 +295,7 @@ def test_time_to_arrival_counts_down_from_the_snippet_count_in_all_three_network
     if path == "forward":
         vae(word_emb, pos, cap_len, codes, m_lens, False, generator=g)
     elif path == "plain_loop":
-        vae.plain_loop(word_emb, pos, cap_len, m_lens, codes, generator=g)
+        vae.plain_loop(word_emb, pos, cap_len, m_lens, codes=codes, generator=g)
     else:
         vae.generate(word_emb, pos, cap_len, m_lens, generator=g)
     S = 6 if path == "generate" else 4

@@ -73,7 +73,8 @@ def vae_step_functions(cfg, batch_size: int = 32, steps: int = 49, caption_len: 
             else:
                 codes = motion
             if plain:
-                out = vae.plain_loop(word_emb, pos, cap_len, m_lens, codes, teacher_force, generator=g)
+                out = vae.plain_loop(word_emb, pos, cap_len, m_lens, codes=codes, teacher_force=teacher_force,
+                                     generator=g)
             else:
                 out = vae(word_emb, pos, cap_len, codes, m_lens, teacher_force, generator=g)
             fake = dec(out.codes) if dec is not None else None  # (B, 4S, D)

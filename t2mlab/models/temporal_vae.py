@@ -427,13 +427,19 @@ class TemporalVAE(nn.Module):
         att = torch.stack(w_all, -1) if w_all else None  # (B, L', S)
         return codes_out, mu_p, logvar_p, mu_q, logvar_q, att
 
-    def plain_loop(self, word_emb: torch.Tensor, pos_onehot: torch.Tensor | None, cap_len, m_lens,
+    def plain_loop(self, word_emb: torch.Tensor, pos_onehot: torch.Tensor | None, cap_len, m_lens, *,
                    codes: torch.Tensor | None = None, teacher_force: bool = False,
                    generator: torch.Generator | None = None) -> VAEOutput:
         """The §4.2 loop written the official way (module forwards on concatenated inputs,
         keys and values projected at every step). Same numbers as ``forward`` (codes given:
         posterior z) or ``generate`` (codes None: prior z) for the same generator seed; kept
-        for teaching, for the parity tests and as the speed baseline.
+        for teaching, for the parity tests and as the speed baseline. ``generate``'s argument
+        order, with ``codes`` keyword-only (``forward`` takes them before ``m_lens``).
+
+        Shapes:
+            word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,), m_lens (B,) frames,
+            codes (B, S, C) or None -> VAEOutput with codes (B, S, C) (S = max(m_lens // unit)
+            without codes), mu/logvar (B, S, Z), att_weights (B, L, S).
         """
         B = word_emb.shape[0]
         tta0 = self._steps(m_lens, B, word_emb.device)
