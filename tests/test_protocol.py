@@ -232,7 +232,7 @@ def test_real_motions_alone_give_the_same_row_as_beside_a_model(setup, result):
 
 
 def test_a_killed_evaluation_resumes_at_the_first_missing_replication_with_the_same_records(
-        setup, result, tmp_path, monkeypatch):
+        setup, result, tmp_path, monkeypatch, capsys):
     out = tmp_path / "res.json"
     journal = P.journal_path(out)
     real_replication, ran = P._replication, []
@@ -259,6 +259,8 @@ def test_a_killed_evaluation_resumes_at_the_first_missing_replication_with_the_s
     ran.clear()
     assert P.cli_evaluate(setup["run"], setup["corpus"], R, out, None, 5, evaluator=setup["ev"], **SMALL) == 0
     assert ran == [2]  # the two finished replications are not run again
+    said = capsys.readouterr().out
+    assert "resumed: 2 replication(s) reused from" in said and "3 replications (1 run now, 2 from the journal)" in said
     saved = json.loads(out.read_text())
     assert saved["records"] == result.records  # bit for bit the uninterrupted evaluation
     assert saved["replications"][2]["seed"] == result.replications[2]["seed"]

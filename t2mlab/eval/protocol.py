@@ -817,8 +817,10 @@ def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: s
     print(result.table())
     secs = result.provenance["seconds"]
     plural = "" if replications == 1 else "s"
-    print(f"{replications} replication{plural} in {secs:.0f} s; evaluator {result.provenance['evaluator_checksum'][:12]}; "
-          f"results in {out}")
+    resumed = len(result.provenance["replications_resumed"])
+    ran = f" ({replications - resumed} run now, {resumed} from the journal)" if resumed else ""
+    print(f"{replications} replication{plural}{ran} in {secs:.0f} s; evaluator "
+          f"{result.provenance['evaluator_checksum'][:12]}; results in {out}")
     return 0
 
 
