@@ -517,3 +517,14 @@ def test_non_finite_mean_or_std_is_a_clear_error(tmp_path, rng, name):
     folder = HumanML3DFolder(tmp_path)
     with pytest.raises(T2MLabError, match=rf"{name} holds NaN or inf values; recompute"):
         folder.mean if name == "Mean.npy" else folder.std
+
+
+def test_items_for_applies_a_run_configs_length_filter(tmp_path, rng):
+    from t2mlab.config import preset
+    from t2mlab.data import items_for
+
+    write_small(tmp_path, rng)  # clips of 40 + 7k frames, k = 0..5
+    d = preset("smoke", ["data.min_motion_len=50", "data.max_motion_len=70"]).data
+    kept = items_for(tmp_path, "all", d)
+    assert kept == build_items(tmp_path, "all", min_len=50, max_len=70, unit_length=4)
+    assert kept and all(50 <= it.length < 70 for it in kept)

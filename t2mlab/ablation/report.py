@@ -148,7 +148,7 @@ def text2length_entries(cfg, run_dir, data, n_captions: int, run: str) -> list[d
     """
     import torch
 
-    from t2mlab.data.items import build_items
+    from t2mlab.data.items import items_for
     from t2mlab.text.caption import encode_caption
     from t2mlab.text.vectors import WordVectors
     from t2mlab.train.length import load_length_estimator
@@ -156,8 +156,7 @@ def text2length_entries(cfg, run_dir, data, n_captions: int, run: str) -> list[d
     if n_captions <= 0:
         return []
     d = cfg.data
-    items = build_items(Path(data), "test", min_len=d.min_motion_len, max_len=d.max_motion_len,
-                        unit_length=d.unit_length)
+    items = items_for(Path(data), "test", d)
     if not items:
         return []
     vectors = WordVectors.load(run_dir, "vectors")

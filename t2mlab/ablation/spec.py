@@ -317,7 +317,7 @@ def _check_data(where: str, spec: AblationSpec) -> None:
     """The data against the spec, before any work: a [data] path must be a dataset of the
     preset's kind, and the test split must be large enough for every [protocol] size."""
     from t2mlab.data.humanml3d import HumanML3DFolder
-    from t2mlab.data.items import build_items
+    from t2mlab.data.items import items_for
     from t2mlab.data.synthetic.corpus import DEFAULT_MOTIONS
     from t2mlab.eval.protocol import check_protocol_sizes, synth_test_items
 
@@ -335,8 +335,7 @@ def _check_data(where: str, spec: AblationSpec) -> None:
                 raise T2MLabError(f"{spec.data_path} holds {folder.dim}-d motions but the preset is for "
                                   f"data.dataset={d.dataset} ({d.dim_pose}-d); add \"data.dataset={folder.dataset}\" "
                                   "to overrides")
-            n = len(build_items(folder, "test", min_len=d.min_motion_len, max_len=d.max_motion_len,
-                                unit_length=d.unit_length))
+            n = len(items_for(folder, "test", d))
         except T2MLabError as err:
             raise _fail(where, f"[data] path: {err}") from None
         what = spec.data_path

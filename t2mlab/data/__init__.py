@@ -25,6 +25,7 @@ from t2mlab.data.items import (
     build_items,
     crop_length,
     item_features,
+    items_for,
     length_and_caption_stats,
     random_caption,
     random_crop,
@@ -43,7 +44,7 @@ __all__ = [
     "UPOS_TAGS", "Caption", "format_caption_line", "format_texts", "parse_caption_line", "read_texts",
     "CheckReport", "Problem", "check_dataset", "cli_data_check", "format_report",
     "DATASETS", "SPLITS", "DatasetSpec", "HumanML3DFolder", "make_splits", "write_dataset",
-    "MotionItem", "SplitStats", "build_items", "crop_length", "item_features", "length_and_caption_stats",
+    "MotionItem", "SplitStats", "build_items", "crop_length", "item_features", "items_for", "length_and_caption_stats",
     "random_caption", "random_crop",
     "denormalize", "feature_groups", "group_average", "joints_for_dim", "mean_std", "normalize", "training_std",
 ]

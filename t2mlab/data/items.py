@@ -241,6 +241,13 @@ class SplitStats:
         return self.lengths / self.fps
 
 
+def items_for(folder: HumanML3DFolder | str | Path, split: str, data, *, seed: int = 0) -> list[MotionItem]:
+    """``build_items`` with a run config's length filter: ``data`` is ``RunConfig.data``
+    (``min_motion_len``, ``max_motion_len``, ``unit_length``), as every stage and the protocol use it."""
+    return build_items(folder, split, min_len=data.min_motion_len, max_len=data.max_motion_len,
+                       unit_length=data.unit_length, seed=seed)
+
+
 def length_and_caption_stats(folder: HumanML3DFolder | str | Path, split: str, **build_kwargs) -> SplitStats:
     """Statistics of ``build_items(folder, split, **build_kwargs)``; each caption counted once."""
     folder = _as_folder(folder)

@@ -67,7 +67,7 @@ from torch import nn
 
 from t2mlab.config import RunConfig, to_dict
 from t2mlab.data.humanml3d import HumanML3DFolder
-from t2mlab.data.items import build_items
+from t2mlab.data.items import items_for
 from t2mlab.errors import T2MLabError
 from t2mlab.checkpoint import load_checkpoint, save_checkpoint
 from t2mlab.io import load_npy, read_json, save_npy, write_json
@@ -337,8 +337,7 @@ def evaluator_vectors(folder: HumanML3DFolder, cfg: RunConfig, seed: int = EVALU
     d = cfg.data
 
     def split_items(split):
-        return build_items(folder, split, min_len=d.min_motion_len, max_len=d.max_motion_len,
-                           unit_length=d.unit_length, seed=seed)
+        return items_for(folder, split, d, seed=seed)
 
     return vectors_for(cfg, split_items("train"), split_items, seed=seed)
 
@@ -353,8 +352,7 @@ def vectors_sha256(vectors: WordVectors) -> str:
 def _eval_datasets(folder, cfg, vectors, mean, std, splits, seed):
     from t2mlab.train.dataset import text_datasets  # the training helper's official V2 dataset
 
-    items = {s: build_items(folder, s, min_len=cfg.data.min_motion_len, max_len=cfg.data.max_motion_len,
-                            unit_length=cfg.data.unit_length) for s in splits}
+    items = {s: items_for(folder, s, cfg.data) for s in splits}
     return text_datasets(folder, items, vectors, mean, std, cfg, kind="eval", seed=seed)
 
 

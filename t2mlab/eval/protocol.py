@@ -60,7 +60,7 @@ import torch
 from t2mlab.checkpoint import load_config
 from t2mlab.config import RunConfig, config_hash, resolve_device, to_dict
 from t2mlab.data.humanml3d import HumanML3DFolder
-from t2mlab.data.items import build_items
+from t2mlab.data.items import items_for
 from t2mlab.errors import T2MLabError
 from t2mlab.eval import journal as J
 from t2mlab.eval import metrics as M
@@ -654,8 +654,7 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
         if protocols[g.name] == "estimated" and g.length_estimator is None:
             raise T2MLabError(_no_estimator_message(g.name))
     # every size against the test split before any work (the evaluator may take minutes to train)
-    items = build_items(folder, "test", min_len=cfg0.data.min_motion_len, max_len=cfg0.data.max_motion_len,
-                        unit_length=cfg0.data.unit_length)
+    items = items_for(folder, "test", cfg0.data)
     check_protocol_sizes(len(items), folder.root, pool=pool, mm_n=mm_n, mm_k=mm_k, diversity_times=diversity_times,
                          mm_times=mm_times)
     if evaluator is None:

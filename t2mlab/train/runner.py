@@ -40,7 +40,7 @@ import numpy as np
 from t2mlab.checkpoint import save_config
 from t2mlab.config import RunConfig, config_hash, from_json, preset, to_dict
 from t2mlab.data.humanml3d import HumanML3DFolder
-from t2mlab.data.items import MotionItem, build_items
+from t2mlab.data.items import MotionItem, items_for
 from t2mlab.errors import T2MLabError
 from t2mlab.io import read_json, save_npy, write_json
 from t2mlab.train.dataset import run_mean_std
@@ -121,9 +121,7 @@ class RunContext:
 
     def split_items(self, split: str) -> list[MotionItem]:
         if split not in self.items:
-            d = self.cfg.data
-            self.items[split] = build_items(self.folder, split, min_len=d.min_motion_len, max_len=d.max_motion_len,
-                                            unit_length=d.unit_length, seed=self.cfg.train.seed)
+            self.items[split] = items_for(self.folder, split, self.cfg.data, seed=self.cfg.train.seed)
         return self.items[split]
 
 
