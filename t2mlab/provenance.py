@@ -41,6 +41,17 @@ def code_revision() -> str:
         return f"t2mlab-{t2mlab.__version__}"
 
 
+def state_sha256(module) -> str:
+    """sha256 over a module's state (parameter and buffer names, shapes, bytes): identifies its weights."""
+    h = hashlib.sha256()
+    for name, t in sorted(module.state_dict().items()):
+        arr = t.detach().cpu().contiguous().numpy()
+        h.update(name.encode())
+        h.update(str(arr.shape).encode())
+        h.update(arr.tobytes())
+    return h.hexdigest()
+
+
 def file_sha256(path: str | os.PathLike) -> str:
     """sha256 of a file's bytes, read in 1 MiB chunks."""
     h = hashlib.sha256()

@@ -14,7 +14,7 @@ from t2mlab.data.synthetic import generate_corpus
 from t2mlab.errors import T2MLabError
 from t2mlab.eval import evaluator as E
 from t2mlab.models import build_evaluator, build_movement_autoencoder
-from t2mlab.provenance import data_fingerprint
+from t2mlab.provenance import data_fingerprint, state_sha256
 from t2mlab.train import StageStopped
 from t2mlab.train.dataset import make_loader, text_datasets
 
@@ -113,7 +113,7 @@ def test_given_movement_encoder_is_used_frozen_and_keyed(corpus, cache):
     with torch.no_grad():
         enc.main[0].weight.add_(0.1)
     assert E.evaluator_key(data_fingerprint(corpus), E.evaluator_config_part(
-        cfg, movement_encoder_sha=E._state_sha256(enc))) != handle.key
+        cfg, movement_encoder_sha=state_sha256(enc))) != handle.key
 
 
 def test_official_layout_checkpoint_loads_into_a_handle(tmp_path, rng):

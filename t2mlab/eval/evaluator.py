@@ -73,7 +73,7 @@ from t2mlab.checkpoint import load_checkpoint, save_checkpoint
 from t2mlab.io import load_npy, read_json, save_npy, write_json
 from t2mlab.models import build_evaluator, contrastive_loss
 from t2mlab.models.snippet_autoencoder import MovementConvEncoder, drop_contacts
-from t2mlab.provenance import code_revision, data_fingerprint, file_sha256
+from t2mlab.provenance import code_revision, data_fingerprint, file_sha256, state_sha256
 from t2mlab.text.vectors import WordVectors
 
 WEIGHTS_FILE = "evaluator.pt"  # official layout of text_mot_match/model/finest.tar
@@ -272,19 +272,6 @@ def embed_motions(evaluator: EvaluatorHandle, motion, m_lens, *, batch_size: int
 
 
 # ----------------------------------------------------------------------------- cache key
-
-
-def _state_sha256(module: nn.Module) -> str:
-    """sha256 over a module's state (names, shapes, bytes): identifies a given movement encoder."""
-    h = hashlib.sha256()
-    for name, t in sorted(module.state_dict().items()):
-        arr = t.detach().cpu().contiguous().numpy()
-        h.update(name.encode())
-        h.update(str(arr.shape).encode())
-        h.update(arr.tobytes())
-    return h.hexdigest()
-
-
 
 
 def evaluator_config_part(cfg: RunConfig, *, movement_encoder_sha: str | None = None, seed: int = EVALUATOR_SEED) -> dict:
@@ -633,7 +620,7 @@ def train_evaluator(cfg: RunConfig, folder, cache_root=None, *, movement_encoder
         raise T2MLabError(f"the data has {folder.dim}-d features but the config is for {cfg.data.dataset} "
                           f"({cfg.data.dim_pose}-d); set data.dataset to match the folder")
     cache_root = Path(cache_root) if cache_root is not None else default_cache_root()
-    mov_sha = None if movement_encoder is None else _state_sha256(movement_encoder)
+    mov_sha = None if movement_encoder is None else state_sha256(movement_encoder)
     fingerprint = data_fingerprint(folder.root)
     part = evaluator_config_part(cfg, movement_encoder_sha=mov_sha, seed=seed)
     key = evaluator_key(fingerprint, part)

@@ -28,22 +28,15 @@ import numpy as np
 import torch
 
 from t2mlab.io import write_json
+from t2mlab.provenance import state_sha256
 
 FORMAT = "t2mlab-evaluate-journal-1"
 
 
 def weights_sha256(*modules: torch.nn.Module | None) -> str:
-    """SHA-256 over the names, dtypes, shapes and values of the modules' parameters and buffers."""
-    digest = hashlib.sha256()
-    for i, module in enumerate(modules):
-        digest.update(f"module {i}: {'none' if module is None else type(module).__name__}\0".encode())
-        if module is None:
-            continue
-        for name, tensor in module.state_dict().items():
-            t = tensor.detach().to("cpu").contiguous()
-            digest.update(f"{name} {t.dtype} {tuple(t.shape)}\0".encode())
-            digest.update(t.view(torch.uint8).numpy().tobytes() if t.numel() else b"")
-    return digest.hexdigest()
+    """SHA-256 over the modules' ``provenance.state_sha256`` in order (None for a missing one)."""
+    return text_sha256(f"{i}: {'none' if m is None else type(m).__name__} {'' if m is None else state_sha256(m)}"
+                       for i, m in enumerate(modules))
 
 
 def array_sha256(*arrays) -> str:
