@@ -46,6 +46,24 @@ def official_vocab_fixture() -> Path:
     return _fixture_folder("official_vocab")
 
 
+@pytest.fixture(scope="session")
+def smoke_protocol_setup(tmp_path_factory) -> dict:
+    """A 40-motion embedded corpus (a 12-item test split), one smoke run trained on it and the
+    smoke evaluator, shared read-only by the protocol tests: ``{"corpus", "run", "ev", "root"}``
+    (``root`` is a scratch folder of the session's)."""
+    from t2mlab.config import preset
+    from t2mlab.data.synthetic import generate_corpus
+    from t2mlab.eval.evaluator import train_evaluator
+    from t2mlab.train.runner import train_run
+
+    root = tmp_path_factory.mktemp("protocol")
+    corpus = generate_corpus(root / "corpus", motions=40, seed=0, progress=False)
+    cfg = preset("smoke", ["train.device=cpu"])
+    train_run(cfg, corpus, root / "run", progress=False)
+    ev = train_evaluator(cfg, corpus, root / "evaluators", progress=False)
+    return {"corpus": corpus, "run": root / "run", "ev": ev, "root": root}
+
+
 @pytest.fixture()
 def rng() -> np.random.Generator:
     return np.random.default_rng(0)

@@ -8,13 +8,10 @@ import pytest
 
 from t2mlab.config import preset
 from t2mlab.data import HumanML3DFolder, build_items
-from t2mlab.data.synthetic import generate_corpus
 from t2mlab.errors import T2MLabError
 from t2mlab.eval import protocol as P
-from t2mlab.eval.evaluator import train_evaluator
 from t2mlab.provenance import data_fingerprint
 from t2mlab.train.dataset import TextMotionEvalDataset
-from t2mlab.train.runner import train_run
 
 R = 3
 # the test split of a 40-motion corpus has 12 items: small pools and sets instead of 32/300/100x30
@@ -22,13 +19,8 @@ SMALL = dict(batch_size=4, mm_num_samples=5, mm_num_repeats=4, mm_times=2, diver
 
 
 @pytest.fixture(scope="module")
-def setup(tmp_path_factory):
-    root = tmp_path_factory.mktemp("protocol")
-    corpus = generate_corpus(root / "corpus", motions=40, seed=0, progress=False)
-    cfg = preset("smoke", ["train.device=cpu"])
-    train_run(cfg, corpus, root / "run", progress=False)
-    ev = train_evaluator(cfg, corpus, root / "evaluators", progress=False)
-    return {"corpus": corpus, "run": root / "run", "ev": ev, "root": root}
+def setup(smoke_protocol_setup):
+    return smoke_protocol_setup  # conftest: the 40-motion corpus, a smoke run, the smoke evaluator
 
 
 @pytest.fixture(scope="module")

@@ -19,11 +19,8 @@ import hashlib
 import numpy as np
 import pytest
 
-from t2mlab.config import preset
 from t2mlab.eval import metrics as M
 from t2mlab.eval import protocol as P
-from t2mlab.eval.evaluator import train_evaluator
-from t2mlab.train.runner import train_run
 
 # the test split of a 40-motion corpus has 12 items (as tests/test_protocol.py)
 SMALL = dict(batch_size=4, mm_num_samples=5, mm_num_repeats=4, mm_times=2, diversity_times=5, progress=False)
@@ -74,15 +71,8 @@ def test_matching_row_pairs_rows_not_a_shifted_pool():
 
 
 @pytest.fixture(scope="module")
-def setup(tmp_path_factory):
-    from t2mlab.data.synthetic import generate_corpus
-
-    root = tmp_path_factory.mktemp("protocol_wiring")
-    corpus = generate_corpus(root / "corpus", motions=40, seed=0, progress=False)
-    cfg = preset("smoke", ["train.device=cpu"])
-    train_run(cfg, corpus, root / "run", progress=False)
-    ev = train_evaluator(cfg, corpus, root / "evaluators", progress=False)
-    return {"corpus": corpus, "run": root / "run", "ev": ev}
+def setup(smoke_protocol_setup):
+    return smoke_protocol_setup  # conftest: the 40-motion corpus, a smoke run, the smoke evaluator
 
 
 def _caption_key(word_emb, pos_onehot, cap_len) -> str:
