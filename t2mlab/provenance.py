@@ -19,24 +19,38 @@ _PACKAGE_ROOT = Path(t2mlab.__file__).resolve().parents[1]
 
 
 def code_revision() -> str:
-    """The git commit of the t2mlab checkout (``+dirty`` when it has uncommitted changes), or the version.
+    """The git commit of the t2mlab checkout, ``<commit>+dirty.<hash>`` when the package has uncommitted
+    changes, or the version outside a checkout.
 
-    Only a repository whose top level holds this very ``t2mlab`` package counts: an installed
-    copy inside another project's repository reports the version, not that project's commit.
+    ``<hash>`` is the first 12 hex digits of a sha256 over ``git diff HEAD`` of ``t2mlab/`` and the
+    names and bytes of its untracked files (ignored ones such as ``__pycache__`` excluded): two
+    different uncommitted edits give two revisions, so a result or a journal keyed by the revision
+    is never taken for one computed by other code. Only a repository whose top level holds this
+    very ``t2mlab`` package counts: an installed copy inside another project's repository reports
+    the version, not that project's commit.
     """
+    def git(*args: str) -> bytes:
+        return subprocess.run(["git", *args], cwd=_PACKAGE_ROOT, capture_output=True, timeout=10,
+                              check=True).stdout
+
     try:
-        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=_PACKAGE_ROOT, capture_output=True,
-                             text=True, timeout=10, check=True).stdout.strip()
+        top = git("rev-parse", "--show-toplevel").decode().strip()
         if Path(top).resolve() != Path(_PACKAGE_ROOT).resolve():
             return f"t2mlab-{t2mlab.__version__}"
-        rev = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=_PACKAGE_ROOT, capture_output=True, text=True, timeout=10, check=True
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no", "--", "t2mlab"],
-            cwd=_PACKAGE_ROOT, capture_output=True, text=True, timeout=10, check=True,
-        ).stdout.strip()
-        return rev + ("+dirty" if dirty else "")
+        rev = git("rev-parse", "HEAD").decode().strip()
+        diff = git("diff", "HEAD", "--binary", "--no-ext-diff", "--", "t2mlab")
+        untracked = sorted(git("ls-files", "-z", "--others", "--exclude-standard", "--", "t2mlab").split(b"\0"))
+        untracked = [name for name in untracked if name]
+        if not diff and not untracked:
+            return rev
+        h = hashlib.sha256(diff)
+        for name in untracked:
+            h.update(b"\0" + name + b"\0")
+            try:
+                h.update(hashlib.sha256((_PACKAGE_ROOT / name.decode()).read_bytes()).digest())
+            except OSError:  # deleted since the listing
+                h.update(b"gone")
+        return f"{rev}+dirty.{h.hexdigest()[:12]}"
     except (OSError, subprocess.SubprocessError):
         return f"t2mlab-{t2mlab.__version__}"
 

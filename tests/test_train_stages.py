@@ -481,6 +481,44 @@ def test_code_revision_ignores_a_repository_that_does_not_hold_this_package(tmp_
     assert provenance.code_revision().startswith("t2mlab-")
 
 
+def test_code_revision_tells_uncommitted_edits_apart(tmp_path, monkeypatch):
+    import subprocess
+
+    from t2mlab import provenance
+
+    pkg = tmp_path / "t2mlab"
+    pkg.mkdir()
+    (pkg / "model.py").write_text("SCALE = 1\n")
+    (tmp_path / ".gitignore").write_text("__pycache__/\n")
+    git = ["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run(["git", "init", "-q", str(tmp_path)], check=True)
+    subprocess.run([*git, "add", "."], check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "a checkout of t2mlab"], check=True)
+    head = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+    monkeypatch.setattr(provenance, "_PACKAGE_ROOT", tmp_path)
+    assert provenance.code_revision() == head  # clean
+
+    (pkg / "model.py").write_text("SCALE = 2\n")
+    first = provenance.code_revision()
+    (pkg / "model.py").write_text("SCALE = 3\n")
+    second = provenance.code_revision()
+    assert first.startswith(head + "+dirty.") and second.startswith(head + "+dirty.") and first != second
+    (pkg / "model.py").write_text("SCALE = 2\n")
+    assert provenance.code_revision() == first  # the same edit, the same revision
+
+    (pkg / "model.py").write_text("SCALE = 1\n")
+    (pkg / "__pycache__").mkdir()
+    (pkg / "__pycache__" / "model.pyc").write_bytes(b"ignored")
+    assert provenance.code_revision() == head  # ignored files do not count
+    (pkg / "extra.py").write_text("A = 1\n")  # a new, untracked module does
+    with_extra = provenance.code_revision()
+    (pkg / "extra.py").write_text("A = 2\n")
+    assert with_extra.startswith(head + "+dirty.") and provenance.code_revision() not in (with_extra, head)
+    (tmp_path / "notes.txt").write_text("outside the package")  # files outside t2mlab/ do not count
+    (pkg / "extra.py").unlink()
+    assert provenance.code_revision() == head
+
+
 @pytest.mark.parametrize("stage, every", [("autoencoder", 3), ("vae", 2)])  # a checkpoint on the val row's step
 def test_a_kill_after_a_validation_row_before_its_checkpoint_does_not_log_it_twice(smoke_run, data_dir, tmp_path,
                                                                                    monkeypatch, stage, every):

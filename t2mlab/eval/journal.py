@@ -12,8 +12,8 @@ replication: ``{"format", "key", "replications": {r: {"rows", "info", "converted
 ``key`` is everything a replication depends on (``protocol._journal_key``); a journal with another key
 (another run, evaluator, dataset, protocol size, code revision or machine) is ignored and
 replaced, never mixed in. The caller deletes the journal once its final result is saved.
-(The code revision of a checkout with uncommitted changes is ``<commit>+dirty`` whatever the
-changes: edit the code between a kill and the resume, and delete the journal yourself.)
+(The code revision of a checkout with uncommitted changes, ``<commit>+dirty.<hash>``, hashes those
+changes: edit the code between a kill and the resume, and the journal is not reused.)
 """
 
 from __future__ import annotations
