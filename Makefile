@@ -37,4 +37,4 @@ sync-notebooks: $(STAMP)
 	  ../$(VENV)/bin/jupyter nbconvert --clear-output --inplace "$${f%.py}.ipynb" || exit 1; done
 
 clean:
-	rm -rf $(VENV)  # the cache ($$T2MLAB_CACHE or ~/.cache/t2mlab) is shared by checkouts: delete it by hand
+	rm -rf $(VENV)  # the cache ($$T2MLAB_CACHE or ~/.cache/t2mlab) is shared by checkouts: `python -m t2mlab cache clean --all` empties it

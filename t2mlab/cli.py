@@ -138,6 +138,12 @@ def _cmd_demo(args) -> int:
     return cli_ablate(spec, None, "local", progress=not args.no_progress)
 
 
+def _cmd_cache(args) -> int:
+    from t2mlab.cache import cli_cache
+
+    return cli_cache(args.action, everything=args.all, older_than_min=args.older_than, dry_run=args.dry_run)
+
+
 # --------------------------------------------------------------------------- pictures
 def _cmd_render(args) -> int:
     from t2mlab.viz.render3d import cli_render
@@ -249,6 +255,19 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="the main job on the embedded data (`make demo`): the quick ablation grid")
     demo.add_argument("--no-progress", action="store_true")
     demo.set_defaults(handler=_cmd_demo)
+
+    cache = sub.add_parser("cache", help="what t2mlab keeps in its cache ($T2MLAB_CACHE), and `cache clean`",
+                           description="Without an action: the cache's entries by kind, with sizes and how many are "
+                           "unfinished. `clean` deletes the unfinished ones (killed or abandoned work); with --all, "
+                           "every entry t2mlab made. Everything in it is recomputed when needed; files t2mlab did not "
+                           "make are never deleted.")
+    cache.add_argument("action", nargs="?", choices=["clean"], default=None)
+    cache.add_argument("--all", action="store_true", help="clean: delete every entry, finished ones too")
+    cache.add_argument("--older-than", type=float, default=60.0, metavar="MINUTES",
+                       help="clean: keep unfinished entries changed in the last MINUTES, which a running job may be "
+                       "writing (default 60; 0 deletes them too)")
+    cache.add_argument("--dry-run", action="store_true", help="clean: list what would be deleted, delete nothing")
+    cache.set_defaults(handler=_cmd_cache)
 
     render = sub.add_parser("render", help="render a motion to PNG/GIF/MP4 (or export BVH)")
     render.add_argument("motion", type=Path, help=".npy of joints (T, 22, 3) or de-normalised features (T, 263), "

@@ -39,6 +39,12 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def is_stale_temp(name: str) -> bool:
+    """Whether a file name is one ``atomic_path`` gave a writer on this host whose process is gone."""
+    m = _TEMP_NAME.match(name) if name.startswith(".") else None
+    return m is not None and m["host"] == _HOST and int(m["pid"]) != os.getpid() and not _pid_alive(int(m["pid"]))
+
+
 def sweep_stale_temps(folder: str | os.PathLike) -> list[Path]:
     """Delete the temporary files that writers on this machine left in ``folder`` when they
     were killed (SIGKILL or a job's time limit skip every clean-up): the files ``atomic_path``
@@ -49,8 +55,7 @@ def sweep_stale_temps(folder: str | os.PathLike) -> list[Path]:
     except OSError:
         return removed
     for entry in entries:
-        m = _TEMP_NAME.match(entry.name) if entry.name.startswith(".") else None
-        if m is None or m["host"] != _HOST or int(m["pid"]) == os.getpid() or _pid_alive(int(m["pid"])):
+        if not is_stale_temp(entry.name):
             continue
         try:
             if entry.is_file(follow_symlinks=False):

@@ -15,6 +15,10 @@ from pathlib import Path
 
 
 
+#: the file written into an embedded corpus's cache folder after its last file
+CORPUS_COMPLETE = ".complete"
+
+
 def cache_dir() -> Path:
     """The root of t2mlab's cache (``$T2MLAB_CACHE`` or ``~/.cache/t2mlab``)."""
     root = os.environ.get("T2MLAB_CACHE")
@@ -62,7 +66,7 @@ def embedded_corpus(motions: int | None = None, seed: int = 0, *, progress: bool
 
     motions = DEFAULT_MOTIONS if motions is None else int(motions)
     folder = cache_dir() / "corpus" / embedded_corpus_name(motions, seed)
-    marker = folder / ".complete"  # written after the last file: a killed generation is redone
+    marker = folder / CORPUS_COMPLETE  # written after the last file: a killed generation is redone
     if not marker.is_file():
         check_cache_dir()  # only to write: a finished corpus in a read-only cache is still served
         generate_corpus(folder, motions=motions, seed=seed, progress=progress, overwrite=True, workers=workers)

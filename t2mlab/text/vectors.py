@@ -352,9 +352,10 @@ def _caption_words(tokens: Iterable[str]) -> list[str]:
 
 
 def default_cache_dir() -> Path:
-    """``$T2MLAB_CACHE/vectors`` if set, else ``~/.cache/t2mlab/vectors``."""
-    root = os.environ.get("T2MLAB_CACHE")
-    return (Path(root) if root else Path.home() / ".cache" / "t2mlab") / "vectors"
+    """``paths.cache_dir() / "vectors"``: ``$T2MLAB_CACHE/vectors`` if set, else ``~/.cache/t2mlab/vectors``."""
+    from t2mlab.paths import cache_dir
+
+    return cache_dir() / "vectors"
 
 
 def ppmi_svd_vectors(
