@@ -216,6 +216,80 @@ def test_an_official_layout_evaluator_takes_its_vectors_and_normalisation(setup,
     assert [r["value"] for r in res.records] == pytest.approx([r["value"] for r in ref.records], rel=1e-6)
 
 
+def test_an_official_evaluator_sees_the_official_meta_normalisation_whatever_the_run_used(setup, tmp_path):
+    """official-t2m-code.md §5.5/§11.1: the official evaluator was trained on the Comp meta statistics
+    (Mean.npy; Std.npy with the root and contact dims /25). A run normalised otherwise has its
+    motions converted into them, instead of the evaluator being fed the run's statistics."""
+    import dataclasses
+
+    import torch
+
+    from t2mlab.eval.evaluator import load_evaluator
+    from t2mlab.models.official import official_config
+    from t2mlab.train.dataset import run_mean_std
+
+    src = setup["ev"]
+    path = tmp_path / "finest.tar"
+    torch.save({"text_encoder": src.text_encoder.state_dict(), "motion_encoder": src.motion_encoder.state_dict(),
+                "movement_encoder": src.movement_encoder.state_dict()}, path)
+    official = load_evaluator(path, preset("smoke", ["train.device=cpu"]), vectors=src.vectors)  # no mean/std
+    gen = P.MotionGenerator.from_run(setup["run"])
+    meta_mean, meta_std = run_mean_std(HumanML3DFolder(setup["corpus"]), official_config())
+    assert np.array_equal(gen.mean, meta_mean) and np.array_equal(gen.std, meta_std)  # a default run: the same
+
+    res = P.evaluate(gen, setup["corpus"], official, replications=1, seed=5, **SMALL)
+    assert official.mean is None  # the caller's handle is not changed
+    assert res.provenance["evaluator_normalisation"].startswith("official meta of the test data")
+    model = res.provenance["models"][gen.name]
+    assert model["normalisation_converted"] is False
+    ref = P.evaluate(gen, setup["corpus"], src, replications=1, seed=5, **SMALL)
+    assert [r["value"] for r in res.records] == pytest.approx([r["value"] for r in ref.records], rel=1e-6)
+
+    # the same generator claiming another normalisation (as data.official_double_division=false gives:
+    # std/5 on the 8 dims) is converted into the evaluator's; the real-motions row does not move
+    single = run_mean_std(HumanML3DFolder(setup["corpus"]),
+                          preset("smoke", ["data.official_double_division=false"]))[1]
+    other = dataclasses.replace(gen, std=single.astype(np.float32))
+    moved = P.evaluate(other, setup["corpus"], official, replications=1, seed=5, **SMALL)
+    assert moved.provenance["models"][gen.name]["normalisation_converted"] is True
+    real = [r["value"] for r in res.records if r["model"] == P.GT_NAME]
+    assert [r["value"] for r in moved.records if r["model"] == P.GT_NAME] == real
+    assert [r["value"] for r in moved.records if r["model"] != P.GT_NAME] != \
+        [r["value"] for r in res.records if r["model"] != P.GT_NAME]
+
+
+def test_an_official_kit_evaluator_file_is_built_with_kit_sizes(tmp_path):
+    import torch
+
+    from t2mlab.eval.evaluator import load_evaluator
+    from t2mlab.models import build_evaluator, build_movement_autoencoder
+    from t2mlab.models.official import official_config
+
+    cfg = official_config("kit")
+    text, motion = build_evaluator(cfg)
+    enc, _ = build_movement_autoencoder(cfg)
+    path = tmp_path / "finest.tar"
+    torch.save({"text_encoder": text.state_dict(), "motion_encoder": motion.state_dict(),
+                "movement_encoder": enc.state_dict()}, path)
+    assert load_evaluator(path, dataset="kit").movement_encoder.state_dict()["main.0.weight"].shape[1] == 247
+    with pytest.raises(T2MLabError, match=r"official_config\('kit'\) for KIT-ML"):
+        load_evaluator(path)  # HumanML3D's sizes by default: the error names the KIT fix
+
+
+def test_evaluate_loads_an_evaluator_file_for_the_dataset_it_evaluates(setup, monkeypatch):
+    seen = []
+
+    def fake_load(path, cfg=None, *, dataset="t2m", **kw):
+        seen.append(dataset)
+        raise T2MLabError("stop here")
+
+    monkeypatch.setattr(P, "load_evaluator", fake_load)
+    monkeypatch.setattr(HumanML3DFolder, "dataset", property(lambda self: "kit"))
+    with pytest.raises(T2MLabError, match="stop here"):
+        P.evaluate(None, setup["corpus"], "finest.tar", replications=1, **SMALL)
+    assert seen == ["kit"]
+
+
 def test_real_motions_alone_give_the_same_row_as_beside_a_model(setup, result):
     alone = P.evaluate(None, setup["corpus"], setup["ev"], replications=R, seed=5, **SMALL)
     assert {r["model"] for r in alone.records} == {P.GT_NAME}

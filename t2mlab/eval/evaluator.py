@@ -699,14 +699,17 @@ def _load_meta(path: Path, what: str, hint: str) -> np.ndarray:
         raise T2MLabError(f"{path} is not a readable .npy file (truncated or damaged); {hint}.") from None
 
 
-def load_evaluator(path, cfg: RunConfig | None = None, *, vectors: WordVectors | None = None,
+def load_evaluator(path, cfg: RunConfig | None = None, *, dataset: str = "t2m", vectors: WordVectors | None = None,
                    mean=None, std=None) -> EvaluatorHandle:
     """An evaluator from a cache folder or from an official ``text_mot_match/model/finest.tar``.
 
-    For the official file ``cfg`` defaults to ``official_config()`` (paper sizes) and the
-    caller may pass the GloVe ``vectors`` and the Comp ``meta`` mean/std it was trained with
-    (otherwise the evaluated run's are used, as in the official protocol, where they agree;
-    ``protocol.evaluate`` refuses a run with the PPMI stand-in vectors then).
+    For the official file ``cfg`` defaults to ``official_config(dataset)`` (paper sizes of
+    HumanML3D, ``dataset="t2m"``, or KIT-ML, ``"kit"``: 263- or 251-d motions) and the caller
+    may pass the GloVe ``vectors`` and the Comp ``meta`` mean/std it was trained with.
+    Otherwise ``protocol.evaluate`` uses the evaluated run's vectors (as in the official
+    protocol; a run with the PPMI stand-in vectors is refused) and the official meta
+    normalisation of the test data (``Mean.npy``, ``Std.npy`` with the root and contact dims
+    /25, official-t2m-code.md §5.5), whatever the run's own normalisation.
     """
     from t2mlab.models.official import load_official_evaluator, official_config
 
@@ -715,7 +718,7 @@ def load_evaluator(path, cfg: RunConfig | None = None, *, vectors: WordVectors |
         return load_cached_evaluator(path, cfg or _cfg_from_info(path))
     if not path.is_file():
         raise T2MLabError(f"{path} is neither an evaluator cache folder nor a finest.tar file; check the path")
-    cfg = cfg or official_config()
+    cfg = cfg or official_config(dataset)
     text, motion, mov = load_official_evaluator(path, cfg)
     return EvaluatorHandle(text, motion, mov, file_sha256(path), "official", vectors=vectors,
                            mean=None if mean is None else np.asarray(mean, np.float32),

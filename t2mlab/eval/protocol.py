@@ -50,6 +50,7 @@ Shapes: N test items, H co-embedding size, K = ``mm_num_repeats`` samples per te
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -660,7 +661,7 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     if evaluator is None:
         evaluator = train_evaluator(cfg0, folder, cache_root, progress=progress)
     elif not isinstance(evaluator, EvaluatorHandle):
-        evaluator = load_evaluator(evaluator)
+        evaluator = load_evaluator(evaluator, dataset=folder.dataset)
     ev = evaluator
     t_start = time.perf_counter()
 
@@ -673,15 +674,29 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
             "text.vectors=ppmi (t2mlab's stand-in), so its captions would reach the evaluator in another word "
             "space; evaluate a run trained with text.vectors=our_vab:DIR or glove:FILE, or pass the GloVe vectors "
             "to the evaluator (t2mlab.eval.evaluator.load_evaluator(path, vectors=load_our_vab(DIR))).")
+    if ev.source == "official" and ev.mean is None:
+        # the Comp meta statistics the official evaluator was trained with, from this dataset: a run
+        # normalised otherwise (e.g. data.official_double_division=false) has its motions converted
+        from t2mlab.models.official import official_config
+        from t2mlab.train.dataset import run_mean_std
+
+        ev_mean, ev_std = run_mean_std(folder, official_config(folder.dataset))
+        ev = dataclasses.replace(ev, mean=ev_mean, std=ev_std)  # the caller's handle is left as it was
+        ev_norm = "official meta of the test data: Mean.npy, and Std.npy with the root and foot-contact dims /25"
+    elif ev.mean is not None:
+        ev_mean, ev_std, ev_norm = ev.mean, ev.std, "the evaluator's own"
+    elif gens:
+        ev_mean, ev_std, ev_norm = gens[0].mean, gens[0].std, f"run {gens[0].name!r}'s"
+    else:
+        raise T2MLabError("the evaluator carries no mean/std to normalise the real motions with; pass them to "
+                          "load_evaluator(path, mean=..., std=...)")
     if gens:
         ev_vectors = ev.vectors if ev.vectors is not None else gens[0].vectors
-        ev_mean = ev.mean if ev.mean is not None else gens[0].mean
-        ev_std = ev.std if ev.std is not None else gens[0].std
-    elif ev.vectors is None or ev.mean is None:
-        raise T2MLabError("an official evaluator needs its word vectors and mean/std to evaluate real motions alone; "
-                          "pass them to load_evaluator(path, vectors=..., mean=..., std=...)")
+    elif ev.vectors is None:
+        raise T2MLabError("an official evaluator needs its GloVe word vectors to evaluate real motions alone; "
+                          "pass them to load_evaluator(path, vectors=load_our_vab(DIR))")
     else:
-        ev_vectors, ev_mean, ev_std = ev.vectors, ev.mean, ev.std
+        ev_vectors = ev.vectors
     data_seed = _mix(seed, "test data")
 
     def dataset(vectors, mean, std):
@@ -744,7 +759,8 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
                             "own_word_vectors": gen_sha[g.name] != ev_sha, **g.info} for g in gens},
         "config_hash": gens[0].config_hash if len(gens) == 1 else {g.name: g.config_hash for g in gens} or None,
         "data": str(Path(folder.root).resolve()), "data_fingerprint": fingerprint,
-        "evaluator": ev.describe(), "evaluator_checksum": ev.checksum, "code_revision": code_revision(),
+        "evaluator": ev.describe(), "evaluator_checksum": ev.checksum, "evaluator_normalisation": ev_norm,
+        "code_revision": code_revision(),
         "seeds": {"seed": seed, "data_seed": data_seed, "replications": rep_seeds},
         "protocol": {"replications": R, "batch_size": pool, "top_k": M.TOP_K, "diversity_times": diversity_times,
                      "mm_num_samples": mm_n, "mm_num_repeats": mm_k, "mm_times": mm_times,

@@ -77,8 +77,9 @@ def load_state_strict(module: nn.Module, state, entry: str, path) -> None:
         if not_tensor:
             parts.append(f"non-tensor values at {not_tensor[:4]}")
         raise T2MLabError(f"entry {entry!r} of {path} does not fit {type(module).__name__}: "
-                          f"{'; '.join(parts)}; build the model with the official sizes "
-                          "(official_config()) or check the file.")
+                          f"{'; '.join(parts)}; build the model with the official sizes of "
+                          "its dataset (official_config('t2m') for HumanML3D, official_config('kit') for KIT-ML) "
+                          "or check the file.")
     module.load_state_dict(state, strict=True)
 
 
