@@ -85,8 +85,6 @@ INJECTIONS = {
     "truncated npy": (_truncate, "new_joint_vecs/000002.npy", "corrupt"),
     "garbage npy": (lambda r: (r / "new_joint_vecs/M000002.npy").write_bytes(b"\x00garbage" * 40),
                     "new_joint_vecs/M000002.npy", "no NUMPY header"),
-    "nan": (_nan, "new_joint_vecs/000001.npy", "1 NaN"),
-    "inf": (_inf, "new_joint_vecs/000001.npy", "1 inf"),
     "wrong feature size": (lambda r: _save(r / "new_joint_vecs/000001.npy", np.zeros((60, 262), np.float32)),
                            "new_joint_vecs/000001.npy", "not (T, 263)"),
     "empty motion": (lambda r: _save(r / "new_joint_vecs/000001.npy", np.zeros((0, 263), np.float32)),
@@ -137,7 +135,7 @@ def test_each_injected_problem_is_reported_with_its_file(kind, clean):
 
 
 def test_every_problem_is_reported_not_only_the_first(clean, tmp_path):
-    chosen = ["truncated npy", "nan", "wrong joints shape", "unknown tag", "negative start", "file in no split",
+    chosen = ["truncated npy", "mean missing", "wrong joints shape", "unknown tag", "negative start", "file in no split",
               "std zero", "garbage npy"]
     for kind in chosen:
         INJECTIONS[kind][0](clean)
@@ -163,6 +161,35 @@ def test_a_split_listing_a_missing_motion_names_the_split_file_and_the_id(clean)
     report = check_dataset(clean)
     assert ("train.txt", "id 123456 has no new_joint_vecs/123456.npy") in report.problems
     assert any(p.file == "train_val.txt" and "union" in p.message for p in report.problems)
+
+
+@pytest.mark.parametrize("inject, what", [(_nan, "1 NaN and 0 inf"), (_inf, "0 NaN and 1 inf")])
+def test_a_features_file_with_nan_or_inf_warns_because_every_reader_skips_it(clean, inject, what):
+    """HumanML3D's release ships 007975 and M007975 with a NaN: an unmodified download must pass."""
+    from t2mlab.data import build_items
+
+    inject(clean)
+    report = check_dataset(clean)
+    assert report.ok and cli_data_check(clean, stream=io.StringIO()) == 0
+    hits = [w for w in report.warnings if w.file == "new_joint_vecs/000001.npy"]
+    assert len(hits) == 1 and what in hits[0].message and "skips this motion" in hits[0].message
+    with pytest.warns(UserWarning, match="000001"):  # and the readers do skip it, as the warning says
+        split = next(n for n in ("train", "val", "test") if "000001" in (clean / f"{n}.txt").read_text().split())
+        items = build_items(clean, split)
+    assert items and not any(it.source_id == "000001" for it in items)
+
+
+def test_non_finite_joints_or_statistics_are_problems(clean):
+    x = np.load(clean / "new_joints/000001.npy")
+    x[2, 3, 1] = np.nan
+    _save(clean / "new_joints/000001.npy", x)
+    std = np.load(clean / "Std.npy")
+    std[5] = np.inf
+    _save(clean / "Std.npy", std)
+    report = check_dataset(clean)
+    assert not report.ok
+    assert any(p.file == "new_joints/000001.npy" and "1 NaN" in p.message for p in report.problems)
+    assert any(p.file == "Std.npy" and "1 inf" in p.message and "recompute" in p.message for p in report.problems)
 
 
 def test_suspicious_but_legal_content_only_warns(clean):

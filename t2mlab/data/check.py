@@ -8,7 +8,8 @@ every problem with the file it is in, without stopping at the first, plus a summ
 (counts per split, lengths, minutes, vocabulary, POS tags) of what the loaders will see.
 
 Problems make the command exit 1; warnings (legal but suspicious, e.g. a NaN start time
-that the official code reads as 0) are listed but do not. Every ``.npy`` is loaded with
+that the official code reads as 0, or a features file holding NaN, which every reader skips
+as HumanML3D's release needs) are listed but do not. Every ``.npy`` is loaded with
 ``allow_pickle=False``.
 """
 
@@ -74,7 +75,7 @@ def _non_finite(arr: np.ndarray) -> str | None:
         return None
     n_nan, n_inf = int(np.isnan(arr).sum()), int(np.isinf(arr).sum())
     if n_nan or n_inf:
-        return f"contains {n_nan} NaN and {n_inf} inf values; regenerate the file (official Mean/Std skip such files)"
+        return f"contains {n_nan} NaN and {n_inf} inf values"
     return None
 
 
@@ -166,8 +167,10 @@ class _Checker:
                 continue
             if dtype != np.float32:
                 self.warn(path, f"dtype {dtype}; HumanML3D ships float32 (the reader converts)")
-            if non_finite is not None:
-                self.problem(path, non_finite)
+            if non_finite is not None:  # legal: every reader skips it (HumanML3D itself ships two such files)
+                self.warn(path, f"{non_finite}: every t2mlab training and evaluation dataset skips this motion and "
+                                "its sub-clips, as HumanML3D's own 007975 and M007975, and the official Mean/Std "
+                                "skip the file; regenerate it if you need the motion")
             self.frames[motion_id] = shape[0]
 
     def check_joints(self) -> None:
@@ -186,7 +189,7 @@ class _Checker:
                 self.problem(path, f"shape {arr.shape} is not (T, {shape[0]}, 3); wrong joints shape")
                 continue
             if (message := _non_finite(arr)) is not None:
-                self.problem(path, message)
+                self.problem(path, f"{message}; regenerate the file (rendering it would fail)")
             if path.stem not in self.feature_ids:
                 self.warn(path, "joints without a features file in new_joint_vecs/")
             elif path.stem in self.frames and arr.shape[0] != self.frames[path.stem]:
@@ -321,7 +324,7 @@ class _Checker:
                 self.problem(path, f"shape {arr.shape} dtype {arr.dtype} is not ({dim},) float for {self.spec.name}")
                 continue
             if (message := _non_finite(arr)) is not None:
-                self.problem(path, message)
+                self.problem(path, f"{message}; recompute it (t2mlab.data.normalize.mean_std skips non-finite files)")
                 continue
             if name == "Std.npy":
                 bad = np.flatnonzero(arr <= 0)
