@@ -233,6 +233,25 @@ def test_length_plots_come_from_the_stored_cells_not_the_cache(clean, tmp_path):
     assert length_distributions(plan, n) == (ref["entries"], "run folder")  # deterministic: same entries
 
 
+def test_length_plots_give_seconds_at_the_datasets_frame_rate(clean, tmp_path, monkeypatch):
+    """A KIT-ML grid (12.5 fps) must not label its length plots in HumanML3D's 20 fps seconds."""
+    from t2mlab.data.humanml3d import HumanML3DFolder
+    from t2mlab.viz import plots
+
+    seen, real_plot = [], plots.plot_length_distribution
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get("fps"))
+        return real_plot(*args, **kwargs)
+
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"] / "cells", out / "cells")
+    monkeypatch.setattr(plots, "plot_length_distribution", spy)
+    monkeypatch.setattr(HumanML3DFolder, "fps", property(lambda self: 12.5))
+    write_report(make_plan(clean["spec"], out=out, work=clean["work"], data=clean["outcome"].plan.data))
+    assert seen and set(seen) == {12.5}
+
+
 def _children(pid: int) -> list[int]:
     kids = []
     for entry in Path("/proc").iterdir():

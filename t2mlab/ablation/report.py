@@ -267,12 +267,16 @@ def write_report(plan, *, progress: bool = False) -> dict:
         _save_figure(plot_posterior_differences(ok), out / "posteriors.png", dpi)
         figures.append(("posteriors.png", "posterior densities of (variant − Ours), 95% credible intervals shaded"))
     lengths, lengths_from = length_distributions(plan, spec.plots["length_captions"])
+    from t2mlab.data.humanml3d import HumanML3DFolder
+
+    fps = HumanML3DFolder(plan.data).fps  # seconds on the plot: KIT-ML runs at 12.5 fps, HumanML3D at 20
     length_info = []
     for i, entry in enumerate(lengths):
         name = "length_all.png" if entry["own_length"] is None else f"length_{i}.png"
         fig = plot_length_distribution(np.asarray(entry["probs"]), np.asarray(entry["empirical"]),
                                        caption=entry["caption"],
-                                       unit_length=plan.cells[next(iter(plan.cells))]["cfg"].data.unit_length)
+                                       unit_length=plan.cells[next(iter(plan.cells))]["cfg"].data.unit_length,
+                                       fps=fps)
         _save_figure(fig, out / name, dpi)
         own = "" if entry["own_length"] is None else f" (its clip: {entry['own_length']} frames)"
         figures.append((name, f"text2length for {entry['caption']!r}{own} vs {entry['empirical_is']}"))
