@@ -133,13 +133,28 @@ def _path_dtype(a: np.ndarray, dtype) -> np.dtype:
     return dt
 
 
+def _other_skeleton(skel: Skeleton, size: int, attr: str) -> str:
+    """`` (the size of skeleton X: pass skeleton='X', --skeleton X)`` when another skeleton has ``size``."""
+    from t2mlab.skeleton import SKELETONS
+
+    for name, other in SKELETONS.items():
+        if name != skel.name and getattr(other, attr) == size:
+            return f"; that is the {name} skeleton's size: pass skeleton={name!r} (--skeleton {name} on the command line)"
+    return ""
+
+
 def _check_joints(joints: Array, skel: Skeleton) -> np.ndarray:
     a = _to_numpy(joints, "joints")
     J = skel.num_joints
     if a.ndim != 3 or a.shape[1] != J or a.shape[2] != 3:
+        hint = ""
+        if a.ndim == 3 and a.shape[2] == 3:
+            hint = _other_skeleton(skel, a.shape[1], "num_joints")
+            if not hint and skel.name == "t2m" and a.shape[1] > J:  # e.g. SMPL-H's 52 joints from AMASS
+                hint = f"; HumanML3D keeps the body, the first {J} joints of SMPL-H's 52: pass joints[:, :{J}]"
         raise T2MLabError(
             f"joints must have shape (T, {J}, 3) for skeleton {skel.name!r} ({skel.name} has {J} joints), "
-            f"got {a.shape}."
+            f"got {a.shape}{hint}."
         )
     if a.shape[0] < 2:
         raise T2MLabError(f"joints must have at least 2 frames (features are frame differences), got {a.shape[0]}.")
@@ -406,8 +421,9 @@ def _check_features(features: Array, skel: Skeleton):
         finite = bool(np.isfinite(f).all())
     D = skel.feature_dim
     if f.ndim < 2 or f.shape[-1] != D:
+        hint = _other_skeleton(skel, f.shape[-1], "feature_dim") if f.ndim >= 2 else ""
         raise T2MLabError(
-            f"features must have shape (..., T, {D}) for skeleton {skel.name!r}, got {tuple(f.shape)}."
+            f"features must have shape (..., T, {D}) for skeleton {skel.name!r}, got {tuple(f.shape)}{hint}."
         )
     if f.shape[-2] < 1:
         raise T2MLabError("features must have at least 1 frame, got 0.")

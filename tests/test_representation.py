@@ -340,6 +340,21 @@ def test_non_finite_joints_name_the_frame(clip):
             joints_to_features(j)
 
 
+def test_a_shape_of_the_other_skeleton_or_of_smplh_names_the_fix():
+    with pytest.raises(T2MLabError, match=r"got \(30, 21, 3\); that is the kit skeleton's size: pass skeleton='kit' "
+                                          r"\(--skeleton kit"):
+        joints_to_features(np.zeros((30, 21, 3)))
+    with pytest.raises(T2MLabError, match=r"got \(30, 22, 3\); that is the t2m skeleton's size: pass skeleton='t2m'"):
+        joints_to_features(np.zeros((30, 22, 3)), "kit")
+    with pytest.raises(T2MLabError, match=r"got \(30, 52, 3\); HumanML3D keeps the body, the first 22 joints of "
+                                          r"SMPL-H's 52: pass joints\[:, :22\]"):
+        joints_to_features(np.zeros((30, 52, 3)))
+    with pytest.raises(T2MLabError, match=r"got \(30, 251\); that is the kit skeleton's size: pass skeleton='kit'"):
+        features_to_joints(np.zeros((30, 251), np.float32))
+    with pytest.raises(T2MLabError, match=r"got \(30, 262\)\.$"):  # no size of any skeleton: no hint
+        features_to_joints(np.zeros((30, 262), np.float32))
+
+
 def test_other_bad_arguments_raise_one_clear_error(clip):
     x = clip["input"][:10]
     with pytest.raises(T2MLabError, match="unknown skeleton 'smplx'"):
