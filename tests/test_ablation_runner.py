@@ -252,6 +252,64 @@ def test_length_plots_give_seconds_at_the_datasets_frame_rate(clean, tmp_path, m
     assert seen and set(seen) == {12.5}
 
 
+def _say_scored_by(cells_dir: Path, checksum: str, only: str | None = None) -> None:
+    for f in cells_dir.glob("*.json"):
+        if only is None or f.stem == only:
+            cell = json.loads(f.read_text())
+            cell["provenance"]["evaluator_checksum"] = checksum
+            f.write_text(json.dumps(cell))
+
+
+def test_new_cells_are_never_scored_by_another_evaluator_than_the_stored_cells(clean, tmp_path, monkeypatch):
+    """The evaluator cache key names its config and data, not the thread count or CPU it was trained
+    with: on an empty cache the same key can hold other weights. New cells beside stored ones are
+    refused then, before any training when the cached evaluator already differs."""
+    from t2mlab.ablation.runner import run_task
+    from t2mlab.eval import protocol
+
+    monkeypatch.setenv("T2MLAB_CACHE", str(clean["root"] / "cache"))
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"] / "cells", out / "cells")
+    _say_scored_by(out / "cells", "f" * 64)  # as if another evaluator had scored them
+    more = dataclasses.replace(clean["spec"], training_seeds=(0, 1))
+    with pytest.raises(T2MLabError, match=r"stored cells in .* were scored with evaluator ffffffffffff \(\d+ cells, "
+                                          r"e\.g\. .*, but the evaluator here .* is [0-9a-f]{12}, trained with another "
+                                          r"torch thread count or CPU.*--out ANOTHER_FOLDER"):
+        make_plan(more, out=out, work=clean["work"])
+
+    # an evaluator trained in this run (the plan could not compare it) is checked by each new cell
+    fresh = make_plan(clean["spec"], out=tmp_path / "fresh", work=clean["work"])
+    task = next(t for t in fresh.tasks.values() if t.kind == "cell" and not t.done)
+    task.payload["stored_evaluators"] = {"f" * 64: ["full-seed0"]}
+
+    def not_reached(*args, **kwargs):
+        raise AssertionError("the cell was evaluated with another evaluator than its stored neighbours")
+
+    monkeypatch.setattr(protocol, "evaluate", not_reached)
+    with pytest.raises(T2MLabError, match="were scored with evaluator ffffffffffff"):
+        run_task(task.payload, threads=1)
+    ok = dict(task.payload, stored_evaluators={fresh_checksum(clean): ["full-seed0"]})
+    with pytest.raises(AssertionError, match="evaluated with another evaluator"):  # the same evaluator passes
+        run_task(ok, threads=1)
+
+
+def fresh_checksum(clean) -> str:
+    return json.loads((clean["out"] / "cells" / "full-seed0.json").read_text())["provenance"]["evaluator_checksum"]
+
+
+def test_a_report_of_cells_scored_by_two_evaluators_says_so(clean, tmp_path, monkeypatch):
+    monkeypatch.setenv("T2MLAB_CACHE", str(clean["root"] / "cache"))
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"] / "cells", out / "cells")
+    _say_scored_by(out / "cells", "e" * 64, only="wo_att-seed0")  # stored before the runner refused mixing
+    write_report(make_plan(clean["spec"], out=out, work=clean["work"]))
+    report = (out / "report.md").read_text()
+    assert "**2 different evaluators**" in report and "`eeeeeeeeeeee`" in report
+    assert json.loads((out / "provenance.json").read_text())["evaluator_checksums"] == sorted(
+        {"e" * 64, fresh_checksum(clean)})
+    assert "(one for every variant)" in (clean["out"] / "report.md").read_text()
+
+
 def _children(pid: int) -> list[int]:
     kids = []
     for entry in Path("/proc").iterdir():

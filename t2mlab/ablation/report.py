@@ -289,6 +289,8 @@ def write_report(plan, *, progress: bool = False) -> dict:
     provenance = {
         "spec": spec.to_dict(), "spec_hash": spec.spec_hash(), "data": str(plan.data),
         "data_fingerprint": plan.fingerprint, "evaluator_checksum": first_file["provenance"]["evaluator_checksum"],
+        # more than one only for cells stored before the runner refused to mix evaluators
+        "evaluator_checksums": sorted({r["evaluator_checksum"] for r in records}),
         "evaluator": first_file["provenance"]["evaluator"], "code_revision_report": code_revision(),
         "code_revisions_cells": sorted({r["code_revision"] for r in records}), "work": str(plan.work),
         "real_rows_identical_across_cells": cell_prov["real_rows_identical"], "cells": cell_prov["cells"],
@@ -311,8 +313,12 @@ def write_report(plan, *, progress: bool = False) -> dict:
              f"- preset `{spec.preset}`, data `{plan.data}` (fingerprint `{plan.fingerprint[:12]}`)",
              f"- variants: {', '.join(f'{labels[v]} (`{v}`)' for v in spec.variant_names)}; training seeds "
              f"{list(spec.training_seeds)}; {spec.replications} evaluation replications per cell ({n_cells} cells)",
-             f"- evaluator `{provenance['evaluator_checksum'][:12]}` (one for every variant); code "
-             f"{', '.join(provenance['code_revisions_cells'])}",
+             (f"- evaluator `{provenance['evaluator_checksum'][:12]}` (one for every variant); code "
+              f"{', '.join(provenance['code_revisions_cells'])}" if len(provenance["evaluator_checksums"]) == 1 else
+              f"- **{len(provenance['evaluator_checksums'])} different evaluators** "
+              f"({', '.join(f'`{c[:12]}`' for c in provenance['evaluator_checksums'])}) scored these cells, so "
+              "their numbers are not comparable across evaluators (see records.jsonl's evaluator_checksum); code "
+              f"{', '.join(provenance['code_revisions_cells'])}"),
              *([f"- the cells were computed on this corpus as another CPU generated it (data fingerprint "
                 f"{', '.join(f'`{f[:12]}`' for f in sorted(set(plan.foreign.values())))}; this machine's copy: "
                 f"`{plan.fingerprint[:12]}`, the same motions and captions rounded differently) and are reported "

@@ -206,6 +206,16 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
                                   "key": ckey, "cfg": cfg}
     _mark_needed(tasks)
     todo = sorted(k.removeprefix("cell:") for k, t in tasks.items() if t.kind == "cell" and not t.done)
+    stored_evaluators = _stored_evaluators(cells, foreign)
+    if todo and stored_evaluators:
+        for t in tasks.values():  # a new cell checks the evaluator it gets against the stored cells'
+            if t.kind == "cell" and not t.done:
+                t.payload["stored_evaluators"] = stored_evaluators
+        if tasks["evaluator"].done:  # refused now, before hours of training, when the cached one differs
+            cached = read_json(ev_root / f"evaluator-{ev_key}" / INFO_FILE, "evaluator record").get("checksum")
+            mixed = evaluator_mix_message(stored_evaluators, cached, out, todo)
+            if mixed:
+                raise T2MLabError(mixed)
     if foreign and todo:
         olds = ", ".join(sorted({f[:12] for f in foreign.values()}))
         raise T2MLabError(
@@ -233,6 +243,39 @@ def _mark_needed(tasks: dict[str, Task]) -> None:
             stack.extend(tasks[key].deps)
     for key, task in tasks.items():
         task.needed = key in needed
+
+
+def _stored_evaluators(cells: dict, foreign: dict) -> dict[str, list[str]]:
+    """{evaluator checksum: names of the stored cells scored with it} of the grid's finished cells
+    (not those of another CPU's corpus, which are refused beside new cells anyway)."""
+    out: dict[str, list[str]] = {}
+    for (variant, seed), info in cells.items():
+        name = cell_name(variant, seed)
+        stored = _read_cell(info["file"]) if name not in foreign else None
+        if stored is not None and stored.get("key") == info["key"]:
+            checksum = stored.get("provenance", {}).get("evaluator_checksum")
+            if checksum:
+                out.setdefault(checksum, []).append(name)
+    return out
+
+
+def evaluator_mix_message(stored: dict[str, list[str]], checksum: str | None, out: Path, todo) -> str | None:
+    """Why new cells scored with evaluator ``checksum`` must not join cells ``stored`` (None: they may).
+
+    An evaluator's cache key names its config and data, not the torch thread count or the CPU it
+    was trained with, which change its weights: on an empty cache (another machine, ``cache clean``,
+    other ``--threads`` or ``--workers``) the same key can hold another evaluator, and one table must
+    compare every variant through one evaluator.
+    """
+    others = {c: names for c, names in stored.items() if c != checksum}
+    if not others:
+        return None
+    olds = "; ".join(f"{c[:12]} ({len(n)} cells, e.g. {n[0]})" for c, n in sorted(others.items()))
+    return (f"stored cells in {Path(out) / 'cells'} were scored with evaluator {olds}, but the evaluator here "
+            f"(same config and data) is {str(checksum)[:12]}, trained with another torch thread count or CPU, "
+            f"so {len(todo)} new cells ({', '.join(list(todo)[:3])}{', ...' if len(todo) > 3 else ''}) would not be "
+            "comparable with them; compute the whole grid with this evaluator in --out ANOTHER_FOLDER, or put back "
+            "the evaluator those cells used (its $T2MLAB_CACHE/evaluators/evaluator-<key> folder) and rerun")
 
 
 def _read_cell(path: Path) -> dict | None:
@@ -327,6 +370,10 @@ def _run_cell(p: dict, progress: bool) -> dict:
     _copy_assets(Path(p["stages"]["vae"]), run_dir)  # same assets hash as every stage of this cell
     prepare_run(cfg, p["data"], run_dir, data_fingerprint=p["fingerprint"])
     ev = train_evaluator(from_json(p["base_cfg"]), p["data"], p["cache_root"], progress=False)  # cached: loads
+    mixed = evaluator_mix_message(p.get("stored_evaluators") or {}, ev.checksum, Path(p["file"]).parents[1],
+                                  [cell_name(p["variant"], p["seed"])])
+    if mixed:  # the evaluator was trained in this run (the plan could not compare it beforehand)
+        raise T2MLabError(mixed)
     t0 = time.perf_counter()
     journal = journal_path(p["file"])  # a killed cell resumes its evaluation at the first missing replication
     res = evaluate({p["variant"]: run_dir}, p["data"], ev, progress=progress, journal=journal, **p["eval"])
@@ -692,4 +739,4 @@ def cli_ablate_args(args) -> int:
 
 
 __all__ = ["add_cli_arguments", "cli_ablate_args", "Task", "Plan", "RunOutcome", "make_plan", "run_ablation", "run_task", "cli_ablate", "resolve_data",
-           "default_work", "default_workers", "cell_key", "EXECUTORS"]
+           "default_work", "default_workers", "cell_key", "evaluator_mix_message", "EXECUTORS"]
