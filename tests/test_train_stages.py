@@ -244,6 +244,29 @@ def test_interrupted_run_resumes_to_bit_identical_weights(smoke_run, data_dir, t
             assert done.get(key) == ref_done.get(key), (stage, key)
 
 
+def test_a_stage_resumed_with_another_thread_count_says_so_and_records_both(data_dir, tmp_path, monkeypatch):
+    """The thread count changes the rounding: a resume with another one is allowed but not silent."""
+    from t2mlab.train import loop
+
+    current = {"n": 1}  # the thread count torch reports: 1 for the first run, 2 for the resume
+
+    def hook(stage, step, losses):
+        if stage == "autoencoder" and step == 2:
+            raise StageStopped("killed")
+
+    monkeypatch.setattr(loop.torch, "get_num_threads", lambda: current["n"])
+    run = tmp_path / "r"
+    with pytest.raises(StageStopped):
+        train_run(preset("smoke"), data_dir, run, stages=("autoencoder",), progress=False, checkpoint_every=2,
+                  hook=hook)
+    current["n"] = 2
+    with pytest.warns(UserWarning, match=r"the autoencoder stage of .* resumes at step 2 with 2 torch threads, but "
+                                         r"it ran with 1 so far, .*; resume with --threads 1 for those"):
+        train_run(preset("smoke"), data_dir, run, stages=("autoencoder",), progress=False, checkpoint_every=2)
+    done = json.loads((run / "autoencoder" / "DONE").read_text())
+    assert done["threads_during_training"] == [1, 2] and done["trained"]["torch_threads"] == 2
+
+
 def test_bad_inputs_are_clear_errors(data_dir, tmp_path):
     with pytest.raises(T2MLabError, match="unknown stage"):
         train_run(preset("smoke"), data_dir, tmp_path / "r", stages=("decoder",), progress=False)

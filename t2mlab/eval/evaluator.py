@@ -73,7 +73,7 @@ from t2mlab.checkpoint import load_checkpoint, save_checkpoint
 from t2mlab.io import load_npy, read_json, save_npy, write_json
 from t2mlab.models import build_evaluator, contrastive_loss
 from t2mlab.models.snippet_autoencoder import MovementConvEncoder, drop_contacts
-from t2mlab.provenance import code_revision, data_fingerprint, file_sha256, state_sha256
+from t2mlab.provenance import code_revision, data_fingerprint, file_sha256, machine_info, state_sha256
 from t2mlab.text.vectors import WordVectors
 
 WEIGHTS_FILE = "evaluator.pt"  # official layout of text_mot_match/model/finest.tar
@@ -399,6 +399,7 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
     """
     from t2mlab.config import resolve_device
     from t2mlab.train.dataset import make_loader
+    from t2mlab.train.loop import threads_so_far
 
     e = cfg.evaluator
     device = torch.device(resolve_device(cfg))
@@ -424,6 +425,7 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
     log = {"step": [], "loss": [], "pos": [], "neg": [], "val_step": [], "val_loss": []}
     best = {"val_loss": math.inf, "step": 0, "epoch": 0, "state": None}
     step, epoch, batch_i, seconds0 = 0, 0, 0, 0.0
+    threads = threads_so_far(None, "the evaluator's training", 0)
     ckpt = None if work is None else Path(work) / FIT_CHECKPOINT
     if ckpt is not None and ckpt.is_file():
         state = load_checkpoint(ckpt, fix=f"delete {ckpt.parent} to retrain the evaluator")
@@ -435,6 +437,7 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
         opt_m.load_state_dict(state["opt_motion"])
         shift_gen.set_state(state["shift_gen"])
         step, epoch, batch_i, seconds0 = state["step"], state["epoch"], state["batch"], state["seconds"]
+        threads = threads_so_far(state.get("torch_threads"), f"the evaluator's training in {ckpt.parent}", step)
         log = state["log"]
         best = dict(state["best"])
         if best["state"] is not None:
@@ -460,7 +463,7 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
             "text_encoder": text.state_dict(), "motion_encoder": motion.state_dict(),
             "opt_text": opt_t.state_dict(), "opt_motion": opt_m.state_dict(), "shift_gen": shift_gen.get_state(),
             "step": step, "epoch": epoch, "batch": batch_i, "seconds": seconds0 + time.perf_counter() - t0,
-            "log": log, "best": b}, None)
+            "log": log, "best": b, "torch_threads": threads}, None)
 
     try:
         while step < max_steps:
@@ -510,7 +513,8 @@ def _fit(cfg: RunConfig, train_ds, val_ds, movement_encoder, seed: int, progress
         if bar is not None:
             bar.close()
     log.update(seconds=seconds0 + time.perf_counter() - t0, steps=step, epochs=epoch,
-               best_val_loss=best["val_loss"], best_step=best["step"], best_epoch=best["epoch"], batch_size=bs)
+               best_val_loss=best["val_loss"], best_step=best["step"], best_epoch=best["epoch"], batch_size=bs,
+               threads_during_training=threads)
     text_state, motion_state = best["state"]
     return {"text_encoder": text_state, "motion_encoder": motion_state,
             "movement_encoder": {k: v.detach().cpu() for k, v in mov.state_dict().items()}}, log
@@ -586,8 +590,10 @@ def _train_into(work: Path, cfg: RunConfig, folder, movement_encoder, seed: int,
     save_npy(work / "meta" / "mean.npy", mean)
     save_npy(work / "meta" / "std.npy", std)
     info = {
-        "key": key, "data_fingerprint": fingerprint, "data": str(folder.root), "config_part": part,
+        "key": key, "data_fingerprint": fingerprint, "data": str(Path(folder.root).resolve()), "config_part": part,
         "checksum": file_sha256(work / WEIGHTS_FILE), "code_revision": code_revision(),
+        # not in the key, but they change the weights' rounding (so the checksum): see ablation.runner
+        "trained": {"torch_threads": torch.get_num_threads(), "machine": machine_info()},
         "autoencoder_seconds": ae_seconds, "evaluator_seconds": log["seconds"],
         "total_seconds": time.perf_counter() - t0, "train_log": log,
         "n_train": len(ds["train"]), "n_val": len(ds["val"]),

@@ -460,6 +460,7 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, models: dict,
         bar.close()
     save()
     summary = {"steps": prog["step"], "epochs": prog["epoch"], "seconds": round(prog["seconds"], 3),
+               "threads_during_training": prog["torch_threads"],
                "sec_per_step": (timer.mean if timer.steps else None),
                "cpu_sec_per_step": (timer.cpu_mean if timer.steps else None),
                "final": {k: round(float(v), 6) for k, v in prog["last"].items()} if prog["last"] else None,
@@ -515,18 +516,39 @@ class ValidationCheck:
         return False
 
 
+def threads_so_far(history, what: str, step: int) -> list[int]:
+    """The torch thread counts a resumed training has run with, this process's added.
+
+    The thread count changes how sums are split, so the rounding: a stage resumed with another
+    count ends with other numbers than an uninterrupted run with either. That is legal (a killed
+    run may resume anywhere) but is said once, with the fix, and recorded.
+    """
+    history = sorted({int(t) for t in (history or [])})
+    now = torch.get_num_threads()
+    if history and now not in history:
+        import warnings
+
+        warnings.warn(f"{what} resumes at step {step} with {now} torch threads, but it ran with "
+                      f"{', '.join(map(str, history))} so far, so its numbers will differ in rounding from an "
+                      f"uninterrupted run; resume with --threads {history[-1]} for those", stacklevel=3)
+    return sorted(set(history) | {now})
+
+
 def resume_stage(run_dir, stage: str, models: dict, optimizers: dict, log: "LossLog", prog: dict) -> bool:
     """Continue a stage from its last checkpoint, if any: weights, optimisers, progress, loss log, RNGs.
 
     ``prog`` (the fresh-start counters) is updated in place; the loss log is cut back to the
-    checkpoint's step so rows written after it are not duplicated. Returns whether it resumed.
+    checkpoint's step so rows written after it are not duplicated. ``prog["torch_threads"]``
+    lists the thread counts the stage has run with (``threads_so_far``). Returns whether it resumed.
     """
     state = load_stage(Path(run_dir), stage)
     if state is None:
         log.reset()
+        prog["torch_threads"] = threads_so_far(None, f"the {stage} stage", 0)
         return False
     restore(state, models, optimizers)
     prog.update(state["progress"])
+    prog["torch_threads"] = threads_so_far(prog.get("torch_threads"), f"the {stage} stage of {run_dir}", prog["step"])
     log.load_state(state["log"])
     log.truncate(prog["step"])
     set_rng_state(state["rng"])

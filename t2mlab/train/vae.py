@@ -306,6 +306,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
         bar.close()
     save()
     summary = {"steps": prog["step"], "epochs": prog["epoch"], "seconds": round(prog["seconds"], 3),
+               "threads_during_training": prog["torch_threads"],
                "sec_per_step": timer.mean if timer.steps else None,
                "cpu_sec_per_step": timer.cpu_mean if timer.steps else None,
                # the longest length actually trained (a length with fewer items than a batch is skipped)
