@@ -135,6 +135,17 @@ def test_json_written_atomically_with_provenance(setup, result, tmp_path):
     assert len(prov["seeds"]["replications"]) == 1 and prov["seeds"]["seed"] == 5
     assert prov["protocol"]["batch_size"] == SMALL["batch_size"]
     assert prov["models"]["run"]["length_protocol"] == "estimated"
+    # which weights were scored: their hash, each stage's hash and how it was trained, the training data
+    from t2mlab.eval.journal import weights_sha256
+    from t2mlab.train.loop import done_hash
+
+    gen, model = P.MotionGenerator.from_run(setup["run"]), prov["models"]["run"]
+    assert model["weights_sha256"] == weights_sha256(gen.vae, gen.decoder, gen.length_estimator)
+    assert {s: v["hash"] for s, v in model["stages"].items()} == {
+        s: done_hash(setup["run"], s) for s in ("autoencoder", "length", "vae")}
+    assert model["stages"]["vae"]["trained"]["code_revision"] and model["stages"]["vae"]["threads_during_training"]
+    run_prov = json.loads((setup["run"] / "provenance.json").read_text())
+    assert model["trained_on"] == {"data": run_prov["data"], "data_fingerprint": run_prov["data_fingerprint"]}
     # the saved records are the per-replication records of the in-memory result
     full = json.loads(json.dumps(result.to_dict()))
     assert full["provenance"]["seeds"]["replications"] == [r["seed"] for r in result.replications]

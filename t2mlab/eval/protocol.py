@@ -122,7 +122,8 @@ class MotionGenerator:
         vae, decoder = load_vae(cfg, run_dir, device)
         est = load_length_estimator(cfg, run_dir, device) if done_hash(run_dir, "length") is not None else None
         info = {"config_hash": config_hash(cfg), "stages_done": {s: done_hash(run_dir, s) is not None
-                                                                 for s in ("autoencoder", "length", "vae")}}
+                                                                 for s in ("autoencoder", "length", "vae")},
+                "stages": _stage_records(run_dir), "trained_on": _training_data(run_dir)}
         return cls(name or run_dir.name, cfg, vae, decoder, est, WordVectors.load(run_dir, "vectors"),
                    *load_meta_stats(run_dir, cfg), run_dir, info)
 
@@ -183,6 +184,30 @@ class MotionGenerator:
                 n = min(int(s) * unit, T)
                 motion[rows, :n] = frames[:, :n].float().cpu().numpy()  # official: then zero padding to 196
         return motion
+
+
+def _stage_records(run_dir: Path) -> dict:
+    """Each finished stage's hash and how it was trained (its DONE marker): what a result scored."""
+    from t2mlab.io import read_json
+    from t2mlab.train.loop import done_hash
+
+    out = {}
+    for stage in ("autoencoder", "length", "vae"):
+        if done_hash(run_dir, stage) is not None:
+            done = read_json(run_dir / stage / "DONE", "stage marker")
+            out[stage] = {k: done.get(k) for k in ("hash", "steps", "threads_during_training", "trained")}
+    return out
+
+
+def _training_data(run_dir: Path) -> dict | None:
+    """The data folder and fingerprint a run was trained on (its provenance.json), if recorded."""
+    from t2mlab.io import read_json
+
+    path = run_dir / "provenance.json"
+    if not path.is_file():
+        return None
+    prov = read_json(path, "run provenance")
+    return {k: prov.get(k) for k in ("data", "data_fingerprint")}
 
 
 def _no_estimator_message(name: str) -> str:
@@ -756,7 +781,9 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
                             "config_hash": g.config_hash, "config": to_dict(g.cfg),
                             "preset": g.cfg.preset, "length_protocol": protocols[g.name],
                             "train_seed": g.cfg.train.seed, "normalisation_converted": converted.get(g.name, False),
-                            "own_word_vectors": gen_sha[g.name] != ev_sha, **g.info} for g in gens},
+                            "own_word_vectors": gen_sha[g.name] != ev_sha,
+                            "weights_sha256": J.weights_sha256(g.vae, g.decoder, g.length_estimator), **g.info}
+                   for g in gens},
         "config_hash": gens[0].config_hash if len(gens) == 1 else {g.name: g.config_hash for g in gens} or None,
         "data": str(Path(folder.root).resolve()), "data_fingerprint": fingerprint,
         "evaluator": ev.describe(), "evaluator_checksum": ev.checksum, "evaluator_normalisation": ev_norm,
