@@ -24,8 +24,9 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(PY) -m t2mlab demo
 
+# pytest's exit code 5 (no tests collected) fails like any other (make exits 2), with a message
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "pytest collected no tests (exit code 5): failing" >&2; fi; exit $$rc
 
 notebooks: $(STAMP)
 	$(VENV)/bin/jupyter lab notebooks/

@@ -206,7 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="train only this stage (default: all)")
     train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="dotted config override, e.g. --set vae.attention=false (repeatable)")
-    train.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's; 1 on a busy machine)")
+    train.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's; 1 on a busy machine; another count changes the rounding, "
+                       "so the numbers, and stages already trained are reused whatever it is)")
     train.add_argument("--no-progress", action="store_true", help="log lines instead of progress bars")
     train.set_defaults(handler=_cmd_train)
 
@@ -219,7 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--out", required=True, help="OUT.npy, or OUT.png/.gif/.mp4 (arrays saved beside it)")
     gen.add_argument("--renderer", default="raster", choices=["pyvista", "raster"])
     gen.add_argument("--device", default="cpu",
-                     help="cpu (default: the same numbers on every machine), cuda, cuda:N or auto")
+                     help="cpu (default: the same numbers on every machine with the same CPU vendor and --seed), cuda, "
+                     "cuda:N or auto")
     gen.set_defaults(handler=_cmd_generate)
 
     ev = sub.add_parser("evaluate", help="the paper's evaluation protocol with replications and 95%% intervals")
@@ -246,7 +248,7 @@ def build_parser() -> argparse.ArgumentParser:
     ablate.set_defaults(handler=_cmd_ablate)
 
     bench = sub.add_parser("bench", help="measure the speed of every stage against same-run baselines")
-    bench.add_argument("--quick", action="store_true", help="fewer sizes and repeats (about two minutes)")
+    bench.add_argument("--quick", action="store_true", help="fewer sizes and repeats (about three minutes)")
     bench.add_argument("--out", required=True, help="BENCH.json")
     bench.add_argument("--compare", type=Path, default=None, help="an earlier BENCH.json: print ratios against it")
     bench.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")

@@ -305,8 +305,9 @@ def test_a_report_of_cells_scored_by_two_evaluators_says_so(clean, tmp_path, mon
     write_report(make_plan(clean["spec"], out=out, work=clean["work"]))
     report = (out / "report.md").read_text()
     assert "**2 different evaluators**" in report and "`eeeeeeeeeeee`" in report
-    assert json.loads((out / "provenance.json").read_text())["evaluator_checksums"] == sorted(
-        {"e" * 64, fresh_checksum(clean)})
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["evaluator_checksums"] == sorted({"e" * 64, fresh_checksum(clean)})
+    assert prov["out"] == str(out.resolve()) != prov["spec"].get("out")  # the folder it is in, not the spec's
     assert "(one for every variant)" in (clean["out"] / "report.md").read_text()
 
 

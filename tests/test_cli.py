@@ -188,3 +188,41 @@ def test_data_check_takes_the_dataset_kind_and_writes_a_json_report(tmp_path, ca
     assert report["ok"] is True and report["problems"] == []
     assert main(["data", "check", str(root), "--dataset", "kit"]) == 1  # 263-d features are not KIT's
     assert "251" in capsys.readouterr().out
+
+
+def _readme_command_lines() -> list[str]:
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = text.split("## Command line", 1)[1].split("```", 2)[1]
+    return [line for line in block.splitlines() if line.startswith("python -m t2mlab ")]
+
+
+def _subcommands():
+    """(name, parser) of every command and `data` sub-command of ``python -m t2mlab``."""
+    import argparse
+
+    from t2mlab.cli import build_parser
+
+    def children(parser):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                return action.choices
+        return {}
+
+    for name, sub in children(build_parser()).items():
+        nested = children(sub)
+        if nested:
+            yield from ((f"{name} {n}", p) for n, p in nested.items())
+        else:
+            yield name, sub
+
+
+def test_the_readme_command_reference_lists_every_command_and_flag():
+    lines = _readme_command_lines()
+    for name, parser in _subcommands():
+        mine = [line for line in lines if line.split()[3:3 + len(name.split())] == name.split()]
+        assert len(mine) == 1, f"README's Command line block has {len(mine)} lines for `{name}`"
+        flags = [o for a in parser._actions for o in a.option_strings if o.startswith("--") and o != "--help"]
+        missing = [f for f in flags if f not in mine[0].replace("[", " ").replace("]", " ").split()]
+        assert not missing, f"README's `{name}` line lacks {missing}"

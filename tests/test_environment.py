@@ -3,10 +3,12 @@
 No conda client exists on the test machines, so the YAML is parsed and compared instead.
 """
 
+import os
 import re
 import tomllib
 from pathlib import Path
 
+import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,8 +77,19 @@ def test_makefile_installs_cpu_torch_first_and_never_torchvision():
     assert tuple(map(int, lo.split("."))) <= version < tuple(map(int, hi.split("."))), "torch 2.13.0 must satisfy the pyproject bound"
 
 
-def test_ci_runs_the_readme_test_command_and_fails_on_no_tests():
-    ci = (ROOT / ".ci" / "run").read_text()
-    assert "make test" in ci
-    assert '"$rc" -eq 5' in ci
-    assert "make test" in (ROOT / "README.md").read_text()
+@pytest.mark.parametrize("pytest_rc, fails", [(0, False), (1, True), (5, True)])
+def test_ci_runs_the_readme_test_command_and_fails_on_no_tests(tmp_path, pytest_rc, fails):
+    """``.ci/run`` runs ``make test``; a stand-in for the venv's python exits with pytest's code."""
+    import subprocess
+
+    assert "make test" in (ROOT / ".ci" / "run").read_text() and "make test" in (ROOT / "README.md").read_text()
+    fake = tmp_path / "python"
+    fake.write_text(f"#!/bin/sh\necho \"pytest $*\"\nexit {pytest_rc}\n")
+    fake.chmod(0o755)
+    stamp = tmp_path / "installed"
+    stamp.write_text("")  # newer than pyproject.toml: make does not build the venv
+    env = {**os.environ, "MAKEFLAGS": f"PY={fake} STAMP={stamp}"}
+    proc = subprocess.run(["bash", str(ROOT / ".ci" / "run")], capture_output=True, text=True, env=env, timeout=60)
+    assert "pytest -m pytest" in proc.stdout  # the README's test command ran
+    assert (proc.returncode != 0) == fails, (proc.returncode, proc.stderr)
+    assert ("collected no tests (exit code 5)" in proc.stderr) == (pytest_rc == 5)

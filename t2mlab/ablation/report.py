@@ -292,7 +292,8 @@ def write_report(plan, *, progress: bool = False) -> dict:
         # more than one only for cells stored before the runner refused to mix evaluators
         "evaluator_checksums": sorted({r["evaluator_checksum"] for r in records}),
         "evaluator": first_file["provenance"]["evaluator"], "code_revision_report": code_revision(),
-        "code_revisions_cells": sorted({r["code_revision"] for r in records}), "work": str(plan.work),
+        "code_revisions_cells": sorted({r["code_revision"] for r in records}), "work": str(Path(plan.work).resolve()),
+        "out": str(Path(plan.out).resolve()),  # where this report is (the spec's out unless --out moved it)
         "real_rows_identical_across_cells": cell_prov["real_rows_identical"], "cells": cell_prov["cells"],
         # the fingerprints the cells were computed on (another CPU's copy of the embedded corpus: plan.foreign)
         "cells_data_fingerprints": sorted({r["data_fingerprint"] for r in records if r.get("data_fingerprint")}),

@@ -728,7 +728,8 @@ def add_cli_arguments(parser) -> None:
     parser.add_argument("--out", default=None, help="results folder (default: the spec's out)")
     parser.add_argument("--work", default=None,
                         help="trained stages and run folders (default: $T2MLAB_CACHE/ablation)")
-    parser.add_argument("--threads", type=int, default=None, help="torch threads per task (default: cores // workers)")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads per task (default: cores // workers; it changes the rounding, so "
+                        "the numbers: stored cells, stages and the evaluator are reused whatever it is)")
     parser.add_argument("--no-progress", action="store_true", help="log lines instead of progress bars")
 
 
