@@ -311,6 +311,20 @@ def test_a_report_of_cells_scored_by_two_evaluators_says_so(clean, tmp_path, mon
     assert "(one for every variant)" in (clean["out"] / "report.md").read_text()
 
 
+def test_cell_run_folders_of_two_datasets_are_two_folders(clean, tmp_path):
+    data = clean["outcome"].plan.data
+    other = tmp_path / "other"
+    shutil.copytree(data, other)
+    first = sorted((other / "texts").glob("*.txt"))[0]
+    first.write_text(first.read_text().replace("a ", "the ", 1))  # another corpus: another fingerprint
+    a = make_plan(clean["spec"], out=tmp_path / "a", work=clean["work"], data=data)
+    b = make_plan(clean["spec"], out=tmp_path / "b", work=clean["work"], data=other)
+    assert a.fingerprint != b.fingerprint
+    for cell in a.cells:
+        assert a.cells[cell]["run_dir"] != b.cells[cell]["run_dir"]
+        assert a.cells[cell]["run_dir"].name.endswith(a.fingerprint[:8])
+
+
 def _children(pid: int) -> list[int]:
     kids = []
     for entry in Path("/proc").iterdir():

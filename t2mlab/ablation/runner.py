@@ -14,7 +14,7 @@ last and atomically, so a rerun after ``kill -9`` at any moment redoes only what
   length" shares the full model's VAE. Stages live in ``WORK/stages/<stage>-<hash>/`` (a run
   folder holding that stage, its prerequisites linked in) and resume from their checkpoints;
   done when their ``DONE`` marker carries the hash;
-- ``cell`` (variant, training seed): a run folder ``WORK/cells/<cell>-<config hash>/`` that
+- ``cell`` (variant, training seed): a run folder ``WORK/cells/<cell>-<config hash>-<data fingerprint>/`` that
   links the stages it needs, evaluated with the spec's replications
   (``t2mlab.eval.protocol.evaluate``); done when ``RESULTS/cells/<cell>.json`` exists with the
   same key (config hash, protocol settings, evaluator, data).
@@ -187,7 +187,7 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
         chash = config_hash(cfg)
         file = out / "cells" / f"{name}.json"
         ckey = cell_key(chash, spec, ev_key, fp)
-        run_dir = work / "cells" / f"{name}-{chash}"
+        run_dir = work / "cells" / f"{name}-{chash}-{fp[:8]}"  # one per data too: grids on two corpora never share one
         stored = _read_cell(file)
         done = stored is not None and stored.get("key") == ckey
         if stored is not None and not done:
