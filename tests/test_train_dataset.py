@@ -186,3 +186,29 @@ def test_a_motion_with_nan_features_is_skipped_with_a_warning_not_trained_on(tmp
         warnings.simplefilter("error")  # a clean split: no warning
         build_items(folder, "test")
     shutil.rmtree(root)
+
+
+@pytest.mark.parametrize("dtype", ["float64", "float16", ">f4"])
+def test_feature_files_of_another_dtype_or_byte_order_are_read_as_float32(corpus, tmp_path, dtype):
+    """A dataset saved with numpy's default float64 (or float16, or big-endian) trains like float32:
+    the fast row reader only takes plain little-endian float32 files and the rest are converted."""
+    import shutil
+
+    folder, cfg, mean, std, items, vectors = corpus
+    root = tmp_path / "other"
+    shutil.copytree(folder.root, root)
+    ids = folder.split_ids("train")[:3]
+    for motion_id in ids:
+        path = root / "new_joint_vecs" / f"{motion_id}.npy"
+        np.save(path, np.load(path).astype(dtype))
+    other = HumanML3DFolder(root)
+    for motion_id in ids:
+        f = other.features(motion_id)
+        assert type(f) is np.ndarray and f.dtype == np.float32  # a real array, not a file-less memmap
+        np.testing.assert_array_equal(f, np.load(folder.root / "new_joint_vecs" / f"{motion_id}.npy").astype(
+            dtype).astype(np.float32))
+    mine = [it for it in build_items(other, "train") if it.source_id in ids]
+    for in_memory in (False, True):
+        ds = TextMotionDataset(other, mine, vectors, mean, std, seed=3, in_memory=in_memory)
+        for i in range(len(ds)):
+            assert ds[i]["motion"].dtype == np.float32 and np.isfinite(ds[i]["motion"]).all()

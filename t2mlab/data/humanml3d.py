@@ -184,7 +184,8 @@ class HumanML3DFolder:
                 f"{path} has shape {arr.shape}, expected (T, {self.dim}) for {self.dataset}; "
                 "pass dataset='t2m' or 'kit' to match the data"
             )
-        return arr if arr.dtype == np.float32 else arr.astype(np.float32)
+        # np.array, not astype: a converted memmap stays an np.memmap object that maps no file
+        return arr if arr.dtype == np.dtype("=f4") else np.array(arr, dtype=np.float32)
 
     def joints(self, motion_id: str) -> np.ndarray:
         """``new_joints/<id>.npy``. Shapes: -> (T, J, 3) float32."""

@@ -75,7 +75,8 @@ class _FeatureCache:
         if motion_id not in self._headers:
             arr = self.folder.features(motion_id, mmap=True)  # validates the file and its shape
             info = None
-            if isinstance(arr, np.memmap) and arr.dtype == np.dtype("<f4") and arr.flags.c_contiguous:
+            if (isinstance(arr, np.memmap) and arr.filename is not None and arr.dtype == np.dtype("<f4")
+                    and arr.flags.c_contiguous):
                 info = (str(arr.filename), int(arr.offset), int(arr.shape[0]), int(arr.shape[1]))
             self._headers[motion_id] = info
             del arr
