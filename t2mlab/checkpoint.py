@@ -60,6 +60,35 @@ def save_config(folder: str | os.PathLike, cfg: RunConfig) -> Path:
     return path
 
 
+OFFICIAL_SIZES_FIX = ("build the model with the official sizes of its dataset (official_config('t2m') for "
+                      "HumanML3D, official_config('kit') for KIT-ML) or check the file.")
+
+
+def load_state_strict(module: torch.nn.Module, state, entry: str, path, fix: str = OFFICIAL_SIZES_FIX) -> None:
+    """``module.load_state_dict(state, strict=True)`` with a one-sentence error on mismatch
+    (the first missing, unexpected or mis-shaped keys, then ``fix``)."""
+    if not isinstance(state, dict):
+        raise T2MLabError(f"entry {entry!r} of {path} is not a state dict; {fix}")
+    own = module.state_dict()
+    missing = [k for k in own if k not in state]
+    unexpected = [k for k in state if k not in own]
+    shapes = [f"{k} {tuple(state[k].shape)} vs {tuple(own[k].shape)}" for k in own
+              if k in state and isinstance(state[k], torch.Tensor) and state[k].shape != own[k].shape]
+    not_tensor = [k for k in own if k in state and not isinstance(state[k], torch.Tensor)]
+    if missing or unexpected or shapes or not_tensor:
+        parts = []
+        if missing:
+            parts.append(f"missing keys {missing[:4]}")
+        if unexpected:
+            parts.append(f"unexpected keys {unexpected[:4]}")
+        if shapes:
+            parts.append(f"shape mismatches {shapes[:3]} (file vs model)")
+        if not_tensor:
+            parts.append(f"non-tensor values at {not_tensor[:4]}")
+        raise T2MLabError(f"entry {entry!r} of {path} does not fit {type(module).__name__}: {'; '.join(parts)}; {fix}")
+    module.load_state_dict(state, strict=True)
+
+
 def load_config(folder: str | os.PathLike) -> RunConfig:
     """Read ``folder/config.json`` (or a path to the JSON file itself)."""
     path = Path(folder)

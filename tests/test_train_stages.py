@@ -593,3 +593,29 @@ def test_a_kill_between_the_last_checkpoint_and_done_resumes_to_the_same_summary
     done, ref = (json.loads((r / stage / "DONE").read_text()) for r in (run, ref_run))
     assert done["final"] == ref["final"] is not None and done["steps"] == ref["steps"]
     assert done["sec_per_step"] is not None  # the step timer came back with the checkpoint
+
+
+def test_stage_weights_that_do_not_fit_the_runs_config_are_one_clear_error(smoke_run, tmp_path):
+    """A hand-edited config.json, or a stage folder copied from another run: generate and evaluate
+    load the weights into the model the config builds, and a mismatch names the stage and the fix."""
+    import json
+    import shutil
+
+    from t2mlab.checkpoint import load_config
+    from t2mlab.train.length import load_length_estimator
+    from t2mlab.train.vae import load_vae
+
+    run, _ = smoke_run
+    edited = tmp_path / "edited"
+    shutil.copytree(run, edited)
+    cfg = json.loads((edited / "config.json").read_text())
+    cfg["vae"]["att_dim"] = 2 * cfg["vae"]["att_dim"]
+    cfg["length"]["hidden"] = 2 * cfg["length"]["hidden"]
+    (edited / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(T2MLabError, match=r"entry 'models/vae' of .*vae/checkpoint.pt does not fit TemporalVAE: "
+                                          r"shape mismatches .*; the run's config.json does not describe the model "
+                                          r"these vae weights were trained as .*restore the config.json"):
+        load_vae(load_config(edited), edited)
+    with pytest.raises(T2MLabError, match=r"length/checkpoint.pt does not fit .*retrain the stage: delete"):
+        load_length_estimator(load_config(edited), edited)
+    load_vae(load_config(run), run)  # the original still loads

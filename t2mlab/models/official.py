@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from t2mlab.checkpoint import load_checkpoint
+from t2mlab.checkpoint import load_checkpoint, load_state_strict
 from t2mlab.config import RunConfig, preset
 from t2mlab.errors import T2MLabError
 from t2mlab.models import (build_evaluator, build_length_estimator, build_movement_autoencoder,
@@ -53,34 +53,6 @@ def official_config(dataset: str = "t2m") -> RunConfig:
 
 def generator_file(dataset: str = "t2m") -> str:
     return f"{GENERATOR_NAME[dataset]}/model/latest.tar"
-
-
-def load_state_strict(module: nn.Module, state, entry: str, path) -> None:
-    """``module.load_state_dict(state, strict=True)`` with a one-sentence error on mismatch."""
-    if not isinstance(state, dict):
-        raise T2MLabError(f"entry {entry!r} of {path} is not a state dict; the file is not an "
-                          "official T2M checkpoint.")
-    own = module.state_dict()
-    missing = [k for k in own if k not in state]
-    unexpected = [k for k in state if k not in own]
-    shapes = [f"{k} {tuple(state[k].shape)} vs {tuple(own[k].shape)}" for k in own
-              if k in state and isinstance(state[k], torch.Tensor) and state[k].shape != own[k].shape]
-    not_tensor = [k for k in own if k in state and not isinstance(state[k], torch.Tensor)]
-    if missing or unexpected or shapes or not_tensor:
-        parts = []
-        if missing:
-            parts.append(f"missing keys {missing[:4]}")
-        if unexpected:
-            parts.append(f"unexpected keys {unexpected[:4]}")
-        if shapes:
-            parts.append(f"shape mismatches {shapes[:3]} (file vs model)")
-        if not_tensor:
-            parts.append(f"non-tensor values at {not_tensor[:4]}")
-        raise T2MLabError(f"entry {entry!r} of {path} does not fit {type(module).__name__}: "
-                          f"{'; '.join(parts)}; build the model with the official sizes of "
-                          "its dataset (official_config('t2m') for HumanML3D, official_config('kit') for KIT-ML) "
-                          "or check the file.")
-    module.load_state_dict(state, strict=True)
 
 
 def _read(path) -> dict:

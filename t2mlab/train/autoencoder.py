@@ -111,14 +111,14 @@ def train_autoencoder(cfg, folder, run_dir, *, progress: bool = True, ctx=None, 
 
 def load_autoencoder(cfg, run_dir, device: str = "cpu"):
     """The trained (encoder, decoder) of a run, in eval mode."""
-    from t2mlab.train.loop import load_stage
+    from t2mlab.train.loop import load_stage, load_stage_weights
 
     state = load_stage(Path(run_dir), STAGE)
     if state is None:
         raise T2MLabError(f"{run_dir} has no trained autoencoder; run `python -m t2mlab train --stage autoencoder` first")
     encoder, decoder = build_movement_autoencoder(cfg)
-    encoder.load_state_dict(state["models"]["movement_encoder"])
-    decoder.load_state_dict(state["models"]["movement_decoder"])
+    load_stage_weights(encoder, state, "movement_encoder", Path(run_dir), STAGE)
+    load_stage_weights(decoder, state, "movement_decoder", Path(run_dir), STAGE)
     return encoder.to(device).eval(), decoder.to(device).eval()
 
 

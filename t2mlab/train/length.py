@@ -104,11 +104,11 @@ def train_length_estimator(cfg, folder, run_dir, *, progress: bool = True, ctx=N
 
 def load_length_estimator(cfg, run_dir, device: str = "cpu"):
     """The trained length estimator of a run (a finished stage: ``length/DONE``), in eval mode."""
-    from t2mlab.train.loop import load_finished_stage
+    from t2mlab.train.loop import load_finished_stage, load_stage_weights
 
     state = load_finished_stage(Path(run_dir), STAGE, "length estimator")
     est = build_length_estimator(cfg)
-    est.load_state_dict(state["models"]["estimator"])
+    load_stage_weights(est, state, "estimator", Path(run_dir), STAGE)
     return est.to(device).eval()
 
 

@@ -267,6 +267,19 @@ def load_finished_stage(run_dir: Path, stage: str, what: str) -> dict:
     return load_stage(Path(run_dir), stage)
 
 
+def load_stage_weights(module: torch.nn.Module, state: dict, key: str, run_dir: Path, stage: str) -> None:
+    """``module`` gets the stage checkpoint's ``models[key]``; weights that do not fit the module the
+    run's ``config.json`` builds (the config edited, or the stage folder copied from another run)
+    are one clear error with the fix, not a ``load_state_dict`` traceback."""
+    from t2mlab.checkpoint import load_state_strict
+
+    fix = (f"the run's config.json does not describe the model these {stage} weights were trained as (it was edited, "
+           f"or {Path(run_dir) / stage} comes from another run); restore the config.json they were trained with, or "
+           f"{retrain_hint(run_dir, stage)}")
+    models = state.get("models") if isinstance(state, dict) else None
+    load_state_strict(module, (models or {}).get(key), f"models/{key}", stage_checkpoint(run_dir, stage), fix)
+
+
 def retrain_hint(run_dir: Path, stage: str) -> str:
     """The fix for a damaged stage: delete its folder and train it again (same flags as before)."""
     work = Path(run_dir).parent  # the evaluator trains its own autoencoder in <work>/autoencoder
@@ -388,7 +401,7 @@ Hook = Callable[[str, int, dict], None]
 __all__ = [
     "STAGES", "StageStopped", "mix_seed", "step_generator", "seed_everything", "rng_state", "set_rng_state",
     "budget_left", "clip_per_network", "LossLog", "read_losses", "stage_checkpoint", "save_stage", "load_stage",
-    "restore", "mark_done", "done_hash", "check_finite_loss", "retrain_hint", "progress_bar", "StepTimer", "Hook", "stage_text_datasets", "resume_stage",
+    "restore", "load_stage_weights", "mark_done", "done_hash", "check_finite_loss", "retrain_hint", "progress_bar", "StepTimer", "Hook", "stage_text_datasets", "resume_stage",
 ]
 
 

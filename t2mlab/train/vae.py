@@ -43,7 +43,7 @@ from t2mlab.models.precision import precision_context
 from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
     LossLog, StepTimer, budget_left, check_finite_loss, clip_per_network, ValidationCheck, done_hash, load_finished_stage, mark_done, mix_seed, progress_bar,
-    resume_stage, reused_summary, save_stage, seed_everything, stage_text_datasets, step_generator,
+    load_stage_weights, resume_stage, reused_summary, save_stage, seed_everything, stage_text_datasets, step_generator,
 )
 
 STAGE = "vae"
@@ -327,13 +327,13 @@ def load_vae(cfg, run_dir, device: str = "cpu"):
     """
     state = load_finished_stage(Path(run_dir), STAGE, "temporal VAE")
     vae = build_temporal_vae(cfg)
-    vae.load_state_dict(state["models"]["vae"])
+    load_stage_weights(vae, state, "vae", Path(run_dir), STAGE)
     decoder = None
     if cfg.vae.snippets:
         from t2mlab.models import build_movement_autoencoder
 
         _, decoder = build_movement_autoencoder(cfg)
-        decoder.load_state_dict(state["models"]["movement_decoder"])
+        load_stage_weights(decoder, state, "movement_decoder", Path(run_dir), STAGE)
         decoder = decoder.to(device).eval()
     return vae.to(device).eval(), decoder
 
