@@ -51,11 +51,19 @@ def _one_motion(array, path, single_ndim: int, index: int | None, command: str):
     return pick_motions(array, path, single_ndim, index, what=f"`{command}`")[0]
 
 
+def _not_the_input(out: Path, inputs, what: str) -> None:
+    """Refuse an --out that is one of the command's own input files (it would be overwritten)."""
+    for path in inputs:
+        if path is not None and Path(path).exists() and Path(out).resolve() == Path(path).resolve():
+            raise T2MLabError(f"--out {out} is the input file {path}; pick another name so the {what} are kept.")
+
+
 def _cmd_features(args) -> int:
     from t2mlab.io import check_output_file, load_npy, save_npy
     from t2mlab.representation import joints_to_features
 
     args.out = check_output_file(args.out, "--out", (".npy",))
+    _not_the_input(args.out, (args.joints, args.tgt_offsets), "joints")
     joints = _one_motion(load_npy(args.joints, "joints"), args.joints, 3, args.index, "features")
     tgt = load_npy(args.tgt_offsets, "target offsets") if args.tgt_offsets else None
     feats = joints_to_features(joints, skeleton=args.skeleton, tgt_offsets=tgt, dtype=args.dtype)
@@ -69,6 +77,7 @@ def _cmd_joints(args) -> int:
     from t2mlab.representation import features_to_joints
 
     args.out = check_output_file(args.out, "--out", (".npy",))
+    _not_the_input(args.out, (args.features,), "features")
     feats = _one_motion(load_npy(args.features, "features"), args.features, 2, args.index, "joints")
     joints = features_to_joints(feats, skeleton=args.skeleton)
     save_npy(args.out, joints)

@@ -324,6 +324,9 @@ def save_generation(gen: Generation, out) -> dict:
     not. Returns the paths."""
     from t2mlab.io import generation_paths, save_npy, write_json
 
+    if out is None or Path(out).is_dir():
+        raise T2MLabError(f"save_generation needs a file name such as motions.npy, got {out!r}"
+                          f"{' (a folder)' if out is not None else ''}; its arrays and JSON are named after it")
     paths = generation_paths(out)
     # first: without OUT.json the readers refuse the set, so a kill below never leaves old and new arrays
     # that pass for one set (OUT.json comes back last, with every array's sha256)
@@ -349,14 +352,18 @@ def save_generation(gen: Generation, out) -> dict:
     return {k: str(paths[k]) for k in order if k in paths}
 
 
-def check_generation_out(out) -> Path:
+def check_generation_out(out, run=None) -> Path:
     """Check ``generate``'s --out before generating: OUT.npy or OUT.png/.gif/.mp4, and every file
-    it leads to (the arrays, the JSON and the picture) writable and not a folder."""
+    it leads to (the arrays, the JSON and the picture) writable, not a folder, and not inside the
+    ``run`` folder being read (``--out RUN/meta/mean.npy`` would overwrite the run's statistics)."""
     from t2mlab.io import check_output_file, generation_paths
 
     out = check_output_file(out, "--out", OUT_SUFFIXES)
     for p in generation_paths(out).values():
         check_output_file(p, "--out (the file beside it)")
+    if run is not None and Path(run).is_dir() and Path(out).resolve().is_relative_to(Path(run).resolve()):
+        raise T2MLabError(f"--out {out} is inside the run folder {run}, whose files generate reads (and could "
+                          "overwrite); write the motions outside it, e.g. --out generated.npy")
     return out
 
 
@@ -368,7 +375,7 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
     also rendered side by side with ``t2mlab.viz`` (the arrays go beside it, same stem). The
     output names are checked before anything is generated.
     """
-    out = check_generation_out(out)
+    out = check_generation_out(out, run)
     if renderer not in ("raster", "pyvista"):
         raise T2MLabError(f"unknown renderer {renderer!r}; use 'pyvista' or 'raster'")
     gen = generate(run, text, n=n, length=length, seed=seed, device=device)  # checks device before any work

@@ -226,3 +226,14 @@ def test_the_readme_command_reference_lists_every_command_and_flag():
         flags = [o for a in parser._actions for o in a.option_strings if o.startswith("--") and o != "--help"]
         missing = [f for f in flags if f not in mine[0].replace("[", " ").replace("]", " ").split()]
         assert not missing, f"README's `{name}` line lacks {missing}"
+
+
+@pytest.mark.parametrize("command", ["features", "joints"])
+def test_an_out_that_is_the_input_file_is_refused_and_the_input_kept(tmp_path, hml3d_fixture, capsys, command):
+    joints = np.load(hml3d_fixture / "process_input_012314.npy")
+    data = joints if command == "features" else joints_to_features(joints, dtype="float32")
+    path = tmp_path / "in.npy"
+    np.save(path, data)
+    before = path.read_bytes()
+    assert main([command, str(path), "--out", str(tmp_path / "." / "in.npy")]) == 2
+    assert "is the input file" in capsys.readouterr().err and path.read_bytes() == before

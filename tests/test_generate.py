@@ -218,6 +218,27 @@ def test_cli_generate_checks_out_before_generating_and_writes_nothing(run, tmp_p
     assert sorted(p.name for p in tmp_path.rglob("*")) == before
 
 
+def test_cli_generate_refuses_an_out_inside_the_run_folder(run, monkeypatch):
+    import t2mlab.generate as G
+
+    monkeypatch.setattr(G, "generate", lambda *a, **k: pytest.fail("generated before --out was checked"))
+    before = (run / "meta" / "mean.npy").read_bytes()
+    for out in (run / "meta" / "mean.npy", run / "g.gif"):
+        with pytest.raises(T2MLabError, match=r"is inside the run folder .*, whose files generate reads"):
+            G.cli_generate(run, TEXT, n=1, length=48, out=out)
+    assert (run / "meta" / "mean.npy").read_bytes() == before and not (run / "g.gif").exists()
+
+
+def test_saving_a_generation_needs_a_file_name(run, tmp_path):
+    from t2mlab.generate import save_generation
+
+    gen = generate(run, TEXT, n=1, length=48)
+    for bad in (tmp_path, None):
+        with pytest.raises(T2MLabError, match="save_generation needs a file name such as motions.npy"):
+            save_generation(gen, bad)
+    assert list(tmp_path.iterdir()) == [] and not tmp_path.with_name(tmp_path.name + ".npy").exists()
+
+
 def test_saving_a_generation_without_attention_removes_an_older_attention_file(run, tmp_path):
     import dataclasses
 
