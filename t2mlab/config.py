@@ -456,6 +456,19 @@ def validate(cfg: RunConfig) -> None:
          f"got {cfg.data.max_motion_len}.")
     need(cfg.data.max_motion_length >= cfg.data.unit_length,
          f"config key 'data.max_motion_length' must be at least data.unit_length, got {cfg.data.max_motion_length}.")
+    need(cfg.data.min_motion_len <= cfg.data.max_motion_length,
+         f"config key 'data.min_motion_len' ({cfg.data.min_motion_len}) must not exceed data.max_motion_length "
+         f"({cfg.data.max_motion_length}), the longest motion generated or evaluated: no length would be valid.")
+    from t2mlab.text.pos import POS_DIM
+
+    need(cfg.text.pos_dim == POS_DIM,
+         f"config key 'text.pos_dim' must be {POS_DIM} (the official POS one-hot's size: the tags are fixed), "
+         f"got {cfg.text.pos_dim}.")
+    classes = cfg.data.max_motion_length // cfg.data.unit_length
+    need(cfg.length.n_bins > classes,
+         f"config key 'length.n_bins' must be at least {classes + 1}: text2length's class k is k snippets of "
+         f"data.unit_length frames, up to data.max_motion_length = {cfg.data.max_motion_length} frames (official 50), "
+         f"got {cfg.length.n_bins}.")
     for key, val in _values(cfg, RATES):
         need(math.isfinite(val) and val > 0, f"config key {key!r} must be a finite number > 0, got {val}.")
     for key, val in _values(cfg, WEIGHTS):  # nan and inf are never meaningful

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -283,6 +284,24 @@ def test_without_snippets_all_stages_skip_the_autoencoder(data_dir, tmp_path):
     out = train_run(preset("smoke", ["vae.snippets=false"]), data_dir, tmp_path / "nosnc", progress=False)
     assert "skipped" in out["autoencoder"] and out["vae"]["steps"] == preset("smoke").train.vae_max_steps
     assert not (tmp_path / "nosnc" / "autoencoder").exists()
+
+
+@pytest.mark.parametrize("item, flag", [("preset=paper", "--preset NAME"), ("data.path=/elsewhere", "--data DIR")])
+def test_cli_train_refuses_set_keys_that_flags_own(data_dir, tmp_path, item, flag):
+    with pytest.raises(T2MLabError, match=f"--set {re.escape(item)} is not a setting of the run; use {flag}"):
+        cli_train(data_dir, tmp_path / "c", "smoke", None, [item], progress=False)
+    assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize("item, message", [
+    ("length.n_bins=1", "'length.n_bins' must be at least 50"),
+    ("text.pos_dim=3", "'text.pos_dim' must be 15"),
+    ("data.max_motion_length=36", r"'data.min_motion_len' \(40\) must not exceed data.max_motion_length \(36\)"),
+])
+def test_settings_that_would_train_nonsense_are_refused_before_training(data_dir, tmp_path, item, message):
+    with pytest.raises(T2MLabError, match=message):
+        cli_train(data_dir, tmp_path / "c", "smoke", None, [item], progress=False)
+    assert not (tmp_path / "c").exists()
 
 
 def test_cli_train_trains_one_stage_and_reports(data_dir, tmp_path, capsys):

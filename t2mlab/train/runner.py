@@ -360,6 +360,12 @@ def train_run(cfg: RunConfig, data_dir, run_dir, stages=STAGES, progress: bool =
 
 def cli_train(data, out, preset_name: str = "lab", stage: str | None = None, overrides=(), progress: bool = True) -> int:
     """``python -m t2mlab train --data DIR --out RUN --preset lab [--stage S] [--set k=v ...]``."""
+    flags = {"preset": "--preset NAME (--set preset= would only relabel the other preset's numbers)",
+             "data.path": "--data DIR (the folder given there is the one trained on)"}
+    for item in overrides or ():
+        key = str(item).split("=", 1)[0].strip()
+        if key in flags:
+            raise T2MLabError(f"--set {item} is not a setting of the run; use {flags[key]}.")
     cfg = preset(preset_name, list(overrides or ()))
     stages = STAGES if stage in (None, "", "all") else (stage,)
     t0 = time.perf_counter()
