@@ -96,7 +96,13 @@ def load_config(folder: str | os.PathLike) -> RunConfig:
         path = path / "config.json"
     if not path.is_file():
         raise T2MLabError(f"no config.json at {path}; point at a run folder written by t2mlab.")
-    return from_json(path.read_text())
+    try:
+        return from_json(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise T2MLabError(f"{path} is not a text config (not UTF-8); restore the config.json the run was trained "
+                          "with") from None
+    except T2MLabError as err:
+        raise T2MLabError(f"{path}: {err}") from None
 
 
 def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], cfg: RunConfig | None) -> Path:

@@ -54,6 +54,8 @@ def test_train_rejects_a_zero_thread_count(tmp_path, capsys):
     [
         ("dir:evd.json", ["evaluate", "NO_RUN", "--data", "NO_DATA", "--out", "evd.json"], "is a folder"),
         ("", ["evaluate", "NO_RUN", "--data", "NO_DATA", "--out", "one_j.npy/r.json"], "is a file, not a folder"),
+        ("dir:ev.json.partial", ["evaluate", "NO_RUN", "--data", "NO_DATA", "--out", "ev.json"],
+         "ev.json.partial is a folder, but evaluate keeps its finished replications"),
         ("dir:bd.json", ["bench", "--quick", "--out", "bd.json"], "is a folder"),
         ("", ["features", "one_j.npy", "--out", "/proc/x.npy"], "not writable"),
         ("dir:feats.npy", ["features", "one_j.npy", "--out", "feats.npy"], "is a folder"),

@@ -188,3 +188,31 @@ def test_a_damaged_checkpoint_beside_done_is_not_reused(corpus, tmp_path, damage
     ckpt.write_bytes(damage(ckpt.read_bytes()))
     with pytest.raises(T2MLabError, match=r"checkpoint.pt is damaged .*cannot be reused; retrain the stage: delete"):
         train_run(preset("smoke"), corpus, run, stages=("autoencoder",), progress=False)
+
+
+def test_reading_a_loss_log_names_what_is_wrong(tmp_path):
+    from t2mlab.train.loop import read_losses
+
+    stage = tmp_path / "run" / "vae"
+    stage.mkdir(parents=True)
+    (stage / "losses.csv").write_text("step,epoch,split,loss\n1,0,train,0.5\n2,0,train,abc\n")
+    with pytest.raises(T2MLabError, match=r"losses.csv line 3: column 'loss' holds 'abc', not a number"):
+        read_losses(stage / "losses.csv")
+    with pytest.raises(T2MLabError, match=r"is a folder, not a loss log; pass .*vae/losses.csv"):
+        read_losses(stage)
+    with pytest.raises(T2MLabError, match=r"is a folder, not a loss log; pass RUN/<stage>/losses.csv"):
+        read_losses(tmp_path / "run")
+    (stage / "losses.csv").write_bytes(b"\xff\xfe\x00binary")
+    with pytest.raises(T2MLabError, match="not a text loss log"):
+        read_losses(stage / "losses.csv")
+
+
+def test_a_damaged_config_json_is_named(tmp_path):
+    from t2mlab.checkpoint import load_config
+
+    (tmp_path / "config.json").write_text("{ not json")
+    with pytest.raises(T2MLabError, match=r"config.json: config JSON is not valid JSON"):
+        load_config(tmp_path)
+    (tmp_path / "config.json").write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(T2MLabError, match=r"config.json is not a text config"):
+        load_config(tmp_path)

@@ -201,10 +201,18 @@ class LossLog:
 def read_losses(path: str | Path) -> list[dict]:
     """Rows of a ``losses.csv`` with numbers parsed (empty cells become None)."""
     path = Path(path)
+    if path.is_dir():
+        hint = (f"pass {path / 'losses.csv'}" if (path / "losses.csv").is_file() else
+                f"pass RUN/<stage>/losses.csv, e.g. {path / 'vae' / 'losses.csv'}")
+        raise T2MLabError(f"{path} is a folder, not a loss log; {hint}")
     if not path.is_file():
         raise T2MLabError(f"no loss log at {path}; train the stage first")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise T2MLabError(f"{path} is not a text loss log (not UTF-8); pass a losses.csv written by training") from None
     out = []
-    for row in csv.DictReader(io.StringIO(path.read_text())):
+    for line, row in enumerate(csv.DictReader(io.StringIO(text)), start=2):
         parsed = {}
         for k, v in row.items():
             if v in ("", None):
@@ -212,7 +220,11 @@ def read_losses(path: str | Path) -> list[dict]:
             elif k == "split":
                 parsed[k] = v
             else:
-                f = float(v)
+                try:
+                    f = float(v)
+                except (TypeError, ValueError):
+                    raise T2MLabError(f"{path} line {line}: column {k!r} holds {v!r}, not a number; the log is damaged "
+                                      "(rerunning the stage's training rewrites it)") from None
                 parsed[k] = int(f) if k in ("step", "epoch", "length") else f
         out.append(parsed)
     return out
