@@ -277,6 +277,11 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
             motion = motion.float().cpu().numpy()
             norm.append(motion)
             f = motion * r.std + r.mean  # de-normalised with the run's meta statistics  # (T_k, D)
+            if not np.isfinite(f).all():
+                raise T2MLabError(f"run {r.path} generated NaN or inf features: its weights hold non-finite values "
+                                  f"(a diverged or damaged {Path(r.path) / 'vae' / 'checkpoint.pt'}); retrain the vae "
+                                  f"stage: delete {Path(r.path) / 'vae'} and rerun `python -m t2mlab train` with the "
+                                  "same flags")
             feats.append(f.astype(np.float32))
             joints.append(np.asarray(features_to_joints(f.astype(np.float32), cfg.data.dataset), dtype=np.float32))
             if out.att_weights is not None:

@@ -325,6 +325,19 @@ def test_cell_run_folders_of_two_datasets_are_two_folders(clean, tmp_path):
         assert a.cells[cell]["run_dir"].name.endswith(a.fingerprint[:8])
 
 
+def test_a_spec_for_another_dataset_than_its_data_is_refused_before_any_work(clean, monkeypatch, tmp_path):
+    from t2mlab.ablation import runner
+
+    monkeypatch.setattr("t2mlab.paths.embedded_corpus", lambda *a, **k: pytest.fail("the corpus was generated"))
+    kit = dataclasses.replace(clean["spec"], overrides=(*clean["spec"].overrides, "data.dataset=kit"))
+    with pytest.raises(T2MLabError, match=r"data.dataset=kit, but without a \[data\] path it uses the embedded "
+                                          r"corpus, which is in HumanML3D's \(t2m\) format"):
+        runner.resolve_data(kit)
+    on_t2m = dataclasses.replace(kit, data_path=str(clean["outcome"].plan.data))
+    with pytest.raises(T2MLabError, match=r"its \[data\] path .* holds t2m motions; put \"data.dataset=t2m\""):
+        make_plan(on_t2m, out=tmp_path / "o", work=tmp_path / "w")
+
+
 def _children(pid: int) -> list[int]:
     kids = []
     for entry in Path("/proc").iterdir():

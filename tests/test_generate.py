@@ -229,6 +229,23 @@ def test_cli_generate_refuses_an_out_inside_the_run_folder(run, monkeypatch):
     assert (run / "meta" / "mean.npy").read_bytes() == before and not (run / "g.gif").exists()
 
 
+def test_a_run_with_nan_weights_names_the_run_and_the_fix(run, tmp_path):
+    import shutil
+
+    import torch
+
+    bad = tmp_path / "nanrun"
+    shutil.copytree(run, bad)
+    state = torch.load(bad / "vae" / "checkpoint.pt", weights_only=True)
+    for name, w in state["models"]["vae"].items():
+        if w.is_floating_point():
+            w.fill_(float("nan"))
+    torch.save(state, bad / "vae" / "checkpoint.pt")
+    with pytest.raises(T2MLabError, match=r"run .*nanrun generated NaN or inf features: .*vae/checkpoint.pt\); "
+                                          r"retrain the vae stage: delete .*nanrun/vae"):
+        generate(bad, TEXT, n=1, length=48)
+
+
 def test_saving_a_generation_needs_a_file_name(run, tmp_path):
     from t2mlab.generate import save_generation
 
