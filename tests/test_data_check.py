@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -113,6 +114,10 @@ INJECTIONS = {
     "file in no split": (lambda r: _save(r / "new_joint_vecs/000009.npy", np.zeros((50, 263), np.float32)),
                          "new_joint_vecs/000009.npy", "in no split"),
     "missing split file": (lambda r: (r / "val.txt").unlink(), "val.txt", "missing"),
+    "split file is a folder": (lambda r: ((r / "val.txt").unlink(), (r / "val.txt").mkdir()), "val.txt",
+                               "is a folder, not a file"),
+    "texts is a file": (lambda r: (shutil.rmtree(r / "texts"), (r / "texts").write_text("x")), "texts",
+                        "folder texts/ is a file, not a folder"),
     "split leakage": (lambda r: (r / "test.txt").write_text((r / "test.txt").read_text() + "000000\n"),
                       "test.txt", "is also in"),
     "mean missing": (lambda r: (r / "Mean.npy").unlink(), "Mean.npy", "missing"),
@@ -233,7 +238,8 @@ def test_the_real_fixture_clip_checks_clean(tmp_path, hml3d_fixture):
         std=np.load(hml3d_fixture / "Std.npy"),
     )
     report = check_dataset(tmp_path)
-    assert report.ok and report.warnings == []
+    assert report.ok and [(w.file, w.message.split(",")[0]) for w in report.warnings] == [
+        ("test.txt", "split file test.txt lists no ids")]  # a training-only folder: said, not a problem
     assert report.summary["total_minutes"] == pytest.approx(170 / 20 / 60)
 
 

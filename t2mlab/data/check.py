@@ -70,6 +70,15 @@ def _load(path: Path) -> tuple[np.ndarray | None, str | None]:
         return None, f"unreadable or corrupt .npy file ({type(exc).__name__}: {exc})"
 
 
+def _missing(path: Path) -> str:
+    """How an expected file or folder is absent: "missing", or "a folder"/"a file" where the other kind is."""
+    if path.is_dir():
+        return "a folder, not a file"
+    if path.exists():
+        return "a file, not a folder"
+    return "missing"
+
+
 def _non_finite(arr: np.ndarray) -> str | None:
     if arr.dtype.kind != "f":
         return None
@@ -122,7 +131,7 @@ class _Checker:
         folder = self.root / "new_joint_vecs"
         infos: dict[str, tuple[tuple[int, ...], np.dtype, str | None]] = {}
         if not folder.is_dir():
-            self.problem(folder, "folder new_joint_vecs/ is missing; it must hold one (T, D) .npy per motion")
+            self.problem(folder, f"folder new_joint_vecs/ is {_missing(folder)}; it must hold one (T, D) .npy per motion")
             return infos
         for path in sorted(folder.iterdir()):
             if path.suffix != ".npy":
@@ -201,7 +210,7 @@ class _Checker:
         folder = self.root / "texts"
         captions = []
         if not folder.is_dir():
-            self.problem(folder, "folder texts/ is missing; it must hold one caption file per motion")
+            self.problem(folder, f"folder texts/ is {_missing(folder)}; it must hold one caption file per motion")
             return captions
         text_ids = {p.stem for p in folder.glob("*.txt")}
         for motion_id in sorted(self.feature_ids - text_ids):
@@ -270,7 +279,7 @@ class _Checker:
         for name in SPLITS:
             path = self.root / f"{name}.txt"
             if not path.is_file():
-                self.problem(path, f"split file {name}.txt is missing")
+                self.problem(path, f"split file {name}.txt is {_missing(path)}")
                 continue
             try:
                 ids = [s.strip() for s in path.read_text(encoding="utf-8").splitlines() if s.strip()]
@@ -278,6 +287,10 @@ class _Checker:
                 self.problem(path, "unreadable split file (not UTF-8 text)")
                 continue
             split_ids[name] = ids
+            if not ids and name in ("train", "test"):  # legal (a folder for one use), but say what it rules out
+                use = "training" if name == "train" else "evaluation"
+                self.warn(path, f"split file {name}.txt lists no ids, so {use} finds no motions in this folder; "
+                                f"list the {name} motions, one id per line, to use it for {use}")
             for motion_id, count in Counter(ids).items():
                 if count > 1:
                     self.warn(path, f"id {motion_id} is listed {count} times")
@@ -314,7 +327,7 @@ class _Checker:
         for name in ("Mean.npy", "Std.npy"):
             path = self.root / name
             if not path.is_file():
-                self.problem(path, f"{name} is missing; compute it with t2mlab.data.normalize.mean_std")
+                self.problem(path, f"{name} is {_missing(path)}; compute it with t2mlab.data.normalize.mean_std")
                 continue
             arr, error = _load(path)
             if error:
