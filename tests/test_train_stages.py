@@ -638,3 +638,10 @@ def test_stage_weights_that_do_not_fit_the_runs_config_are_one_clear_error(smoke
     with pytest.raises(T2MLabError, match=r"length/checkpoint.pt does not fit .*retrain the stage: delete"):
         load_length_estimator(load_config(edited), edited)
     load_vae(load_config(run), run)  # the original still loads
+
+
+def test_prepare_run_refuses_a_folder_it_cannot_write(data_dir):
+    from t2mlab.train.runner import prepare_run
+
+    with pytest.raises(T2MLabError, match="the run folder /proc/t2mlab-run .*not writable"):
+        prepare_run(preset("smoke"), data_dir, "/proc/t2mlab-run")

@@ -195,6 +195,9 @@ def prepare_run(cfg: RunConfig, data, run_dir, *, data_fingerprint: str | None =
     if run_dir.is_dir() and any(run_dir.iterdir()) and not (run_dir / "config.json").is_file():
         raise T2MLabError(f"{run_dir} is a non-empty folder that is not a t2mlab run (no config.json); choose a new "
                           "--out so nothing in it is overwritten")
+    from t2mlab.io import check_output_folder
+
+    check_output_folder(run_dir, "the run folder")  # writable (the command line checked it; the library too)
     signature = _stat_signature(folder.root)
     fp = data_fingerprint or _cached_fingerprint(run_dir, signature) or fingerprint(folder.root)
     hashes = stage_hashes(cfg, fp)
