@@ -281,9 +281,12 @@ def _check_generation_set(info_path: Path, arrays) -> None:
     files = read_json(info_path, "generation record").get("files")
     if not isinstance(files, dict):
         return  # a record without checksums (hand-made): nothing to compare
-    recorded = {f.get("name"): f.get("sha256") for f in files.values() if isinstance(f, dict)}
+    stem = info_path.name[: -len(GENERATION_ARRAYS["info"])]
     for array in arrays:
-        if array.name in recorded and recorded[array.name] != file_sha256(array):
+        # the kind from the name's tail, so a renamed set still checks (the record keeps the old names)
+        kind = next((k for k, tail in GENERATION_ARRAYS.items() if array.name == stem + tail), None)
+        entry = files.get(kind) if kind is not None else None
+        if isinstance(entry, dict) and entry.get("sha256") != file_sha256(array):
             raise T2MLabError(f"{array} is not the array {info_path.name} records (its bytes differ): the set mixes "
                               f"files of two generate runs, as a stopped generate leaves it; {regenerate}.")
 

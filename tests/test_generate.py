@@ -358,6 +358,16 @@ def test_a_generation_set_cut_or_mixed_by_a_kill_is_refused_by_its_readers(run, 
     (tmp_path / "h.npy").write_bytes(out.read_bytes())
     with pytest.raises(T2MLabError, match="is not the array h.json records"):
         pick_motions(np.load(tmp_path / "h.npy"), tmp_path / "h.npy", 3)
+    # a renamed set still checks: the record keeps the old names, the kinds come from the name tails
+    save_generation(first, tmp_path / "k.npy")
+    for tail in (".npy", "_features.npy", "_lengths.npy", "_attention.npy", ".json"):
+        if (tmp_path / f"k{tail}").exists():
+            (tmp_path / f"k{tail}").rename(tmp_path / f"renamed{tail}")
+    renamed = tmp_path / "renamed.npy"
+    assert [len(m) for m in pick_motions(np.load(renamed), renamed, 3)] == [48, 48]
+    np.save(tmp_path / "renamed_lengths.npy", np.array([60, 60]))  # a foreign lengths file
+    with pytest.raises(T2MLabError, match="renamed_lengths.npy is not the array renamed.json records"):
+        pick_motions(np.load(renamed), renamed, 3)
 
 
 def test_a_stage_still_training_is_never_used_for_generation_or_evaluation(run, tmp_path):
