@@ -638,6 +638,18 @@ def _key(rec: dict) -> tuple:
     return rec["name"], rec.get("preset"), int(rec.get("batch", 1))
 
 
+def _is_bench_record(rec) -> bool:
+    """Whether ``rec`` has what ``_key`` and the ratios read: a str name, numeric seconds, a str
+    or null preset, and (when present) a whole-number batch and numeric baseline_seconds."""
+    def number(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    return (isinstance(rec, dict) and isinstance(rec.get("name"), str) and number(rec.get("seconds"))
+            and (rec.get("preset") is None or isinstance(rec["preset"], str))
+            and number(rec.get("batch", 1)) and float(rec.get("batch", 1)).is_integer()
+            and (rec.get("baseline_seconds") is None or number(rec["baseline_seconds"])))
+
+
 def _fmt_s(s: float | None) -> str:
     if s is None:
         return "-"
@@ -700,6 +712,9 @@ def compare_reports(new: dict, old: dict) -> list[dict]:
     for rep, what in ((new, "new"), (old, "old")):
         if not isinstance(rep, dict) or not isinstance(rep.get("records"), list):
             raise T2MLabError(f"the {what} bench report has no 'records' list; pass a BENCH.json written by t2mlab bench.")
+        if not all(_is_bench_record(r) for r in rep["records"]):
+            raise T2MLabError(f"the {what} bench report's records have no name/seconds; pass a BENCH.json written by "
+                              "`python -m t2mlab bench`.")
     old_by = {_key(r): r for r in old["records"]}
     new_by = {_key(r): r for r in new["records"]}
     rows = []
@@ -728,11 +743,15 @@ def format_comparison(rows: list[dict]) -> str:
 
 
 def load_report(path) -> dict:
+    """A BENCH.json for ``--compare``: every record must have a name and seconds (``_is_bench_record``)."""
     from t2mlab.io import read_json
 
     report = read_json(path, "bench report")
     if not isinstance(report, dict) or not isinstance(report.get("records"), list):
         raise T2MLabError(f"{path} is not a bench report (no 'records' list); pass a BENCH.json written by t2mlab bench.")
+    if not all(_is_bench_record(r) for r in report["records"]):  # checked now, not after the long run
+        raise T2MLabError(f"{path} is not a bench report (its records have no name/seconds); pass a BENCH.json "
+                          "written by `python -m t2mlab bench`.")
     return report
 
 

@@ -354,7 +354,10 @@ def load_spec(path: str | Path) -> AblationSpec:
     if not path.is_file():
         raise T2MLabError(f"ablation spec {path} does not exist; pass a file such as ablations/quick.toml.")
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))  # TOML is UTF-8 by definition
+    except UnicodeDecodeError:
+        raise T2MLabError(f"ablation spec {path} is not UTF-8 text (a binary file, or another encoding); save it as "
+                          "UTF-8 text, see ablations/quick.toml for the format.") from None
     except tomllib.TOMLDecodeError as err:
         raise T2MLabError(f"{path} is not valid TOML ({err}); fix the file.") from None
     return parse_spec(raw, path)

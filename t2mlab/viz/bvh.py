@@ -139,6 +139,14 @@ def _global_rotations_from_joints(joints: np.ndarray, skel) -> np.ndarray:
     return G
 
 
+def _check_scale(scale: Any) -> float:
+    """The length factor of a BVH file: a finite number above 0, else a ``T2MLabError``."""
+    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.number)) or not np.isfinite(scale) or scale <= 0:
+        raise T2MLabError(f"scale must be a finite positive number (1 for metres, 100 for a file in centimetres); "
+                          f"got {scale!r}.")
+    return float(scale)
+
+
 @dataclass
 class BvhData:
     """A parsed BVH file. ``channels[j]`` lists joint j's channel names in file order."""
@@ -192,8 +200,7 @@ def write_bvh(
     skel = get_skeleton(skeleton)
     path = check_output_file(path, "BVH output", (".bvh",))
     fps = check_fps(fps) if fps is not None else float(skel.fps)
-    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.number)) or not np.isfinite(scale) or scale <= 0:
-        raise T2MLabError(f"scale must be a finite positive number (1 for metres, 100 for centimetres); got {scale!r}.")
+    scale = _check_scale(scale)
     if hasattr(motion, "detach"):
         motion = motion.detach().cpu().numpy()
     try:
@@ -347,9 +354,15 @@ def write_bvh(
 def read_bvh(path: str | os.PathLike) -> BvhData:
     """Parse a BVH file (any channel order; position channels on any joint)."""
     path = Path(path)
+    if path.is_dir():
+        raise T2MLabError(f"BVH file {path} is a folder; pass the path of a .bvh file.")
     if not path.is_file():
         raise T2MLabError(f"BVH file {path} does not exist; check the path.")
-    tokens = path.read_text().split()
+    try:
+        tokens = path.read_text(encoding="utf-8").split()
+    except UnicodeDecodeError:
+        raise T2MLabError(f"{path} is not a BVH text file (it is binary or not UTF-8); pass a .bvh file as written by "
+                          "write_bvh or exported from an animation tool.") from None
     names: list[str] = []
     parents: list[int] = []
     offsets: list[np.ndarray] = []
@@ -448,10 +461,11 @@ def bvh_forward_kinematics(bvh: BvhData) -> np.ndarray:
 def bvh_to_joints(path: str | os.PathLike, *, scale: float = 1.0, skeleton: Any = "t2m") -> np.ndarray:
     """Joint positions (T, J, 3) of a BVH file written by ``write_bvh``, in skeleton order.
 
-    ``scale`` is the one the file was written with (positions are divided by it).
+    ``scale`` is the one the file was written with (positions are divided by it; finite, > 0).
     """
     from t2mlab.skeleton import get_skeleton
 
+    scale = _check_scale(scale)
     skel = get_skeleton(skeleton)
     bvh = read_bvh(path)
     pos = bvh_forward_kinematics(bvh) / scale  # (T, J_file, 3)

@@ -167,15 +167,20 @@ def plot_word_attention(weights: Any, words: Sequence[str], *, caption: str | No
     return fig
 
 
-def _read_csv(source: Any) -> tuple[list[str], list[dict]]:
+def _read_csv(source: Any, what: str = "loss CSV", hint: str = "pass RUN/<stage>/losses.csv") -> tuple[list[str], list[dict]]:
     if isinstance(source, (str, os.PathLike)):
         path = Path(source)
+        if path.is_dir():
+            raise T2MLabError(f"{what} {path} is a folder, not a CSV file; {hint}.")
         if not path.is_file():
-            raise T2MLabError(f"loss CSV {path} does not exist; check the run folder.")
-        with open(path, newline="") as f:
-            reader = csv.DictReader(f)
-            rows = list(reader)
-            return list(reader.fieldnames or []), rows
+            raise T2MLabError(f"{what} {path} does not exist; check the run folder.")
+        try:
+            with open(path, newline="", encoding="utf-8") as f:
+                reader = csv.DictReader(f)
+                rows = list(reader)
+                return list(reader.fieldnames or []), rows
+        except UnicodeDecodeError:
+            raise T2MLabError(f"{what} {path} is not UTF-8 text (a binary file?); {hint}.") from None
     if isinstance(source, Mapping):  # columns: name -> values
         names = list(source)
         n = len(next(iter(source.values()))) if names else 0
@@ -197,8 +202,18 @@ def plot_loss_curves(source: Any, *, x: str | None = None, columns: Sequence[str
     ``source`` is a CSV path, a list of row dicts, or a dict of columns. ``x`` defaults to
     the first of step / iteration / iter / epoch present (else the row number); every other
     column that holds numbers is a curve (or only ``columns``). With a ``group`` column
-    (default "stage"), each group gets its own panel. Blank cells are skipped.
+    (default "stage"), each group gets its own panel. Blank cells are skipped. A stage
+    folder (``RUN/<stage>``, holding ``losses.csv``) stands for its ``losses.csv``; a run
+    folder is an error naming its stages' CSVs.
     """
+    if isinstance(source, (str, os.PathLike)) and Path(source).is_dir():
+        folder = Path(source)
+        if (folder / "losses.csv").is_file():
+            source = folder / "losses.csv"
+        else:
+            found = sorted(str(p) for p in folder.glob("*/losses.csv"))
+            which = f" ({', '.join(found)})" if found else ""
+            raise T2MLabError(f"loss CSV {folder} is a folder, not a CSV file; pass RUN/<stage>/losses.csv{which}.")
     names, rows = _read_csv(source)
     if not rows:
         raise T2MLabError("the loss table has no rows; train for at least one logging step first.")
@@ -245,7 +260,7 @@ def plot_metric_bars(table: Any, *, metrics: Sequence[str] | None = None, varian
     The ``reference`` variant's mean is drawn as a dashed line across its panel.
     """
     if isinstance(table, (str, os.PathLike)):
-        _, table = _read_csv(table)
+        _, table = _read_csv(table, "metric CSV", "pass the CSV of summarize rows (variant, metric, mean, ci95)")
     rows = [dict(r) for r in table]
     if not rows:
         raise T2MLabError("the metric table is empty; run the evaluation or pass summarize(records).")

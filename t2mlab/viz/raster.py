@@ -23,7 +23,7 @@ from skimage import draw
 from skimage.util import montage
 
 from t2mlab.errors import T2MLabError
-from t2mlab.viz.style import GROUND_COLOUR, TRAJECTORY_COLOUR, as_joints, bone_colours, joint_colours, resolve_skeleton, skeleton_bones
+from t2mlab.viz.style import GROUND_COLOUR, TRAJECTORY_COLOUR, as_joints, bone_colours, grid_step, joint_colours, resolve_skeleton, skeleton_bones
 
 _NEAR = 0.05  # metres: perspective points closer than this to the camera are not drawn
 
@@ -152,6 +152,7 @@ def _thick_segment(img, r0, c0, r1, c1, width, colour):
 
 def _draw_ground(img, camera: RasterCamera, step: float, half_span: float):
     H, W = img.shape[:2]
+    step = grid_step(2 * half_span, step)  # at most MAX_GRID_LINES (+2) lines per axis, however wide the view
     cx, cz = camera.target[0], camera.target[2]
     x0, z0 = np.floor((cx - half_span) / step) * step, np.floor((cz - half_span) / step) * step
     ticks_x = x0 + step * np.arange(int(np.ceil(2 * half_span / step)) + 2)

@@ -33,7 +33,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from t2mlab.errors import T2MLabError
-from t2mlab.viz.style import GROUND_COLOUR, TRAJECTORY_COLOUR, as_joints, atomic_output, bone_colours, check_fps, joint_colours, resolve_skeleton, skeleton_bones
+from t2mlab.viz.style import GROUND_COLOUR, TRAJECTORY_COLOUR, as_joints, atomic_output, bone_colours, check_fps, grid_step, joint_colours, resolve_skeleton, skeleton_bones
 
 OUTPUT_SUFFIXES = (".png", ".gif", ".mp4")
 APT_HINT = "sudo apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri"
@@ -215,7 +215,7 @@ class SkeletonScene:
     def _add_ground(self, pv, motion: np.ndarray) -> None:
         root = motion[:, 0, :]
         lo, hi = root[:, [0, 2]].min(0) - 2.0, root[:, [0, 2]].max(0) + 2.0
-        step = 0.5
+        step = grid_step(float((hi - lo).max()), 0.5)  # at most MAX_GRID_LINES lines per axis, however far it goes
         lo, hi = np.floor(lo / step) * step, np.ceil(hi / step) * step
         centre, size = (lo + hi) / 2.0, hi - lo
         plane = pv.Plane(center=(centre[0], 0.0, centre[1]), direction=(0, 1, 0), i_size=size[1], j_size=size[0], i_resolution=1, j_resolution=1)
@@ -330,6 +330,10 @@ def _check_options(out: Path, renderer: str, frame, fps, *, cli: bool = False) -
         flag, drop = ("--frame", "--frame") if cli else (f"frame={frame}", "frame")
         raise T2MLabError(f"{flag} picks the one frame of a .png, but {out.name} holds every frame; drop {drop} or "
                           "write a .png.")
+    if fps is not None and out.suffix.lower() == ".png":
+        flag, drop, kinds = ("--fps", "--fps", ".gif, .mp4 or .bvh") if cli else (f"fps={fps:g}", "fps", ".gif or .mp4")
+        raise T2MLabError(f"{flag} sets the playback rate of a {kinds}, but {out.name} is one still frame; drop {drop} "
+                          "or write a .gif or .mp4.")
     return fps
 
 
@@ -351,7 +355,8 @@ def render_motion(
     ``motion`` is joints (T, 22, 3), features (T, 263) (decoded with
     ``features_to_joints``), or a list of those (side by side, one caption each). A PNG shows
     frame ``frame`` (default: the middle one; a GIF or MP4 has every frame, so ``frame`` is an
-    error there). ``fps`` (0.1 to 500; a GIF at most 100) defaults to the skeleton's (20 for HumanML3D).
+    error there). ``fps`` (0.1 to 500; a GIF at most 100) defaults to the skeleton's (20 for HumanML3D);
+    a PNG has no playback rate, so ``fps`` is an error there too.
     ``renderer="raster"`` uses ``t2mlab.viz.raster`` (no OpenGL needed).
     Returns ``{"path", "frames", "seconds", "frames_per_second"}`` (output frames per
     second of wall time, rendering plus encoding).
@@ -446,8 +451,8 @@ def cli_render(
     as ``generate`` writes (n, T, J, 3) / (n, T, D): the motions go side by side, each cropped
     to its length when ``OUT_lengths.npy`` is beside the file; ``index`` picks one. An ``.bvh``
     output exports one motion with ``t2mlab.viz.bvh.write_bvh`` instead of rendering it.
-    Options that do not apply to the output (``frame`` except for .png, ``caption`` for
-    .bvh) are errors. Every option and the output path are checked before loading the motion.
+    Options that do not apply to the output (``frame`` except for .png, ``fps`` for .png,
+    ``caption`` for .bvh) are errors. Every option and the output path are checked before loading the motion.
     """
     from t2mlab.io import check_output_file, load_npy, pick_motions
 

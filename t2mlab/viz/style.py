@@ -13,6 +13,7 @@ then-``os.replace`` writer every picture and BVH file goes through.
 
 from __future__ import annotations
 
+import math
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
@@ -32,6 +33,8 @@ PART_COLOURS: dict[str, tuple[int, int, int]] = {
 }
 GROUND_COLOUR = (200, 200, 200)
 MM_THRESHOLD = 20.0  # a vertical extent above this many units means the joints are in millimetres
+MAX_REACH_M = 1e4  # metres from the origin no joint of a real motion comes near (they stay within ~100 m)
+MAX_GRID_LINES = 100  # ground-grid lines per axis at most: a wider floor gets a coarser step
 TRAJECTORY_COLOUR = (120, 120, 120)
 
 
@@ -53,6 +56,13 @@ def check_fps(fps: Any, what: str = "fps", out=None) -> float:
         raise T2MLabError(f"{what} {value:g} is outside {MIN_FPS:g} to {top:g} frames per second{kind}; give a rate in that "
                           "range (the data's own rate is 20, KIT-ML 12.5).")
     return value
+
+
+def grid_step(span: float, step: float = 0.5) -> float:
+    """The ground grid's spacing for a floor ``span`` metres wide: ``step``, or a whole multiple
+    of it that keeps the lines per axis at ``MAX_GRID_LINES`` or fewer (a huge floor would
+    otherwise draw millions of lines)."""
+    return step * max(1, math.ceil(float(span) / step / MAX_GRID_LINES))
 
 
 def resolve_skeleton(skeleton: Any = None, num_joints: int | None = None):
@@ -96,7 +106,8 @@ def as_joints(motion: Any, skeleton: Any = None, *, what: str = "motion", allow_
     or (T, D) features with D = 263 (t2m) or 251 (kit), decoded by
     ``t2mlab.representation.features_to_joints`` (pass DE-normalised features: multiply a
     model's output by Std and add Mean first). Joints more than ``MM_THRESHOLD`` units tall
-    are taken to be millimetres and returned in metres.
+    are taken to be millimetres and returned in metres; a joint more than ``MAX_REACH_M``
+    (10 km) from the origin is an error (wrong units).
 
     Shapes: motion (T, J, 3) | (T, D) | (J, 3) -> (T, J, 3)
     """
@@ -127,10 +138,16 @@ def as_joints(motion: Any, skeleton: Any = None, *, what: str = "motion", allow_
         raise T2MLabError(f"{what} has no frames; pass at least one frame.")
     if not np.isfinite(arr).all():
         raise T2MLabError(f"{what} contains NaN or inf; pass finite joint positions.")
-    if np.ptp(arr[..., 1]) > MM_THRESHOLD:
+    millimetres = bool(np.ptp(arr[..., 1]) > MM_THRESHOLD)
+    if millimetres:
         # A body more than 20 units tall is not in metres: take millimetres (as MMM / KIT-ML
         # exports commonly are) so cameras, grids and radii made for metres still fit.
         arr = arr / 1000.0
+    reach = float(np.abs(arr).max())
+    if reach > MAX_REACH_M:
+        read = " (read as millimetres)" if millimetres else ""
+        raise T2MLabError(f"{what} has a joint {reach:.3g} m from the origin{read}, which no real motion does; pass "
+                          f"joints in metres (millimetres are divided by 1000 automatically) within {MAX_REACH_M:g} m.")
     skel = resolve_skeleton(skeleton, arr.shape[1])
     if arr.shape[1] != len(skel.parents):
         raise T2MLabError(
