@@ -298,20 +298,15 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
 
 
 def _provenance(r: Run, **request) -> dict:
-    """What a generation came from: the run (folder, config hash, each stage's hash and how it
-    was trained), the request, the tagger, this code revision and machine."""
-    from t2mlab.config import config_hash
-    from t2mlab.io import read_json
+    """What a generation came from: the run (folder, config and its hash, each stage's hash and how
+    it was trained, the data it was trained on: ``train.runner.run_record``), the request, the
+    tagger, this code revision and machine."""
+    from t2mlab.config import config_hash, to_dict
     from t2mlab.provenance import code_revision, machine_info
+    from t2mlab.train.runner import run_record
 
-    stages = {}
-    for stage in ("autoencoder", "length", "vae"):
-        done = r.path / stage / "DONE"
-        if done.is_file():
-            info = read_json(done, "stage marker")
-            stages[stage] = {"hash": info.get("hash"), "trained": info.get("trained")}
-    return {"run": str(Path(r.path).resolve()), "config_hash": config_hash(r.cfg), "stages": stages,
-            "request": request, "tagger": getattr(r.tagger, "name", type(r.tagger).__name__),
+    return {"run": str(Path(r.path).resolve()), "config_hash": config_hash(r.cfg), "config": to_dict(r.cfg),
+            **run_record(r.path), "request": request, "tagger": getattr(r.tagger, "name", type(r.tagger).__name__),
             "code_revision": code_revision(), "machine": machine_info()}
 
 

@@ -322,6 +322,12 @@ def test_the_saved_json_records_where_a_generation_came_from_and_its_arrays_hash
     assert prov["run"] == str(run.resolve()) and prov["request"] == {"n": 2, "length": 48, "device": "cpu"}
     assert set(prov["stages"]) == {"autoencoder", "length", "vae"} and prov["stages"]["vae"]["hash"]
     assert prov["code_revision"] and prov["tagger"] and "cpu_model" in prov["machine"]
+    from t2mlab.checkpoint import load_config
+    from t2mlab.config import to_dict
+
+    run_prov = json.loads((run / "provenance.json").read_text())
+    assert prov["config"] == json.loads(json.dumps(to_dict(load_config(run))))  # the whole config, not only its hash
+    assert prov["trained_on"] == {"data": run_prov["data"], "data_fingerprint": run_prov["data_fingerprint"]}
     for k, p in paths.items():
         if k != "info":
             assert info["files"][k]["sha256"] == file_sha256(p)

@@ -110,7 +110,7 @@ class MotionGenerator:
         """Load the temporal VAE (+ decoder) and, when trained, the length estimator of a run folder."""
         from t2mlab.train.length import load_length_estimator
         from t2mlab.train.loop import done_hash
-        from t2mlab.train.runner import load_meta_stats
+        from t2mlab.train.runner import load_meta_stats, run_record
         from t2mlab.train.vae import load_vae
 
         run_dir = Path(run_dir)
@@ -123,7 +123,7 @@ class MotionGenerator:
         est = load_length_estimator(cfg, run_dir, device) if done_hash(run_dir, "length") is not None else None
         info = {"config_hash": config_hash(cfg), "stages_done": {s: done_hash(run_dir, s) is not None
                                                                  for s in ("autoencoder", "length", "vae")},
-                "stages": _stage_records(run_dir), "trained_on": _training_data(run_dir)}
+                **run_record(run_dir)}
         return cls(name or run_dir.name, cfg, vae, decoder, est, WordVectors.load(run_dir, "vectors"),
                    *load_meta_stats(run_dir, cfg), run_dir, info)
 
@@ -184,30 +184,6 @@ class MotionGenerator:
                 n = min(int(s) * unit, T)
                 motion[rows, :n] = frames[:, :n].float().cpu().numpy()  # official: then zero padding to 196
         return motion
-
-
-def _stage_records(run_dir: Path) -> dict:
-    """Each finished stage's hash and how it was trained (its DONE marker): what a result scored."""
-    from t2mlab.io import read_json
-    from t2mlab.train.loop import done_hash
-
-    out = {}
-    for stage in ("autoencoder", "length", "vae"):
-        if done_hash(run_dir, stage) is not None:
-            done = read_json(run_dir / stage / "DONE", "stage marker")
-            out[stage] = {k: done.get(k) for k in ("hash", "steps", "threads_during_training", "trained")}
-    return out
-
-
-def _training_data(run_dir: Path) -> dict | None:
-    """The data folder and fingerprint a run was trained on (its provenance.json), if recorded."""
-    from t2mlab.io import read_json
-
-    path = run_dir / "provenance.json"
-    if not path.is_file():
-        return None
-    prov = read_json(path, "run provenance")
-    return {k: prov.get(k) for k in ("data", "data_fingerprint")}
 
 
 def _no_estimator_message(name: str) -> str:

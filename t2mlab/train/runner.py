@@ -361,6 +361,29 @@ def train_run(cfg: RunConfig, data_dir, run_dir, stages=STAGES, progress: bool =
     return out
 
 
+def run_record(run_dir) -> dict:
+    """What a result made with a run folder should record about it: each finished stage's hash,
+    steps and how it was trained (its DONE marker), and the data it was trained on (provenance.json).
+
+    ``{"stages": {stage: {"hash", "steps", "threads_during_training", "trained"}}, "trained_on":
+    {"data", "data_fingerprint"} or None}``.
+    """
+    from t2mlab.io import read_json
+
+    run_dir = Path(run_dir)
+    stages = {}
+    for stage in STAGES:
+        if done_hash(run_dir, stage) is not None:
+            done = read_json(run_dir / stage / "DONE", "stage marker")
+            stages[stage] = {k: done.get(k) for k in ("hash", "steps", "threads_during_training", "trained")}
+    prov = run_dir / "provenance.json"
+    trained_on = None
+    if prov.is_file():
+        info = read_json(prov, "run provenance")
+        trained_on = {k: info.get(k) for k in ("data", "data_fingerprint")}
+    return {"stages": stages, "trained_on": trained_on}
+
+
 def cli_train(data, out, preset_name: str = "lab", stage: str | None = None, overrides=(), progress: bool = True) -> int:
     """``python -m t2mlab train --data DIR --out RUN --preset lab [--stage S] [--set k=v ...]``."""
     flags = {"preset": "--preset NAME (--set preset= would only relabel the other preset's numbers)",
@@ -384,4 +407,4 @@ def cli_train(data, out, preset_name: str = "lab", stage: str | None = None, ove
     return 0
 
 
-__all__ = ["RunContext", "stage_hashes", "prepare_run", "load_meta_stats", "open_data", "train_run", "cli_train"]
+__all__ = ["RunContext", "stage_hashes", "prepare_run", "run_record", "load_meta_stats", "open_data", "train_run", "cli_train"]
