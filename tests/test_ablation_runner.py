@@ -274,7 +274,7 @@ def test_new_cells_are_never_scored_by_another_evaluator_than_the_stored_cells(c
     more = dataclasses.replace(clean["spec"], training_seeds=(0, 1))
     with pytest.raises(T2MLabError, match=r"stored cells in .* were scored with evaluator ffffffffffff \(\d+ cells, "
                                           r"e\.g\. .*, but the evaluator here .* is [0-9a-f]{12}, trained with another "
-                                          r"torch thread count or CPU.*--out ANOTHER_FOLDER"):
+                                          r"torch thread count, CPU or code.*--out ANOTHER_FOLDER"):
         make_plan(more, out=out, work=clean["work"])
 
     # an evaluator trained in this run (the plan could not compare it) is checked by each new cell

@@ -285,7 +285,7 @@ def evaluator_mix_message(stored: dict[str, list[str]], checksum: str | None, ou
         return None
     olds = "; ".join(f"{c[:12]} ({len(n)} cells, e.g. {n[0]})" for c, n in sorted(others.items()))
     return (f"stored cells in {Path(out) / 'cells'} were scored with evaluator {olds}, but the evaluator here "
-            f"(same config and data) is {str(checksum)[:12]}, trained with another torch thread count or CPU, "
+            f"(same config and data) is {str(checksum)[:12]}, trained with another torch thread count, CPU or code, "
             f"so {len(todo)} new cells ({', '.join(list(todo)[:3])}{', ...' if len(todo) > 3 else ''}) would not be "
             "comparable with them; compute the whole grid with this evaluator in --out ANOTHER_FOLDER, or put back "
             "the evaluator those cells used (its $T2MLAB_CACHE/evaluators/evaluator-<key> folder) and rerun")
