@@ -236,3 +236,10 @@ def test_a_binary_file_as_the_loss_csv_is_one_clear_error(tmp_path):
     (tmp_path / "losses.csv").write_bytes(b"\x93NUMPY\x01\x00v\x00\xff\xfe")
     with pytest.raises(T2MLabError, match=r"losses\.csv is not UTF-8 text"):
         plot_loss_curves(tmp_path / "losses.csv")
+
+
+def test_render_motion_checks_its_output_path_before_drawing():
+    for out, message in ((None, "the picture needs a file name, got None"),
+                         ("/proc/t2mlab.png", "the picture /proc/t2mlab.png cannot be written")):
+        with pytest.raises(T2MLabError, match=message):
+            render_motion(walking(), out, renderer="raster")

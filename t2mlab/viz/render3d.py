@@ -282,12 +282,15 @@ def _prepare(motion: Any, caption: Any, skeleton: Any) -> tuple[list[np.ndarray]
 
 
 def _check_out(out: Any) -> Path:
-    out = Path(out)
-    if out.suffix.lower() not in OUTPUT_SUFFIXES:
+    """The picture's path, checked before any rendering: a .png/.gif/.mp4 file name (not None, not a
+    folder) in a folder that can be written (``io.check_output_file``)."""
+    from t2mlab.io import check_output_file
+
+    if isinstance(out, (str, os.PathLike)) and Path(out).suffix.lower() not in OUTPUT_SUFFIXES:
         raise T2MLabError(f"output {out} must end in .png, .gif or .mp4; pick one of those extensions.")
-    if out.exists() and out.is_dir():
+    if isinstance(out, (str, os.PathLike)) and Path(out).is_dir():
         raise T2MLabError(f"output {out} is a folder; give a file name ending in .png, .gif or .mp4.")
-    return out
+    return check_output_file(out, "the picture", OUTPUT_SUFFIXES)
 
 
 def _write_frames(out: Path, frames: Iterator[np.ndarray], fps: float) -> int:
