@@ -6,19 +6,23 @@ files only, each recomputed deterministically when it is needed again::
     corpus/synth-<N>-seed<S>-<hash>/      embedded corpora            finished: .complete
     vectors/ppmi_svd_<key>.json/.npy      PPMI + SVD word vectors     finished: the .json (written last)
     evaluators/evaluator-<key>/           trained evaluators          finished: evaluator.json
-    evaluators/.evaluator-<key>.partial/  an evaluator's resumable training (always unfinished)
+    evaluators/.evaluator-<key>.partial/  an evaluator's resumable training (always unfinished; LOCK
+                                          is held while it trains; older versions left .<key>.<random>)
     ablation/stages/<stage>-<hash>/       the ablation runner's stages  finished: <stage>/DONE
-    ablation/cells/<cell>-<hash>/         cell run folders (links to stages and a few small files)
+    ablation/cells/<cell>-<hash>-<fp>/    cell run folders (links to stages and a few small files)
+    notebook_runs/<name>/                 the notebooks' run folders  finished: no stage without DONE
 
 plus the temporary files of writers that were killed (``io.atomic_path`` names them after
 their host and process; one whose process is gone is "unfinished" too).
 
 ``survey`` lists these entries with their size and state; ``clean`` deletes the unfinished
 ones (``everything=True``: every entry). Work left by a killed run is resumable, so cleaning
-only costs that resume. An unfinished entry touched within ``older_than_s`` may belong to a
-job that is still running and is kept. Anything in the cache that t2mlab did not name this
-way is listed as not t2mlab's and never deleted, so a ``T2MLAB_CACHE`` pointed at the wrong
-folder loses nothing.
+only costs that resume. An unfinished entry touched within ``older_than_s``, or an evaluator
+training whose lock a live process holds, may belong to a job that is still running and is
+kept; ``everything`` refuses to run at all then, because such a job also reads finished
+entries (its corpus, stages, evaluator) and would fail without them. Anything in the cache that
+t2mlab did not name this way is listed as not t2mlab's and never deleted, so a
+``T2MLAB_CACHE`` pointed at the wrong folder loses nothing.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ KINDS = {
     "evaluator-partial": "evaluator training (resumable)",
     "stage": "ablation stage",
     "cell": "ablation cell folder",
+    "notebook-run": "notebook run folder",
     "temp": "temporary file of a killed writer",
     "foreign": "not t2mlab's (never deleted)",
 }
@@ -82,8 +87,11 @@ def _entry(kind: str, path: Path, finished: bool) -> Entry:
 
 
 def _children(folder: Path) -> list[Path]:
+    """The folder's entries, without writers' temporary files (a dead one is a "temp" entry of its own)."""
+    from t2mlab.io import is_temp_name
+
     try:
-        return sorted(folder.iterdir())
+        return sorted(p for p in folder.iterdir() if not is_temp_name(p.name))
     except OSError:
         return []
 
@@ -121,13 +129,13 @@ def _vectors(folder: Path) -> list[Entry]:
 
 
 def _evaluators(folder: Path) -> list[Entry]:
-    from t2mlab.eval.evaluator import INFO_FILE, PARTIAL_SUFFIX
+    from t2mlab.eval.evaluator import INFO_FILE
 
     out = []
     for p in _children(folder):
         if p.is_dir() and p.name.startswith("evaluator-"):
             out.append(_entry("evaluator", p, (p / INFO_FILE).is_file()))
-        elif p.is_dir() and p.name.startswith(".evaluator-") and p.name.endswith(PARTIAL_SUFFIX):
+        elif p.is_dir() and p.name.startswith(".evaluator-"):  # .partial, or an older version's .<random>
             out.append(_entry("evaluator-partial", p, False))
         else:
             out.append(_entry("foreign", p, True))
@@ -151,7 +159,40 @@ def _ablation(folder: Path) -> list[Entry]:
     return out
 
 
-SECTIONS = {"corpus": _corpus, "vectors": _vectors, "evaluators": _evaluators, "ablation": _ablation}
+def _notebook_runs(folder: Path) -> list[Entry]:
+    out = []
+    for p in _children(folder):
+        if p.is_dir():
+            unfinished = any((p / s / "checkpoint.pt").is_file() and not (p / s / "DONE").is_file() for s in STAGES)
+            out.append(_entry("notebook-run", p, not unfinished))
+        else:
+            out.append(_entry("foreign", p, True))
+    return out
+
+
+SECTIONS = {"corpus": _corpus, "vectors": _vectors, "evaluators": _evaluators, "ablation": _ablation,
+            "notebook_runs": _notebook_runs}
+
+
+def in_use(e: Entry) -> bool:
+    """Whether a live process holds the entry's lock (an evaluator training holds its LOCK file)."""
+    import fcntl
+
+    from t2mlab.eval.evaluator import LOCK_FILE
+
+    lock = e.path / LOCK_FILE
+    if e.kind != "evaluator-partial" or not lock.is_file():
+        return False
+    try:
+        with open(lock, "a") as fh:
+            try:
+                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return True
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+    except OSError:
+        return False
+    return False
 
 
 def _dead_temps(root: Path) -> list[Entry]:
@@ -187,26 +228,38 @@ def clean(root: str | os.PathLike | None = None, *, everything: bool = False, ol
           dry_run: bool = False, now: float | None = None) -> tuple[list[Entry], list[Entry]]:
     """Delete the unfinished entries (with ``everything``, every t2mlab entry) of the cache.
 
-    An unfinished entry touched less than ``older_than_s`` seconds ago is kept: a running job
-    may be writing it. Entries that are not t2mlab's are never deleted. With ``dry_run``
-    nothing is deleted. Returns (removed, kept because recent).
+    An unfinished entry touched less than ``older_than_s`` seconds ago, or one a live process
+    holds the lock of (``in_use``), is kept: a running job may be writing it. With
+    ``everything`` such an entry is a ``T2MLabError`` instead and nothing is deleted: the job
+    reads finished entries too (its corpus, stages, evaluator) and would fail without them.
+    Entries that are not t2mlab's are never deleted. With ``dry_run`` nothing is deleted.
+    Returns (removed, kept because recent or in use).
     """
     if older_than_s < 0:
         raise T2MLabError(f"--older-than must be at least 0 minutes, got {older_than_s / 60:g}.")
     now = time.time() if now is None else now
-    removed, recent = [], []
-    for e in survey(root):  # folders before the temporary files (KINDS order)
-        if e.kind == "foreign" or (e.finished and not everything):
+    entries = survey(root)
+    busy = [e for e in entries if in_use(e)]
+    recent = [e for e in entries if not e.finished and e.kind != "temp" and e not in busy
+              and now - e.modified < older_than_s]
+    if everything and (busy or recent):
+        e = (busy or recent)[0]
+        why = ("is locked by a running process" if busy else
+               f"changed {max(0.0, now - e.modified) / 60:.0f} minutes ago")
+        raise T2MLabError(f"a t2mlab job seems to be running: {e.path} ({KINDS[e.kind]}) {why}; --all would delete "
+                          "the corpus, stages and evaluator such a job reads, and make it fail; let it finish or stop "
+                          f"it first{'' if busy else ', or add --older-than 0 to delete everything anyway'}.")
+    kept = busy + recent
+    removed = []
+    for e in entries:  # folders before the temporary files (KINDS order)
+        if e.kind == "foreign" or (e.finished and not everything) or e in kept:
             continue
         if e.kind == "temp" and any(e.path.is_relative_to(r.path) for r in removed):
             continue  # it went with the folder it was in
-        if not e.finished and now - e.modified < older_than_s:
-            recent.append(e)
-            continue
         if not dry_run:
             _remove(e)
         removed.append(e)
-    return removed, recent
+    return removed, kept
 
 
 def _remove(e: Entry) -> None:
@@ -270,10 +323,11 @@ def cli_cache(action: str | None, *, everything: bool = False, older_than_min: f
         print(f"{verb} {e.path} ({KINDS[e.kind]}, {'finished' if e.finished else 'unfinished'}, {human(e.bytes)})")
     print(f"cache {root}: {verb} {len(removed)} entries, {human(sum(e.bytes for e in removed))}")
     if recent:
-        print(f"kept {len(recent)} unfinished entries changed in the last {older_than_min:g} minutes, which a running "
-              f"job may be writing ({', '.join(str(e.path) for e in recent[:3])}{', ...' if len(recent) > 3 else ''}); "
-              "add --older-than 0 to delete them too")
+        print(f"kept {len(recent)} unfinished entries changed in the last {older_than_min:g} minutes or locked by a "
+              f"running process, which a running job may be writing "
+              f"({', '.join(str(e.path) for e in recent[:3])}{', ...' if len(recent) > 3 else ''}); "
+              "add --older-than 0 to delete the unlocked ones too")
     return 0
 
 
-__all__ = ["Entry", "KINDS", "survey", "clean", "summary_table", "human", "cli_cache"]
+__all__ = ["Entry", "KINDS", "survey", "clean", "in_use", "summary_table", "human", "cli_cache"]

@@ -276,7 +276,8 @@ def build_parser() -> argparse.ArgumentParser:
                            "every entry t2mlab made. Everything in it is recomputed when needed; files t2mlab did not "
                            "make are never deleted.")
     cache.add_argument("action", nargs="?", choices=["clean"], default=None)
-    cache.add_argument("--all", action="store_true", help="clean: delete every entry, finished ones too")
+    cache.add_argument("--all", action="store_true", help="clean: delete every entry, finished ones too (refused "
+                       "while a job seems to be running: it reads finished entries too)")
     cache.add_argument("--older-than", type=float, default=60.0, metavar="MINUTES",
                        help="clean: keep unfinished entries changed in the last MINUTES, which a running job may be "
                        "writing (default 60; 0 deletes them too)")

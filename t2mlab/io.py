@@ -39,6 +39,11 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def is_temp_name(name: str) -> bool:
+    """Whether a file name is one ``atomic_path`` gives its temporary files (any host, any process)."""
+    return name.startswith(".") and _TEMP_NAME.match(name) is not None
+
+
 def is_stale_temp(name: str) -> bool:
     """Whether a file name is one ``atomic_path`` gave a writer on this host whose process is gone."""
     m = _TEMP_NAME.match(name) if name.startswith(".") else None

@@ -81,13 +81,23 @@ def fake_cache(tmp_path, monkeypatch):
     dead_temp.write_bytes(b"z" * 300)
     live_temp = done_corpus / f".Std.npy.t2m-{_HOST}-{os.getppid()}-def456.npy"  # a live writer's
     live_temp.write_bytes(b"w")
+    vec_temp = root / "vectors" / f".ppmi_svd_cccc.npy.t2m-{_HOST}-{dead}-ghi789.npy"  # directly in a section
+    vec_temp.write_bytes(b"v" * 50)
+    legacy = ev / ".evaluator-89ab.x7f3k2"  # an older version's work folder (not resumable)
+    legacy.mkdir()
+    (legacy / "evaluator.pt").write_bytes(b"o" * 10)
+    nb = root / "notebook_runs"
+    mark_done(nb / "series_smoke_done", "vae", "1", {"steps": 1})
+    (nb / "05_smoke_half" / "length").mkdir(parents=True)
+    (nb / "05_smoke_half" / "length" / "checkpoint.pt").write_bytes(b"h")
     (root / "README-mine").write_text("not t2mlab's")
     _age(root, 2 * HOUR)
     monkeypatch.setenv("T2MLAB_CACHE", str(root))
     return {"root": root, "done_corpus": done_corpus, "killed_corpus": killed_corpus, "dead_temp": dead_temp,
             "live_temp": live_temp, "partial_ev": ev / f".evaluator-4567{PARTIAL_SUFFIX}",
             "done_stage": stages / "vae-1111", "killed_stage": stages / "vae-2222", "cell": cell,
-            "vectors": root / "vectors"}
+            "vectors": root / "vectors", "vec_temp": vec_temp, "legacy_ev": legacy,
+            "nb_done": nb / "series_smoke_done", "nb_half": nb / "05_smoke_half"}
 
 
 def _by_path(entries):
@@ -105,6 +115,9 @@ def test_survey_names_every_entry_with_its_kind_and_state(fake_cache):
         c["partial_ev"]: ("evaluator-partial", False),
         c["done_stage"]: ("stage", True), c["killed_stage"]: ("stage", False), c["cell"]: ("cell", True),
         c["dead_temp"]: ("temp", False), c["root"] / "README-mine": ("foreign", True),
+        c["vec_temp"]: ("temp", False),  # once, not also as "not t2mlab's"
+        c["legacy_ev"]: ("evaluator-partial", False),
+        c["nb_done"]: ("notebook-run", True), c["nb_half"]: ("notebook-run", False),
     }
     assert {p: (e.kind, e.finished) for p, e in entries.items()} == expect  # the live writer's temp is not listed
     assert entries[c["partial_ev"]].bytes >= 1000 and entries[c["killed_stage"]].bytes >= 2000
@@ -117,7 +130,7 @@ def test_clean_deletes_unfinished_old_entries_only(fake_cache):
     recent.write_bytes(b"still training")  # touched now: a running job may own it
     removed, kept = tcache.clean(c["root"])
     assert {e.path for e in removed} == {c["killed_corpus"], c["vectors"] / "ppmi_svd_bbbb", c["partial_ev"],
-                                         c["dead_temp"]}
+                                         c["dead_temp"], c["vec_temp"], c["legacy_ev"], c["nb_half"]}
     assert [e.path for e in kept] == [c["killed_stage"]]
     for e in removed:
         assert not e.path.exists() and not e.path.with_name(e.path.name + ".npy").exists()
@@ -136,8 +149,9 @@ def test_clean_all_keeps_what_is_not_t2mlabs_and_a_dry_run_deletes_nothing(fake_
     before = sorted(str(p) for p in c["root"].rglob("*"))
     removed, _ = tcache.clean(c["root"], everything=True, dry_run=True)
     assert sorted(str(p) for p in c["root"].rglob("*")) == before
-    # the dead writer's temporary file goes with the corpus folder it is in
-    assert {e.kind for e in removed} == set(tcache.KINDS) - {"foreign", "temp"}
+    assert {e.kind for e in removed} == set(tcache.KINDS) - {"foreign"}
+    # the dead writer's temporary file in the corpus folder goes with it; the one in vectors/ on its own
+    assert [e.path for e in removed if e.kind == "temp"] == [c["vec_temp"]]
     tcache.clean(c["root"], everything=True)
     left = sorted(p.relative_to(c["root"]).as_posix() for p in c["root"].rglob("*") if not p.is_dir())
     assert left == ["README-mine", "corpus/my_notes.txt"]
@@ -149,13 +163,14 @@ def test_the_cache_command_reports_and_cleans(fake_cache, capsys):
     assert main(["cache"]) == 0
     out = capsys.readouterr().out
     assert str(c["root"]) in out and "ablation stage" in out and "not t2mlab's (never deleted)" in out
-    assert "deletes the 5 unfinished" in out  # killed corpus, cut vectors, partial evaluator, killed stage, temp
+    # killed corpus, cut vectors, partial and legacy evaluator work, killed stage, half notebook run, 2 temps
+    assert "deletes the 8 unfinished" in out
     assert main(["cache", "clean", "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert f"would delete {c['partial_ev']}" in out and c["partial_ev"].exists()
     assert main(["cache", "clean"]) == 0
     out = capsys.readouterr().out
-    assert "deleted 5 entries" in out and not c["partial_ev"].exists() and c["done_stage"].exists()
+    assert "deleted 8 entries" in out and not c["partial_ev"].exists() and c["done_stage"].exists()
 
 
 def test_a_recent_unfinished_entry_is_kept_and_the_command_says_so(fake_cache, capsys):
@@ -165,6 +180,32 @@ def test_a_recent_unfinished_entry_is_kept_and_the_command_says_so(fake_cache, c
     out = capsys.readouterr().out
     assert c["partial_ev"].exists() and "kept 1 unfinished entries changed in the last 30 minutes" in out
     assert "--older-than 0" in out
+
+
+def test_clean_all_refuses_while_a_job_seems_to_run_and_a_locked_evaluator_is_never_deleted(fake_cache):
+    """--all would delete the corpus, stages and evaluator a running job reads: refused while an
+    unfinished entry changed recently or an evaluator training holds its lock."""
+    import fcntl
+
+    from t2mlab.eval.evaluator import LOCK_FILE
+
+    c = fake_cache
+    before = sorted(str(p) for p in c["root"].rglob("*"))
+    (c["killed_stage"] / "vae" / "checkpoint.pt").write_bytes(b"training now")
+    with pytest.raises(T2MLabError, match=r"a t2mlab job seems to be running: .*vae-2222 \(ablation stage\) changed "
+                                          r"0 minutes ago; --all would delete .*or add --older-than 0"):
+        tcache.clean(c["root"], everything=True)
+    assert sorted(str(p) for p in c["root"].rglob("*")) == before
+    with open(c["partial_ev"] / LOCK_FILE, "a") as fh:  # an evaluator training in progress
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        assert tcache.in_use(next(e for e in tcache.survey(c["root"]) if e.path == c["partial_ev"]))
+        with pytest.raises(T2MLabError, match=r"evaluator training \(resumable\)\) is locked by a running process"):
+            tcache.clean(c["root"], everything=True, older_than_s=0)
+        removed, kept = tcache.clean(c["root"], older_than_s=0)  # the default clean keeps it even at age 0
+        assert c["partial_ev"] in {e.path for e in kept} and c["partial_ev"].exists()
+        assert c["killed_stage"] in {e.path for e in removed}
+    removed, _ = tcache.clean(c["root"], everything=True, older_than_s=0)  # unlocked: everything goes
+    assert not c["partial_ev"].exists() and not c["done_corpus"].exists()
 
 
 def test_bad_cache_arguments_are_one_clear_error(fake_cache, tmp_path, monkeypatch, capsys):
