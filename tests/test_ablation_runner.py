@@ -293,6 +293,25 @@ def test_new_cells_are_never_scored_by_another_evaluator_than_the_stored_cells(c
         run_task(ok, threads=1)
 
 
+def test_an_evaluator_trained_in_the_run_is_compared_before_any_stage_trains(clean, tmp_path, monkeypatch):
+    """On an empty evaluator cache the plan cannot compare the evaluator; the runner does so as soon
+    as the evaluator task finishes, before the new cells' stages train (hours at lab size)."""
+    from t2mlab.ablation import runner
+
+    cache = tmp_path / "cache"
+    shutil.copytree(clean["root"] / "cache", cache, ignore=shutil.ignore_patterns("evaluators"))
+    monkeypatch.setenv("T2MLAB_CACHE", str(cache))
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"] / "cells", out / "cells")
+    monkeypatch.setattr(runner, "_train_evaluator", lambda p, progress: {"checksum": "0" * 64, "path": "elsewhere"})
+    monkeypatch.setattr(runner, "_train_stage", lambda p, progress: pytest.fail(f"stage {p['kind']} trained"))
+    more = dataclasses.replace(clean["spec"], training_seeds=(0, 1))
+    with pytest.raises(T2MLabError, match=r"were scored with evaluator [0-9a-f]{12} .* the evaluator here .* is "
+                                          r"000000000000"):
+        run_ablation(more, out=out, work=clean["work"], workers=1, threads=1, progress=False)
+    assert "stopped: stored cells" in (out / "runner.log").read_text()
+
+
 def fresh_checksum(clean) -> str:
     return json.loads((clean["out"] / "cells" / "full-seed0.json").read_text())["provenance"]["evaluator_checksum"]
 

@@ -562,8 +562,10 @@ class RunOutcome:
     report: dict | None = None
 
 
-def _schedule(plan: Plan, executor, *, progress: bool, log) -> tuple[list[str], dict[str, str]]:
-    """Run the plan's pending tasks, each once its dependencies are done; returns (ran, failed)."""
+def _schedule(plan: Plan, executor, *, progress: bool, log, on_done=None) -> tuple[list[str], dict[str, str]]:
+    """Run the plan's pending tasks, each once its dependencies are done; returns (ran, failed).
+
+    ``on_done(key, info)`` runs after each finished task; an exception from it stops the run."""
     pending = {t.key: t for t in plan.pending()}
     done = {k for k, t in plan.tasks.items() if t.done}
     running: dict[str, object] = {}
@@ -606,6 +608,9 @@ def _schedule(plan: Plan, executor, *, progress: bool, log) -> tuple[list[str], 
                 except Exception as err:  # noqa: BLE001 - one failed task must not stop independent ones
                     failed[k] = f"{type(err).__name__}: {err}"
                     log(f"FAILED {k}: {failed[k]}")
+                else:
+                    if on_done is not None:
+                        on_done(k, info)
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix_str(k[:40])
@@ -683,8 +688,19 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
     else:
         ex, old_threads = _SubmititExecutor(plan.out / "submitit", "slurm" if executor == "slurm" else "local",
                                             threads, {**spec.slurm, **(slurm or {})}, poll), None
+    stored = next((t.payload["stored_evaluators"] for t in plan.tasks.values() if t.payload.get("stored_evaluators")),
+                  None)
+    todo = [t.key.removeprefix("cell:") for t in plan.pending() if t.kind == "cell"]
+
+    def check_evaluator(key: str, info: dict) -> None:
+        # an evaluator trained now is compared with the stored cells' at once, before any stage trains
+        mixed = evaluator_mix_message(stored, info.get("checksum"), plan.out, todo) if key == "evaluator" else None
+        if mixed:
+            log(f"stopped: {mixed}")
+            raise T2MLabError(mixed)
+
     try:
-        ran, failed = _schedule(plan, ex, progress=progress, log=log)
+        ran, failed = _schedule(plan, ex, progress=progress, log=log, on_done=check_evaluator if stored else None)
     except BaseException:
         ex.close(abort=True)
         raise
