@@ -464,11 +464,12 @@ def validate(cfg: RunConfig) -> None:
     need(cfg.text.pos_dim == POS_DIM,
          f"config key 'text.pos_dim' must be {POS_DIM} (the official POS one-hot's size: the tags are fixed), "
          f"got {cfg.text.pos_dim}.")
-    classes = cfg.data.max_motion_length // cfg.data.unit_length
-    need(cfg.length.n_bins > classes,
-         f"config key 'length.n_bins' must be at least {classes + 1}: text2length's class k is k snippets of "
-         f"data.unit_length frames, up to data.max_motion_length = {cfg.data.max_motion_length} frames (official 50), "
-         f"got {cfg.length.n_bins}.")
+    # the label of a clip of m_len < data.max_motion_len frames is m_len // unit_length: 0..49 officially
+    classes = (cfg.data.max_motion_len - 1) // cfg.data.unit_length + 1
+    need(cfg.length.n_bins >= classes,
+         f"config key 'length.n_bins' must be at least {classes}: text2length's class k is k snippets of "
+         f"data.unit_length frames, for clips shorter than data.max_motion_len = {cfg.data.max_motion_len} frames "
+         f"(official 50), got {cfg.length.n_bins}.")
     for key, val in _values(cfg, RATES):
         need(math.isfinite(val) and val > 0, f"config key {key!r} must be a finite number > 0, got {val}.")
     for key, val in _values(cfg, WEIGHTS):  # nan and inf are never meaningful

@@ -38,7 +38,9 @@ def code_revision() -> str:
         if Path(top).resolve() != Path(_PACKAGE_ROOT).resolve():
             return f"t2mlab-{t2mlab.__version__}"
         rev = git("rev-parse", "HEAD").decode().strip()
-        diff = git("diff", "HEAD", "--binary", "--no-ext-diff", "--", "t2mlab")
+        # every option that a user's git config could change the text of the diff with is fixed
+        diff = git("-c", "core.quotePath=true", "diff", "HEAD", "--binary", "--no-ext-diff", "--no-textconv",
+                   "--no-color", "--no-renames", "--src-prefix=a/", "--dst-prefix=b/", "--", "t2mlab")
         untracked = sorted(git("ls-files", "-z", "--others", "--exclude-standard", "--", "t2mlab").split(b"\0"))
         untracked = [name for name in untracked if name]
         if not diff and not untracked:
@@ -47,7 +49,7 @@ def code_revision() -> str:
         for name in untracked:
             h.update(b"\0" + name + b"\0")
             try:
-                h.update(hashlib.sha256((_PACKAGE_ROOT / name.decode()).read_bytes()).digest())
+                h.update(hashlib.sha256((_PACKAGE_ROOT / os.fsdecode(name)).read_bytes()).digest())
             except OSError:  # deleted since the listing
                 h.update(b"gone")
         return f"{rev}+dirty.{h.hexdigest()[:12]}"

@@ -201,3 +201,11 @@ def test_every_numeric_key_has_a_range_check_that_names_it():
     numeric = {k for k in valid_keys() if k != "preset"
                and type(getattr(getattr(cfg, k.split(".")[0]), k.split(".")[1])) in (int, float)}
     assert numeric - grouped == CROSS_CHECKED  # a new numeric field needs a check (or a rule of its own)
+
+
+def test_the_length_bins_bound_follows_the_longest_clip_kept_not_the_padding():
+    # labels are m_len // 4 for clips shorter than data.max_motion_len (200): 50 classes whatever the padding
+    assert preset("lab", ["data.max_motion_length=200"]).length.n_bins == 50
+    with pytest.raises(T2MLabError, match="'length.n_bins' must be at least 50"):
+        preset("lab", ["length.n_bins=49"])
+    assert preset("lab", ["data.max_motion_len=100", "length.n_bins=25"]).length.n_bins == 25

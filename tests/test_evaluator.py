@@ -4,6 +4,8 @@ import hashlib
 import re
 import shutil
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -76,6 +78,18 @@ def test_second_call_loads_the_cache_without_training_and_keeps_the_checksum(smo
     t2, m2, _ = _pairs(again, cfg, corpus, "test")
     np.testing.assert_array_equal(t1, t2)
     np.testing.assert_array_equal(m1, m2)
+
+
+def test_the_cache_entry_records_how_the_evaluator_was_trained(smoke_evaluator):
+    import json
+
+    import torch
+
+    info = json.loads((smoke_evaluator.path / E.INFO_FILE).read_text())
+    now = torch.get_num_threads()
+    assert info["trained"]["threads_during_training"] == [now]  # of the encoders ...
+    assert info["trained"]["autoencoder_threads_during_training"] == [now]  # ... and of its own autoencoder
+    assert "cpu_model" in info["trained"]["machine"] and Path(info["data"]).is_absolute()
 
 
 def test_cache_key_follows_data_and_evaluator_config_but_not_generator_settings(smoke_evaluator, corpus, cache,

@@ -262,7 +262,8 @@ def test_a_stage_resumed_with_another_thread_count_says_so_and_records_both(data
                   hook=hook)
     current["n"] = 2
     with pytest.warns(UserWarning, match=r"the autoencoder stage of .* resumes at step 2 with 2 torch threads, but "
-                                         r"it ran with 1 so far, .*; resume with --threads 1 for those"):
+                                         r"it ran with 1 so far, .*; for those, resume with 1 thread \(--threads 1 where the "
+                                         r"command has it, else OMP_NUM_THREADS=1\)"):
         train_run(preset("smoke"), data_dir, run, stages=("autoencoder",), progress=False, checkpoint_every=2)
     done = json.loads((run / "autoencoder" / "DONE").read_text())
     assert done["threads_during_training"] == [1, 2] and done["trained"]["torch_threads"] == 2
@@ -559,6 +560,16 @@ def test_code_revision_tells_uncommitted_edits_apart(tmp_path, monkeypatch):
     (tmp_path / "notes.txt").write_text("outside the package")  # files outside t2mlab/ do not count
     (pkg / "extra.py").unlink()
     assert provenance.code_revision() == head
+    import os
+
+    odd = pkg / os.fsdecode(b"bad\xff.py")  # a file name that is not UTF-8
+    odd.write_text("B = 1\n")
+    assert provenance.code_revision().startswith(head + "+dirty.")
+    odd.unlink()
+    subprocess.run([*git, "config", "diff.noprefix", "true"], check=True)  # a user's diff settings
+    subprocess.run([*git, "config", "diff.renames", "copies"], check=True)
+    (pkg / "model.py").write_text("SCALE = 2\n")
+    assert provenance.code_revision() == first  # ... do not change the revision of the same edit
 
 
 @pytest.mark.parametrize("stage, every", [("autoencoder", 3), ("vae", 2)])  # a checkpoint on the val row's step

@@ -558,6 +558,13 @@ def _remove_stale_work(cache_root: Path, key: str) -> None:
             shutil.rmtree(old, ignore_errors=True)
 
 
+def _autoencoder_threads(work: Path) -> list[int] | None:
+    """The thread counts the evaluator's own snippet autoencoder trained with (its DONE marker in
+    the work folder), or None when it was given, not trained here."""
+    done = work / "autoencoder" / "autoencoder" / "DONE"
+    return read_json(done, "stage marker").get("threads_during_training") if done.is_file() else None
+
+
 def _bar(total: int, desc: str, progress: bool):
     if not progress:
         return None
@@ -593,7 +600,8 @@ def _train_into(work: Path, cfg: RunConfig, folder, movement_encoder, seed: int,
         "key": key, "data_fingerprint": fingerprint, "data": str(Path(folder.root).resolve()), "config_part": part,
         "checksum": file_sha256(work / WEIGHTS_FILE), "code_revision": code_revision(),
         # not in the key, but they change the weights' rounding (so the checksum): see ablation.runner
-        "trained": {"torch_threads": torch.get_num_threads(), "machine": machine_info()},
+        "trained": {"threads_during_training": log["threads_during_training"],
+                    "autoencoder_threads_during_training": _autoencoder_threads(work), "machine": machine_info()},
         "autoencoder_seconds": ae_seconds, "evaluator_seconds": log["seconds"],
         "total_seconds": time.perf_counter() - t0, "train_log": log,
         "n_train": len(ds["train"]), "n_val": len(ds["val"]),

@@ -548,15 +548,17 @@ def threads_so_far(history, what: str, step: int) -> list[int]:
     count ends with other numbers than an uninterrupted run with either. That is legal (a killed
     run may resume anywhere) but is said once, with the fix, and recorded.
     """
-    history = sorted({int(t) for t in (history or [])})
+    history = list(dict.fromkeys(int(t) for t in (history or [])))  # in the order they were first used
     now = torch.get_num_threads()
     if history and now not in history:
         import warnings
 
+        first = history[0]
         warnings.warn(f"{what} resumes at step {step} with {now} torch threads, but it ran with "
                       f"{', '.join(map(str, history))} so far, so its numbers will differ in rounding from an "
-                      f"uninterrupted run; resume with --threads {history[-1]} for those", stacklevel=3)
-    return sorted(set(history) | {now})
+                      f"uninterrupted run; for those, resume with {first} thread{'s' if first > 1 else ''} "
+                      f"(--threads {first} where the command has it, else OMP_NUM_THREADS={first})", stacklevel=3)
+    return history + ([now] if now not in history else [])
 
 
 def resume_stage(run_dir, stage: str, models: dict, optimizers: dict, log: "LossLog", prog: dict) -> bool:
