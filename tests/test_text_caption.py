@@ -158,3 +158,20 @@ def test_describe_tokens_names_each_row_the_encoder_sees(vectors):
     assert [r["pos_slot"] for r in rows[:5]] == ["OTHER", "DET", "Loc_VIP", "OTHER", "OTHER"]
     assert [r["used"] for r in rows].count(True) == 5 and len(rows) == 22
     assert rows[3]["in_vocab"] is False and rows[3]["row"] == 2
+
+
+def test_wrong_types_are_one_clear_error():
+    import numpy as np
+
+    from t2mlab.data import HumanML3DFolder
+    from t2mlab.eval.stats import ci95
+    from t2mlab.text.caption import frame_tokens
+
+    with pytest.raises(T2MLabError, match="a dataset folder is a path"):
+        HumanML3DFolder(None)
+    for bad in ("5", 0, True, 2.5):
+        with pytest.raises(T2MLabError, match="max_text_len must be a whole number of tokens"):
+            frame_tokens(["a/DET"], bad)
+    assert frame_tokens(["a/DET"], np.int64(3))[1] == 3  # numpy integers are fine
+    with pytest.raises(T2MLabError, match="ci95 needs numbers"):
+        ci95(["a"])

@@ -17,6 +17,8 @@ procedural corpus (written by ``write_dataset``) and a real HumanML3D or KIT-ML 
 
 from __future__ import annotations
 
+import os
+
 import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -79,6 +81,8 @@ class HumanML3DFolder:
     """
 
     def __init__(self, root: str | Path, *, dataset: str = "auto"):
+        if not isinstance(root, (str, os.PathLike)):
+            raise T2MLabError(f"a dataset folder is a path (str or Path), got {root!r}; {LAYOUT_HINT}")
         self.root = Path(root)
         if self.root.exists() and not self.root.is_dir():
             raise T2MLabError(f"dataset folder {self.root} is a file, not a folder; {LAYOUT_HINT}")

@@ -74,7 +74,11 @@ def ci95(values, ddof: int = 0) -> tuple[float, float]:
     ``ddof=0`` (population std) is the official choice, kept for parity; ``ddof=1`` gives
     the textbook sample std (an interval about sqrt(R / (R - 1)) wider; 2.6% at R = 20).
     """
-    arr = np.asarray(values, dtype=np.float64).ravel()
+    try:
+        arr = np.asarray(values, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise T2MLabError(f"ci95 needs numbers, got {values!r:.80}; pass the per-replication values of one "
+                          "metric") from None
     if arr.size == 0:
         raise T2MLabError("ci95 needs at least one value; pass the per-replication values of one metric")
     if not np.isfinite(arr).all():

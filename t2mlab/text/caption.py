@@ -25,6 +25,8 @@ then adds only its bias, the same for every word, which carries no POS informati
 
 from __future__ import annotations
 
+import numbers
+
 import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -50,6 +52,9 @@ def _split_token(token: object) -> tuple[str, str]:
 
 def frame_tokens(tokens: Sequence[str], max_text_len: int = MAX_TEXT_LEN) -> tuple[list[str], int]:
     """Add sos/eos, crop to ``max_text_len`` tokens and pad with unk: (L = max_text_len + 2 tokens, cap_len)."""
+    if isinstance(max_text_len, bool) or not isinstance(max_text_len, numbers.Integral) or max_text_len < 1:
+        raise T2MLabError(f"max_text_len must be a whole number of tokens >= 1 (official 20), got {max_text_len!r}")
+    max_text_len = int(max_text_len)
     tokens = list(tokens)
     if len(tokens) < max_text_len:
         framed = ["sos/OTHER"] + tokens + ["eos/OTHER"]
