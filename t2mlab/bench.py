@@ -650,6 +650,16 @@ def _is_bench_record(rec) -> bool:
             and (rec.get("baseline_seconds") is None or number(rec["baseline_seconds"])))
 
 
+def _check_report(report, what: str) -> None:
+    """Refuse, naming ``what``, anything but a bench report: a dict whose ``records`` all pass
+    ``_is_bench_record``."""
+    fix = "pass a BENCH.json written by `python -m t2mlab bench`."
+    if not isinstance(report, dict) or not isinstance(report.get("records"), list):
+        raise T2MLabError(f"{what} is not a bench report (no 'records' list); {fix}")
+    if not all(_is_bench_record(r) for r in report["records"]):
+        raise T2MLabError(f"{what} is not a bench report (its records have no name/seconds); {fix}")
+
+
 def _fmt_s(s: float | None) -> str:
     if s is None:
         return "-"
@@ -709,12 +719,8 @@ def compare_reports(new: dict, old: dict) -> list[dict]:
     Records are matched by (name, preset, batch); records present in only one report are
     listed with ratio None. ``baseline_ratio`` compares the same-run baselines too.
     """
-    for rep, what in ((new, "new"), (old, "old")):
-        if not isinstance(rep, dict) or not isinstance(rep.get("records"), list):
-            raise T2MLabError(f"the {what} bench report has no 'records' list; pass a BENCH.json written by t2mlab bench.")
-        if not all(_is_bench_record(r) for r in rep["records"]):
-            raise T2MLabError(f"the {what} bench report's records have no name/seconds; pass a BENCH.json written by "
-                              "`python -m t2mlab bench`.")
+    _check_report(new, "the new report")
+    _check_report(old, "the old report")
     old_by = {_key(r): r for r in old["records"]}
     new_by = {_key(r): r for r in new["records"]}
     rows = []
@@ -747,11 +753,7 @@ def load_report(path) -> dict:
     from t2mlab.io import read_json
 
     report = read_json(path, "bench report")
-    if not isinstance(report, dict) or not isinstance(report.get("records"), list):
-        raise T2MLabError(f"{path} is not a bench report (no 'records' list); pass a BENCH.json written by t2mlab bench.")
-    if not all(_is_bench_record(r) for r in report["records"]):  # checked now, not after the long run
-        raise T2MLabError(f"{path} is not a bench report (its records have no name/seconds); pass a BENCH.json "
-                          "written by `python -m t2mlab bench`.")
+    _check_report(report, str(path))  # checked now, not after the long run
     return report
 
 
