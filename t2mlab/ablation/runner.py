@@ -176,6 +176,7 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
                                                          "cache_root": str(ev_root)},
                               done=(ev_root / f"evaluator-{ev_key}" / INFO_FILE).is_file())
     cells, foreign = {}, {}
+    stored_evaluators: dict[str, list[str]] = {}  # {evaluator checksum: stored cells it scored} (this CPU's)
     ev_part = evaluator_config_part(base)
     for variant, seed in spec.cells():
         cfg = spec.cell_config(variant, seed)
@@ -203,6 +204,8 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
         run_dir = work / "cells" / f"{name}-{chash}-{fp[:8]}"  # one per data too: grids on two corpora never share one
         stored = _read_cell(file)
         done = stored is not None and stored.get("key") == ckey
+        if done and (checksum := stored.get("provenance", {}).get("evaluator_checksum")):
+            stored_evaluators.setdefault(checksum, []).append(name)  # which evaluator scored the stored cells
         if stored is not None and not done:
             old = _foreign_fingerprint(stored, lambda f: cell_key(chash, spec, evaluator_key(f, ev_part), f), data, fp)
             if old is not None:
@@ -219,7 +222,6 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
                                   "key": ckey, "cfg": cfg}
     _mark_needed(tasks)
     todo = sorted(k.removeprefix("cell:") for k, t in tasks.items() if t.kind == "cell" and not t.done)
-    stored_evaluators = _stored_evaluators(cells, foreign)
     if todo and stored_evaluators:
         for t in tasks.values():  # a new cell checks the evaluator it gets against the stored cells'
             if t.kind == "cell" and not t.done:
@@ -256,20 +258,6 @@ def _mark_needed(tasks: dict[str, Task]) -> None:
             stack.extend(tasks[key].deps)
     for key, task in tasks.items():
         task.needed = key in needed
-
-
-def _stored_evaluators(cells: dict, foreign: dict) -> dict[str, list[str]]:
-    """{evaluator checksum: names of the stored cells scored with it} of the grid's finished cells
-    (not those of another CPU's corpus, which are refused beside new cells anyway)."""
-    out: dict[str, list[str]] = {}
-    for (variant, seed), info in cells.items():
-        name = cell_name(variant, seed)
-        stored = _read_cell(info["file"]) if name not in foreign else None
-        if stored is not None and stored.get("key") == info["key"]:
-            checksum = stored.get("provenance", {}).get("evaluator_checksum")
-            if checksum:
-                out.setdefault(checksum, []).append(name)
-    return out
 
 
 def evaluator_mix_message(stored: dict[str, list[str]], checksum: str | None, out: Path, todo) -> str | None:
