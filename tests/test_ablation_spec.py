@@ -212,3 +212,9 @@ def test_ablate_checks_its_folders_and_the_cache_before_any_work(tmp_path, capsy
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and message in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["AFILE"]  # nothing created
+
+
+def test_a_spec_for_kit_without_a_kit_data_folder_is_refused_when_it_is_read():
+    with pytest.raises(T2MLabError, match=r"\[data\]: the spec's config has data.dataset=kit, but without a \[data\] "
+                                          r"path it uses the embedded corpus"):
+        parse_spec(_spec(overrides=["data.dataset=kit"]))

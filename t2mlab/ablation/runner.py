@@ -90,24 +90,17 @@ class Plan:
 
 def resolve_data(spec: AblationSpec, *, progress: bool = False) -> Path:
     """The spec's dataset folder: the (cached) embedded corpus, or its ``[data] path``; a spec whose
-    ``data.dataset`` is not the folder's is refused before any work (the corpus is t2m's format)."""
-    from t2mlab.data.humanml3d import HumanML3DFolder
+    ``data.dataset`` is not its data's (``spec.dataset_mismatch``, which ``load_spec`` checks too, but
+    a spec made with ``dataclasses.replace`` skips that) is refused before any work."""
+    from t2mlab.ablation.spec import dataset_mismatch
 
-    dataset = spec.base_config().data.dataset
+    if spec.data_path is not None and not Path(spec.data_path).is_dir():
+        raise T2MLabError(f"the spec's [data] path {spec.data_path} is not a folder; point it at a HumanML3D-layout "
+                          "folder.")
+    if (mismatch := dataset_mismatch(spec)) is not None:
+        raise T2MLabError(mismatch)
     if spec.data_path is not None:
-        folder = Path(spec.data_path)
-        if not folder.is_dir():
-            raise T2MLabError(f"the spec's [data] path {folder} is not a folder; point it at a HumanML3D-layout folder.")
-        found = HumanML3DFolder(folder).dataset
-        if found != dataset:
-            raise T2MLabError(f"the spec's config has data.dataset={dataset}, but its [data] path {folder} holds "
-                              f"{found} motions; put \"data.dataset={found}\" in the spec's overrides, or point "
-                              f"[data] path at a {dataset} folder.")
-        return folder
-    if dataset != "t2m":
-        raise T2MLabError(f"the spec's config has data.dataset={dataset}, but without a [data] path it uses the "
-                          "embedded corpus, which is in HumanML3D's (t2m) format; remove data.dataset from its "
-                          f"overrides, or give [data] path = a {dataset} folder.")
+        return Path(spec.data_path)
     from t2mlab.paths import embedded_corpus
 
     return embedded_corpus(spec.data_motions, spec.data_seed, progress=progress)

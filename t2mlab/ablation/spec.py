@@ -313,6 +313,27 @@ def _check_bayes(where: str, bayes: dict) -> None:
         raise _fail(where, f"[bayes] {err}") from None
 
 
+def dataset_mismatch(spec: AblationSpec, folder=None) -> str | None:
+    """Why the spec's ``data.dataset`` does not fit its data, or None: the embedded corpus is in
+    HumanML3D's (t2m) format, and a ``[data] path`` holds the dataset its Mean.npy's size says
+    (``folder``: that folder, already opened)."""
+    from t2mlab.data.humanml3d import HumanML3DFolder
+
+    dataset = spec.base_config().data.dataset
+    if spec.data_path is None:
+        if dataset == "t2m":
+            return None
+        return (f"the spec's config has data.dataset={dataset}, but without a [data] path it uses the embedded "
+                "corpus, which is in HumanML3D's (t2m) format; remove data.dataset from its overrides, or give "
+                f"[data] path = a {dataset} folder.")
+    found = (folder if folder is not None else HumanML3DFolder(spec.data_path)).dataset
+    if found == dataset:
+        return None
+    return (f"the spec's config has data.dataset={dataset}, but its [data] path {spec.data_path} holds {found} "
+            f"motions; put \"data.dataset={found}\" in the spec's overrides, or point [data] path at a {dataset} "
+            "folder.")
+
+
 def _check_data(where: str, spec: AblationSpec) -> None:
     """The data against the spec, before any work: a [data] path must be a dataset of the
     preset's kind, and the test split must be large enough for every [protocol] size."""
@@ -325,16 +346,16 @@ def _check_data(where: str, spec: AblationSpec) -> None:
     sizes = dict(pool=p["batch_size"], mm_n=p["mm_num_samples"], mm_k=p["mm_num_repeats"],
                  diversity_times=p["diversity_times"], mm_times=p["mm_times"], spec=True)
     if spec.data_path is None:  # the embedded corpus: its test split follows from its size
+        if (mismatch := dataset_mismatch(spec)) is not None:
+            raise _fail(where, f"[data]: {mismatch}")
         motions = DEFAULT_MOTIONS if spec.data_motions is None else spec.data_motions
         n, what = synth_test_items(motions), f"the embedded corpus of {motions} motions"
     else:
         d = spec.base_config().data
         try:
             folder = HumanML3DFolder(spec.data_path)
-            if folder.dim != d.dim_pose:
-                raise T2MLabError(f"{spec.data_path} holds {folder.dim}-d motions but the preset is for "
-                                  f"data.dataset={d.dataset} ({d.dim_pose}-d); add \"data.dataset={folder.dataset}\" "
-                                  "to overrides")
+            if (mismatch := dataset_mismatch(spec, folder)) is not None:
+                raise T2MLabError(mismatch)
             n = len(items_for(folder, "test", d))
         except T2MLabError as err:
             raise _fail(where, f"[data] path: {err}") from None
