@@ -109,7 +109,6 @@ class MotionGenerator:
     def from_run(cls, run_dir, *, name: str | None = None, device: str | None = None) -> "MotionGenerator":
         """Load the temporal VAE (+ decoder) and, when trained, the length estimator of a run folder."""
         from t2mlab.train.length import load_length_estimator
-        from t2mlab.train.loop import done_hash
         from t2mlab.train.runner import load_meta_stats, run_record
         from t2mlab.train.vae import load_vae
 
@@ -120,10 +119,10 @@ class MotionGenerator:
         cfg = load_config(run_dir)
         device = device or resolve_device(cfg)
         vae, decoder = load_vae(cfg, run_dir, device)
-        est = load_length_estimator(cfg, run_dir, device) if done_hash(run_dir, "length") is not None else None
-        info = {"config_hash": config_hash(cfg), "stages_done": {s: done_hash(run_dir, s) is not None
-                                                                 for s in ("autoencoder", "length", "vae")},
-                **run_record(run_dir)}
+        record = run_record(run_dir)  # the finished stages, how they were trained, the training data
+        est = load_length_estimator(cfg, run_dir, device) if "length" in record["stages"] else None
+        info = {"config_hash": config_hash(cfg),
+                "stages_done": {s: s in record["stages"] for s in ("autoencoder", "length", "vae")}, **record}
         return cls(name or run_dir.name, cfg, vae, decoder, est, WordVectors.load(run_dir, "vectors"),
                    *load_meta_stats(run_dir, cfg), run_dir, info)
 
@@ -719,7 +718,9 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     setup = _Setup(gens, ev, gt_ds, run_ds, gen_sha, ev_sha, protocols, n_items, pool, mm_n, mm_k, mm_times,
                    diversity_times, data_seed)
     fingerprint = data_fingerprint(folder.root)
-    key = None if journal is None else _journal_key(setup, folder, fingerprint, ev_vectors, ev_mean, ev_std, seed)
+    weights = {g.name: J.weights_sha256(g.vae, g.decoder, g.length_estimator) for g in gens}  # what is scored
+    key = None if journal is None else _journal_key(setup, folder, fingerprint, weights, ev_vectors, ev_mean, ev_std,
+                                                    seed)
     done = {r: v for r, v in J.read_journal(journal, key).items() if r < R}
     reused = sorted(done)
     bar = None
@@ -758,7 +759,7 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
                             "preset": g.cfg.preset, "length_protocol": protocols[g.name],
                             "train_seed": g.cfg.train.seed, "normalisation_converted": converted.get(g.name, False),
                             "own_word_vectors": gen_sha[g.name] != ev_sha,
-                            "weights_sha256": J.weights_sha256(g.vae, g.decoder, g.length_estimator), **g.info}
+                            "weights_sha256": weights[g.name], **g.info}
                    for g in gens},
         "config_hash": gens[0].config_hash if len(gens) == 1 else {g.name: g.config_hash for g in gens} or None,
         "data": str(Path(folder.root).resolve()), "data_fingerprint": fingerprint,
@@ -777,13 +778,13 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     return EvalResult(records, summarize(records), provenance, reps)
 
 
-def _journal_key(setup: _Setup, folder: HumanML3DFolder, fingerprint: str, ev_vectors, ev_mean, ev_std,
+def _journal_key(setup: _Setup, folder: HumanML3DFolder, fingerprint: str, weights: dict, ev_vectors, ev_mean, ev_std,
                  seed: int) -> dict:
     """Everything a replication's numbers depend on (``eval.journal``): what may be resumed."""
     S, machine = setup, machine_info()
     return {
         "models": {g.name: {"config_hash": g.config_hash, "device": str(g.device), "protocol": S.protocols[g.name],
-                            "weights": J.weights_sha256(g.vae, g.decoder, g.length_estimator),
+                            "weights": weights[g.name],
                             "vectors": S.gen_sha[g.name], "normalisation": J.array_sha256(g.mean, g.std)}
                    for g in S.gens},
         "evaluator": S.ev.checksum, "evaluator_vectors": S.ev_sha,
