@@ -286,10 +286,6 @@ def _check_out(out: Any) -> Path:
     folder) in a folder that can be written (``io.check_output_file``)."""
     from t2mlab.io import check_output_file
 
-    if isinstance(out, (str, os.PathLike)) and Path(out).suffix.lower() not in OUTPUT_SUFFIXES:
-        raise T2MLabError(f"output {out} must end in .png, .gif or .mp4; pick one of those extensions.")
-    if isinstance(out, (str, os.PathLike)) and Path(out).is_dir():
-        raise T2MLabError(f"output {out} is a folder; give a file name ending in .png, .gif or .mp4.")
     return check_output_file(out, "the picture", OUTPUT_SUFFIXES)
 
 
