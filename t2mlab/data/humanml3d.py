@@ -17,9 +17,8 @@ procedural corpus (written by ``write_dataset``) and a real HumanML3D or KIT-ML 
 
 from __future__ import annotations
 
-import os
-
 import io
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property

@@ -26,7 +26,6 @@ then adds only its bias, the same for every word, which carries no POS informati
 from __future__ import annotations
 
 import numbers
-
 import warnings
 from dataclasses import dataclass, field
 from typing import Sequence

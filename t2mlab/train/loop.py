@@ -551,8 +551,6 @@ def threads_so_far(history, what: str, step: int) -> list[int]:
     history = list(dict.fromkeys(int(t) for t in (history or [])))  # in the order they were first used
     now = torch.get_num_threads()
     if history and now not in history:
-        import warnings
-
         first = history[0]
         warnings.warn(f"{what} resumes at step {step} with {now} torch threads, but it ran with "
                       f"{', '.join(map(str, history))} so far, so its numbers will differ in rounding from an "
