@@ -96,18 +96,23 @@ def _children(folder: Path) -> list[Path]:
         return []
 
 
+def _classified(folder: Path, classify) -> list[Entry]:
+    """Each child of ``folder`` as the entry ``classify(path)`` names, ``(kind, finished)``, or as
+    not t2mlab's when it gives None."""
+    out = []
+    for p in _children(folder):
+        got = classify(p)
+        out.append(_entry(got[0], p, got[1]) if got else _entry("foreign", p, True))
+    return out
+
+
 def _corpus(folder: Path) -> list[Entry]:
     from t2mlab.data.humanml3d import INCOMPLETE_MARKER
     from t2mlab.paths import CORPUS_COMPLETE, is_embedded_corpus_name
 
-    out = []
-    for p in _children(folder):
-        if p.is_dir() and is_embedded_corpus_name(p.name):
-            out.append(_entry("corpus", p, (p / CORPUS_COMPLETE).is_file()
-                              and not (p / INCOMPLETE_MARKER).exists()))
-        else:
-            out.append(_entry("foreign", p, True))
-    return out
+    return _classified(folder, lambda p: ("corpus", (p / CORPUS_COMPLETE).is_file()
+                                          and not (p / INCOMPLETE_MARKER).exists())
+                       if p.is_dir() and is_embedded_corpus_name(p.name) else None)
 
 
 def _vectors(folder: Path) -> list[Entry]:
@@ -131,43 +136,38 @@ def _vectors(folder: Path) -> list[Entry]:
 def _evaluators(folder: Path) -> list[Entry]:
     from t2mlab.eval.evaluator import INFO_FILE
 
-    out = []
-    for p in _children(folder):
+    def classify(p: Path):
         if p.is_dir() and p.name.startswith("evaluator-"):
-            out.append(_entry("evaluator", p, (p / INFO_FILE).is_file()))
-        elif p.is_dir() and p.name.startswith(".evaluator-"):  # .partial, or an older version's .<random>
-            out.append(_entry("evaluator-partial", p, False))
-        else:
-            out.append(_entry("foreign", p, True))
-    return out
+            return "evaluator", (p / INFO_FILE).is_file()
+        if p.is_dir() and p.name.startswith(".evaluator-"):  # .partial, or an older version's .<random>
+            return "evaluator-partial", False
+        return None
+
+    return _classified(folder, classify)
+
+
+def _stage(p: Path):
+    stage = p.name.rsplit("-", 1)[0]
+    return ("stage", (p / stage / "DONE").is_file()) if p.is_dir() and stage in STAGES else None
 
 
 def _ablation(folder: Path) -> list[Entry]:
     out = []
     for p in _children(folder):
         if p.name == "stages" and p.is_dir():
-            for s in _children(p):
-                stage = s.name.rsplit("-", 1)[0]
-                if s.is_dir() and stage in STAGES:
-                    out.append(_entry("stage", s, (s / stage / "DONE").is_file()))
-                else:
-                    out.append(_entry("foreign", s, True))
+            out += _classified(p, _stage)
         elif p.name == "cells" and p.is_dir():
-            out += [_entry("cell", c, True) if c.is_dir() else _entry("foreign", c, True) for c in _children(p)]
+            out += _classified(p, lambda c: ("cell", True) if c.is_dir() else None)
         else:
             out.append(_entry("foreign", p, True))
     return out
 
 
 def _notebook_runs(folder: Path) -> list[Entry]:
-    out = []
-    for p in _children(folder):
-        if p.is_dir():
-            unfinished = any((p / s / "checkpoint.pt").is_file() and not (p / s / "DONE").is_file() for s in STAGES)
-            out.append(_entry("notebook-run", p, not unfinished))
-        else:
-            out.append(_entry("foreign", p, True))
-    return out
+    def unfinished(p: Path) -> bool:
+        return any((p / s / "checkpoint.pt").is_file() and not (p / s / "DONE").is_file() for s in STAGES)
+
+    return _classified(folder, lambda p: ("notebook-run", not unfinished(p)) if p.is_dir() else None)
 
 
 SECTIONS = {"corpus": _corpus, "vectors": _vectors, "evaluators": _evaluators, "ablation": _ablation,
