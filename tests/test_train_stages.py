@@ -509,6 +509,28 @@ def test_each_done_marker_records_how_its_stage_was_trained(smoke_run):
         assert "cpu_model" in trained["machine"] and trained["finished"]
 
 
+def test_reopening_a_run_keeps_the_revision_that_created_it(data_dir, tmp_path, monkeypatch):
+    import t2mlab.provenance as P
+    from t2mlab.train.runner import prepare_run
+
+    run = tmp_path / "run"
+    monkeypatch.setattr(P, "code_revision", lambda: "aaaa")
+    prepare_run(preset("smoke"), data_dir, run)
+    first = json.loads((run / "provenance.json").read_text())
+    assert first["code_revision"] == "aaaa" and first["created"] == {"code_revision": "aaaa",
+                                                                     "written": first["written"]}
+    monkeypatch.setattr(P, "code_revision", lambda: "bbbb")
+    prepare_run(preset("smoke"), data_dir, run)
+    again = json.loads((run / "provenance.json").read_text())
+    assert again["code_revision"] == "bbbb" and again["created"] == first["created"]
+    # a folder written before ``created`` existed: its recorded opening is taken as the first
+    legacy = {k: v for k, v in again.items() if k != "created"}
+    (run / "provenance.json").write_text(json.dumps(legacy))
+    monkeypatch.setattr(P, "code_revision", lambda: "cccc")
+    prepare_run(preset("smoke"), data_dir, run)
+    assert json.loads((run / "provenance.json").read_text())["created"]["code_revision"] == "bbbb"
+
+
 def test_code_revision_ignores_a_repository_that_does_not_hold_this_package(tmp_path, monkeypatch):
     import subprocess
 

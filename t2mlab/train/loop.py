@@ -311,7 +311,8 @@ def restore(state: dict, models: dict, optimizers: dict) -> None:
 def mark_done(run_dir: Path, stage: str, stage_hash: str, summary: dict) -> None:
     """Write ``RUN/<stage>/DONE``: the stage hash, a summary, and how the stage was trained
     (``trained``: code revision, torch threads, machine, time). ``provenance.json`` is rewritten
-    whenever a run folder is reopened; ``trained`` stays with the stage's weights."""
+    whenever a run folder is reopened (its ``created`` keeps the first opening's revision);
+    ``trained`` stays with the stage's weights."""
     from t2mlab.io import write_json
     from t2mlab.provenance import code_revision, machine_info
 

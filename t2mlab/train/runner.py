@@ -4,6 +4,7 @@ Run folder layout (everything needed to rebuild and use the run, nothing else)::
 
     RUN/config.json          the RunConfig (t2mlab.config.to_json); the run is rebuilt from it
     RUN/provenance.json      code revision, data fingerprint, config hash, stage hashes, machine
+                             (of the latest opening; ``created`` keeps the first one's revision and time)
     RUN/meta/mean.npy        (D,) Mean.npy of the data
     RUN/meta/std.npy         (D,) training std (root/contact dims / 25, official meta std)
     RUN/tagger.json          caption tagger for free text: learned on the train captions (t2mlab.text.Tagger),
@@ -259,14 +260,36 @@ def _set_up_run(cfg: RunConfig, folder, run_dir: Path, fp: str, signature, hashe
         ctx.vectors = vectors_for(cfg, train, ctx.split_items)
         ctx.vectors.save(run_dir, "vectors")
         write_json(assets_file, {"hash": hashes["assets"]})
+    revision, written = code_revision(), time.strftime("%Y-%m-%dT%H:%M:%S%z")
     write_json(run_dir / "provenance.json", {
-        "code_revision": code_revision(), "data": str(Path(folder.root).resolve()), "data_fingerprint": fp,
+        "code_revision": revision, "data": str(Path(folder.root).resolve()), "data_fingerprint": fp,
         "data_stat_signature": signature,
         "config_hash": config_hash(cfg_to_save), "stage_hashes": hashes, "machine": machine_info(),
         "tagger": getattr(ctx.tagger, "name", type(ctx.tagger).__name__),  # "spacy" or the learned tagger's
-        "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "written": written,
+        # the top-level fields describe the latest opening; the first one is kept here
+        "created": _first_opening(run_dir) or {"code_revision": revision, "written": written},
     })
     return ctx
+
+
+def _first_opening(run_dir: Path) -> dict | None:
+    """The ``created`` record (code revision, time) of a run folder's existing provenance.json, or None.
+
+    Older folders lack ``created``: their recorded opening stands in for it."""
+    path = run_dir / "provenance.json"
+    if not path.is_file():
+        return None
+    try:
+        prov = read_json(path, "provenance")
+    except T2MLabError:
+        return None  # damaged: rewritten whole, as before
+    first = prov.get("created")
+    if isinstance(first, dict) and "code_revision" in first:
+        return {"code_revision": first["code_revision"], "written": first.get("written")}
+    if "code_revision" in prov:
+        return {"code_revision": prov["code_revision"], "written": prov.get("written")}
+    return None
 
 
 def load_meta_stats(run_dir, cfg: RunConfig) -> tuple[np.ndarray, np.ndarray]:
