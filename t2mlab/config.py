@@ -271,7 +271,7 @@ NOTEBOOK_SMOKE_EVAL_OVERRIDES = (
 def preset(name: str, overrides: list[str] | tuple[str, ...] = ()) -> RunConfig:
     """The named preset (``smoke``, ``lab`` or ``paper``) with optional dotted overrides."""
     cfg = apply_overrides(RunConfig(preset=name), _preset_overrides(name))
-    return apply_overrides(cfg, list(overrides))
+    return apply_overrides(cfg, overrides)  # a list, one "key=value" string, or None
 
 
 # ------------------------------------------------------------------------------- overrides
@@ -344,8 +344,16 @@ def apply_overrides(cfg: RunConfig, overrides: list[str] | tuple[str, ...]) -> R
     ``data.dataset`` also brings that dataset's official constants (``DATASET_CONSTANTS``) to
     the fields that still hold the old dataset's values and are not set by these overrides.
     """
-    if isinstance(overrides, str):
+    if overrides is None:
+        overrides = []
+    elif isinstance(overrides, str):
         overrides = [overrides]
+    else:
+        try:
+            overrides = list(overrides)
+        except TypeError:
+            raise T2MLabError(f"overrides must be a list of section.key=value strings, got {type(overrides).__name__}"
+                              "; write them like [\"vae.z_dim=64\"].") from None
     hints = _field_types(RunConfig)
     old_dataset, given = cfg.data.dataset, set()
     for item in overrides:

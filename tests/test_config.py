@@ -72,6 +72,14 @@ def test_unknown_key_error_names_the_key_and_lists_valid_ones():
         apply_overrides(preset("smoke"), ["vae.z_dim"])
 
 
+def test_overrides_take_a_list_one_string_or_none_and_refuse_anything_else():
+    assert preset("smoke", "vae.z_dim=8").vae.z_dim == 8  # one string is one override, not its letters
+    assert preset("smoke", None) == preset("smoke") == apply_overrides(preset("smoke"), None)
+    assert preset("smoke", (x for x in ["vae.z_dim=8"])).vae.z_dim == 8
+    with pytest.raises(T2MLabError, match=r"overrides must be a list .* got int"):
+        apply_overrides(preset("smoke"), 5)
+
+
 @pytest.mark.parametrize("item", ["vae.z_dim=3.5", "vae.z_dim=abc", "vae.attention=maybe",
                                   "vae.lambda_kld=big", "vae.z_dim=true"])
 def test_wrong_type_error_names_the_key(item):

@@ -16,7 +16,7 @@ from t2mlab.errors import T2MLabError
 from t2mlab.skeleton import forward_kinematics, get_skeleton
 from t2mlab.viz import raster
 from t2mlab.viz.bvh import bvh_to_joints, read_bvh, write_bvh
-from t2mlab.viz.plots import plot_loss_curves
+from t2mlab.viz.plots import plot_loss_curves, plot_metric_bars, plot_posterior_differences
 from t2mlab.viz.render3d import SkeletonScene, cli_render, render_motion
 
 MAX_LINES = 100  # style.MAX_GRID_LINES: ground-grid lines per axis at most
@@ -243,3 +243,15 @@ def test_render_motion_checks_its_output_path_before_drawing():
                          ("/proc/t2mlab.png", "the picture /proc/t2mlab.png cannot be written")):
         with pytest.raises(T2MLabError, match=message):
             render_motion(walking(), out, renderer="raster")
+
+
+@pytest.mark.parametrize("bad", [None, 3])
+def test_tables_and_motions_of_the_wrong_kind_are_one_clear_error(bad):
+    with pytest.raises(T2MLabError, match=r"loss data must be a CSV path, rows \(dicts\) or a dict of columns"):
+        plot_loss_curves(bad)
+    with pytest.raises(T2MLabError, match="metric data must be a CSV path"):
+        plot_metric_bars(bad)
+    with pytest.raises(T2MLabError, match=r"posteriors must be \{variant: samples\} or a list of comparisons"):
+        plot_posterior_differences(bad)
+    with pytest.raises(T2MLabError, match="motions must be one motion array or a list of them"):
+        raster.filmstrip(bad)

@@ -254,6 +254,9 @@ def test_tokenize_refuses_empty_and_non_string_captions(tagger):
     with pytest.raises(T2MLabError, match="string"):
         tagger.tokenize(None)
     assert tagger.tokenize("12 34 !!") == []  # nothing usable: encode_text reports it
+    with pytest.raises(T2MLabError, match="caption must be a string, not NoneType"):
+        surface_tokens(None)
+    assert surface_tokens("") == []
 
 
 def test_bad_training_data_and_files_are_clear_errors(tmp_path):

@@ -86,6 +86,8 @@ def surface_tokens(caption: str) -> list[str]:
     >>> surface_tokens("A man's T-pose, then he walks.")
     ['a', 'man', "'s", 'tpose', ',', 'then', 'he', 'walks', '.']
     """
+    if not isinstance(caption, str):
+        check_caption(caption)  # the one message for a caption that is not text
     text = caption.replace("-", "").replace("\u2019", "'").lower()
     out: list[str] = []
     for chunk in text.split():

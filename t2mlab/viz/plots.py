@@ -22,7 +22,7 @@ from __future__ import annotations
 import csv
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -185,7 +185,11 @@ def _read_csv(source: Any, what: str = "loss CSV", hint: str = "pass RUN/<stage>
         names = list(source)
         n = len(next(iter(source.values()))) if names else 0
         return names, [{k: source[k][i] for k in names} for i in range(n)]
-    rows = [dict(r) for r in source]
+    try:
+        rows = [dict(r) for r in source]
+    except (TypeError, ValueError):
+        raise T2MLabError(f"{what.split()[0]} data must be a CSV path, rows (dicts) or a dict of columns, got "
+                          f"{type(source).__name__}; {hint}.") from None
     return (list(rows[0]) if rows else []), rows
 
 
@@ -259,9 +263,8 @@ def plot_metric_bars(table: Any, *, metrics: Sequence[str] | None = None, varian
     means no interval), as ``t2mlab.eval.stats.summarize`` returns, or a CSV path of them.
     The ``reference`` variant's mean is drawn as a dashed line across its panel.
     """
-    if isinstance(table, (str, os.PathLike)):
-        _, table = _read_csv(table, "metric CSV", "pass the CSV of summarize rows (variant, metric, mean, ci95)")
-    rows = [dict(r) for r in table]
+    _, rows = _read_csv(table, "metric CSV", "pass the CSV of summarize rows (variant, metric, mean, ci95), or "
+                        "summarize(records)")
     if not rows:
         raise T2MLabError("the metric table is empty; run the evaluation or pass summarize(records).")
     for key in ("variant", "metric", "mean"):
@@ -309,13 +312,16 @@ def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, re
     panels: dict[str, dict[str, np.ndarray]] = {}
     if isinstance(posteriors, Mapping):
         panels[metric or "difference"] = {str(k): _array(v, f"posteriors[{k!r}]", ndim=1) for k, v in posteriors.items()}
-    else:
+    elif isinstance(posteriors, Iterable) and not isinstance(posteriors, (str, bytes)):
         for item in posteriors:
             d = item.to_dict() if hasattr(item, "to_dict") else dict(item)
             if "delta_samples" not in d or not len(d["delta_samples"]):
                 raise T2MLabError("a comparison has no delta_samples; rerun it with max_saved_samples > 0.")
             reference = d.get("reference", reference)
             panels.setdefault(str(d.get("metric", metric or "difference")), {})[str(d["variant"])] = _array(d["delta_samples"], "delta_samples", ndim=1)
+    else:
+        raise T2MLabError(f"posteriors must be {{variant: samples}} or a list of comparisons, got "
+                          f"{type(posteriors).__name__}; pass compare_to_reference(...)'s result.")
     if not panels or not any(panels.values()):
         raise T2MLabError("no posterior samples given; pass {variant: samples} or a list of comparisons.")
     fig, axes = _panels(len(panels), max_cols=2, size=(5.2, 3.4))

@@ -311,6 +311,9 @@ def filmstrip(
     """
     if isinstance(motions, np.ndarray) or hasattr(motions, "detach"):
         motions = [motions]
+    if not isinstance(motions, (list, tuple)):
+        raise T2MLabError(f"motions must be one motion array or a list of them, got {type(motions).__name__}; "
+                          "pass joints (T, J, 3) or features (T, D).")
     motions = [as_joints(m, skeleton, what=f"motions[{i}]") for i, m in enumerate(motions)]
     if not motions:
         raise T2MLabError("motions is empty; pass one motion (T, J, 3) or a list of motions.")
