@@ -28,7 +28,8 @@ capability), the load average, and the measured float32 matrix-multiply peak
 (``matmul_peak``: the fastest of ``torch.mm`` and the packed MKL / oneDNN products), against
 which the VAE step's achieved GFLOP/s (FLOPs counted with
 ``torch.utils.flop_counter.FlopCounterMode``, forward + backward) is reported.
-``compare_reports`` gives per-record ratios new/old (< 1 is faster).
+``compare_reports`` gives per-record ratios new/old (< 1 is faster). ``cli_bench`` journals each
+record to ``BENCH.json.partial`` as it is measured, and a killed bench resumes from it.
 
 Paper-size VAE records also time the opt-in bf16 autocast variant
 (``train.precision=bf16``, ``models.precision.precision_context``: bf16 matmuls, float32 weights and
@@ -48,6 +49,7 @@ On an oversubscribed machine use ``--threads 1``: there, 2 threads were 3-30x SL
 
 from __future__ import annotations
 
+import json
 import os
 import statistics
 import time
@@ -553,8 +555,35 @@ def full_plan() -> BenchPlan:
     return BenchPlan()
 
 
-def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | None = print) -> dict:
-    """Measure every record of ``plan``; returns the BENCH.json object (``records`` + ``machine``)."""
+def _read_journal(path: Path | None, identity: dict, say: Callable[[str], None]) -> tuple[list[dict], dict | None]:
+    """The records (and first matmul peak) a killed bench left in ``path``, if it measured the same
+    plan with the same code on the same machine setup; else none (the file is then overwritten)."""
+
+    if path is None or not path.is_file():
+        return [], None
+    try:
+        old = json.loads(path.read_text())
+        same = old.get("identity") == identity and all(_is_bench_record(r) for r in old["records"])
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        same = False
+    if not same:
+        say(f"{path} holds a killed bench of another plan, code revision or machine setup (or is damaged); "
+            "measuring everything again")
+        return [], None
+    say(f"resuming the killed bench of {path}: {len(old['records'])} records kept, the rest measured now")
+    return list(old["records"]), old.get("matmul_peak")
+
+
+def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | None = print,
+              journal: str | os.PathLike | None = None) -> dict:
+    """Measure every record of ``plan``; returns the BENCH.json object (``records`` + ``machine``).
+
+    With ``journal`` (a file path), each record is written there as soon as it is measured, and a
+    bench that was killed resumes from it: its records are kept (in plan order, and only when
+    the plan, the code revision and the machine record -- CPU, thread count, torch build -- are
+    the same) and only the rest are measured. Each record's ratios are against baselines timed
+    beside it, so kept records stay valid; the report lists them under ``resumed``.
+    """
     plan = plan or full_plan()
     unknown = [n for n in plan.names if n not in NAMES]
     if unknown:
@@ -569,9 +598,19 @@ def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | Non
         if plan.threads < 1:
             raise T2MLabError(f"threads must be at least 1, got {plan.threads}; pass --threads 1 or more.")
         torch.set_num_threads(int(plan.threads))
+    from t2mlab.io import write_json
+    from t2mlab.provenance import code_revision, machine_info
+
     t_start = time.perf_counter()
+    journal = Path(journal) if journal is not None else None
+    # as JSON would give it back (tuples become lists), so that a journal's identity compares equal
+    identity = json.loads(json.dumps({"plan": asdict(plan), "code_revision": code_revision(),
+                                      "machine": machine_info()}))
+    kept, kept_peak = _read_journal(journal, identity, say)
     info = machine()
     peak = matmul_peak(repeats=3 if plan.quick else 5)
+    if kept_peak is not None:
+        peak = _best_of_peaks(kept_peak, peak)
     info["matmul_peak"] = peak
     say(f"matmul peak: {peak['gflops']:.1f} GFLOP/s float32 ({peak['backend']}, {peak['threads']} threads; "
         + ", ".join(f"{k} {v['gflops']:.1f}" for k, v in peak["by_backend"].items()) + "); "
@@ -580,40 +619,52 @@ def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | Non
         say("opt-in bf16 not timed: this CPU has no bf16 matrix units, so bf16 runs emulated and "
             "very slowly (the full bench, without --quick, times it anyway)")
     records: list[dict] = []
+    resumed: list[int] = []
 
-    def add(rec: dict) -> None:
-        records.append(rec)
-        say(format_record(rec))
+    def add(name: str, measure: Callable[[], dict]) -> None:
+        """The next record of the plan: kept from the journal when it holds it, else measured."""
+        i = len(records)
+        if i < len(kept) and kept[i]["name"] == name:
+            records.append(kept[i])
+            resumed.append(i)
+            say(format_record(kept[i]) + "   (kept from the killed bench)")
+            return
+        records.append(measure())
+        say(format_record(records[-1]))
+        if journal is not None:  # atomic: a kill while writing leaves the previous journal
+            write_json(journal, {"identity": identity, "records": records, "matmul_peak": peak})
 
     r, w = plan.repeats, plan.warmup
     if "features" in plan.names:
-        add(bench_features(plan.cheap_repeats, w + 1))
+        add("features", lambda: bench_features(plan.cheap_repeats, w + 1))
     if "corpus" in plan.names:
-        add(bench_corpus(plan.cheap_repeats, w))
+        add("corpus", lambda: bench_corpus(plan.cheap_repeats, w))
     for name in plan.presets:
         cfg = preset(name)
         heavy = name == "paper"
         rr = plan.heavy_repeats if heavy else r
         if "train_autoencoder" in plan.names:
-            add(_record("train_autoencoder", name, BATCH, time_calls(autoencoder_step(cfg), rr, w),
-                        window=cfg.autoencoder.window))
+            add("train_autoencoder", lambda: _record("train_autoencoder", name, BATCH,
+                                                     time_calls(autoencoder_step(cfg), rr, w),
+                                                     window=cfg.autoencoder.window))
         if "train_length" in plan.names:
-            add(_record("train_length", name, BATCH, time_calls(length_step(cfg), rr, w), caption_len=CAPTION_LEN))
+            add("train_length", lambda: _record("train_length", name, BATCH, time_calls(length_step(cfg), rr, w),
+                                                caption_len=CAPTION_LEN))
         if "train_vae" in plan.names:
-            add(bench_train_vae(cfg, name, rr, w, plan.baselines, plan.flops, peak, plan.bf16 and heavy,
-                                plan.unpacked and heavy))
+            add("train_vae", lambda: bench_train_vae(cfg, name, rr, w, plan.baselines, plan.flops, peak,
+                                                     plan.bf16 and heavy, plan.unpacked and heavy))
     if "generate" in plan.names:
         for name in plan.generate_presets:
             cfg = preset(name)
             for b in plan.generate_batches:
                 rr = plan.heavy_repeats if (name == "paper" and b > 1) else r
                 paper = name == "paper"
-                add(bench_generate(cfg, name, b, rr, w, plan.baselines, plan.bf16 and paper,
-                                   plan.unpacked and paper))
+                add("generate", lambda: bench_generate(cfg, name, b, rr, w, plan.baselines, plan.bf16 and paper,
+                                                       plan.unpacked and paper))
     if "evaluate" in plan.names:
-        add(bench_evaluate(plan.eval_motions, plan.eval_repeats, *plan.eval_mm))
+        add("evaluate", lambda: bench_evaluate(plan.eval_motions, plan.eval_repeats, *plan.eval_mm))
     if "render" in plan.names:
-        add(bench_render(plan.cheap_repeats, w + 1))
+        add("render", lambda: bench_render(plan.cheap_repeats, w + 1))
     # the peak again at the end: on a shared machine the better of the two is the less disturbed
     peak = info["matmul_peak"] = _best_of_peaks(peak, matmul_peak(repeats=3 if plan.quick else 5))
     for rec in records:
@@ -624,11 +675,12 @@ def run_bench(plan: BenchPlan | None = None, *, log: Callable[[str], None] | Non
         info["load_average_end"] = list(os.getloadavg())
     except OSError:
         pass
-    from t2mlab.provenance import code_revision
-
-    return {"schema": SCHEMA, "quick": plan.quick, "records": records, "machine": info,
-            "code_revision": code_revision(), "plan": asdict(plan),
-            "total_seconds": time.perf_counter() - t_start, "written": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    report = {"schema": SCHEMA, "quick": plan.quick, "records": records, "machine": info,
+              "code_revision": identity["code_revision"], "plan": asdict(plan),
+              "total_seconds": time.perf_counter() - t_start, "written": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    if resumed:  # total_seconds is then this process's share only
+        report["resumed"] = {"records": resumed, "journal": str(journal)}
+    return report
 
 
 # ----------------------------------------------------------------------------- tables
@@ -760,7 +812,9 @@ def load_report(path) -> dict:
 def cli_bench(out, quick: bool = False, compare=None, threads: int | None = None) -> int:
     """``python -m t2mlab bench [--quick] --out BENCH.json [--compare OLD.json] [--threads N]``.
 
-    Prints the table (and the comparison with ``compare``), writes ``out`` atomically.
+    Prints the table (and the comparison with ``compare``), writes ``out`` atomically. Each record
+    goes to ``out.partial`` as it is measured, so a killed bench rerun with the same flags keeps
+    what it had measured (``run_bench``'s ``journal``); the file is deleted once ``out`` is written.
     ``threads`` sets ``torch.set_num_threads`` for the run (default: torch's own choice).
     """
     if out is None or str(out) == "":
@@ -776,10 +830,12 @@ def cli_bench(out, quick: bool = False, compare=None, threads: int | None = None
         from dataclasses import replace
 
         plan = replace(plan, threads=int(threads))
-    report = run_bench(plan)
+    journal = out.with_name(out.name + ".partial")  # a killed bench resumes from it
+    report = run_bench(plan, journal=journal)
     from t2mlab.io import write_json
 
     write_json(out, report)
+    journal.unlink(missing_ok=True)
     print()
     print(format_table(report))
     if old is not None:

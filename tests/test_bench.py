@@ -157,6 +157,57 @@ def test_cli_writes_the_report_and_prints_the_comparison(tmp_path, monkeypatch, 
     assert "new/old" in out and "features" in out
 
 
+def test_a_killed_bench_resumes_with_the_records_it_had_measured(tmp_path, monkeypatch, capsys):
+    tiny = bench.BenchPlan(names=("features", "corpus", "render"), presets=(), repeats=1, warmup=0,
+                           cheap_repeats=1, flops=False, quick=True)
+    monkeypatch.setattr(bench, "quick_plan", lambda: tiny)
+    rate = {"seconds": 1.0, "gflops": 1.0, "gflops_per_cpu_second": 1.0}
+    monkeypatch.setattr(bench, "matmul_peak", lambda repeats: bench._peak_of({"mm": rate}, n=8, dtype="float32",
+                                                                             threads=1))
+    def measured(name):
+        return lambda *a, **k: bench._record(name, None, 1, [0.5, 0.5])
+
+    fake = {name: measured(name) for name in ("features", "corpus", "render")}
+    monkeypatch.setattr(bench, "bench_features", fake["features"])
+    monkeypatch.setattr(bench, "bench_render", fake["render"])
+
+    def killed(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench, "bench_corpus", killed)
+    out = tmp_path / "b.json"
+    with pytest.raises(KeyboardInterrupt):
+        bench.cli_bench(out, quick=True)
+    journal = tmp_path / "b.json.partial"
+    assert not out.exists() and [r["name"] for r in json.loads(journal.read_text())["records"]] == ["features"]
+
+    def not_again(*a, **k):
+        raise AssertionError("a record the killed bench had measured was measured again")
+
+    monkeypatch.setattr(bench, "bench_features", not_again)
+    monkeypatch.setattr(bench, "bench_corpus", fake["corpus"])
+    assert bench.cli_bench(out, quick=True) == 0
+    report = json.loads(out.read_text())
+    assert [r["name"] for r in report["records"]] == ["features", "corpus", "render"]
+    assert report["resumed"]["records"] == [0] and not journal.exists()
+    assert "kept from the killed bench" in capsys.readouterr().out
+
+    # a journal of another plan (or code revision, or machine setup) is not taken for this one
+    monkeypatch.setattr(bench, "bench_corpus", killed)
+    monkeypatch.setattr(bench, "bench_features", fake["features"])
+    with pytest.raises(KeyboardInterrupt):
+        bench.cli_bench(out, quick=True)
+    from dataclasses import replace
+
+    monkeypatch.setattr(bench, "quick_plan", lambda: replace(tiny, cheap_repeats=2))
+    monkeypatch.setattr(bench, "bench_corpus", fake["corpus"])
+    calls = []
+    monkeypatch.setattr(bench, "bench_features", lambda *a, **k: calls.append(1) or fake["features"]())
+    assert bench.cli_bench(out, quick=True) == 0
+    assert calls == [1] and "resumed" not in json.loads(out.read_text())
+    assert "another plan" in capsys.readouterr().out
+
+
 def test_variants_are_timed_in_turn_so_they_share_the_load():
     calls = []
     a, b, c = (lambda: calls.append("a")), (lambda: calls.append("b")), (lambda: calls.append("c"))
