@@ -13,9 +13,12 @@ The official inference (official-t2m-code.md §4.5, §10), kept:
   mean/std and turned into joints by ``t2mlab.representation.features_to_joints``.
 
 n motions of one text are generated as one batch of n copies with one seeded generator, so
-they differ by their noise (and sampled lengths) and a seed reproduces them. Each motion's
-codes are decoded separately (the convolutional decoder would otherwise mix in the steps
-past a shorter motion's end). The official ``gen_motion_script.py`` also smooths the joints
+they differ by their noise (and sampled lengths) and a seed reproduces them. Each motion is
+decoded from its own codes only (the convolutional decoder would otherwise mix in the steps
+past a shorter motion's end). ``MotionGenerator`` holds the trained models and draws the
+lengths and motions; the evaluation protocol uses the same object, so free text and the
+evaluation generate alike (also in the run's precision: with ``train.precision=bf16`` the
+decoder runs under bf16 autocast, as in training). The official ``gen_motion_script.py`` also smooths the joints
 with a Gaussian filter (sigma 1) before saving; that is display-only and not done here.
 
 Shapes: features (T, D), joints (T, J, 3), attention (L, S) with L = the caption's tokens
@@ -91,63 +94,230 @@ class Generation:
         return out
 
 
-# --------------------------------------------------------------------------- a loaded run
+# ----------------------------------------------------------------------- a trained model
 @dataclass
-class Run:
-    """A trained run folder loaded for inference (``load_run``)."""
+class GeneratedBatch:
+    """One batch from the prior (``MotionGenerator.sample``).
 
-    path: Path
-    cfg: object
-    tagger: object
-    vectors: object
+    Shapes: motion (B, T, D) normalised, zero past each item's length, T = data.max_motion_length;
+    steps (B,) generator steps per item (snippets; frames with ``vae.snippets=false``);
+    attention (B, L, S) word weights per step, or None without attention.
+    """
+
+    motion: np.ndarray
+    steps: np.ndarray
+    attention: torch.Tensor | None
+
+
+@dataclass
+class MotionGenerator:
+    """A trained run for inference: encoded captions in, normalised zero-padded motions out.
+
+    The one inference path of t2mlab: ``generate`` (free text) and the evaluation protocol
+    (``eval.protocol``) both draw lengths and motions through it. ``vectors``, ``mean`` and
+    ``std`` are the run's own (captions are encoded with its vectors; its motions live in its
+    normalised space).
+    """
+
+    name: str
+    cfg: object  # RunConfig
+    vae: torch.nn.Module
+    decoder: torch.nn.Module | None
+    length_estimator: torch.nn.Module | None
+    vectors: object  # WordVectors
     mean: np.ndarray
     std: np.ndarray
-    vae: object
-    decoder: object
-    estimator: object | None
+    run_dir: Path | None = None
+    info: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_run(cls, run_dir, *, name: str | None = None, device: str | None = None) -> "MotionGenerator":
+        """Load the temporal VAE (+ decoder) and, when trained, the length estimator of a run folder
+        (finished stages only), on ``device`` (default: the run's ``train.device``)."""
+        from t2mlab.checkpoint import load_config
+        from t2mlab.config import config_hash, resolve_device
+        from t2mlab.text.vectors import WordVectors
+        from t2mlab.train.length import load_length_estimator
+        from t2mlab.train.runner import load_meta_stats, run_record
+        from t2mlab.train.vae import load_vae
+
+        run_dir = Path(run_dir)
+        if not run_dir.is_dir() or not (run_dir / "config.json").is_file():
+            raise T2MLabError(f"{run_dir} is not a t2mlab run folder (no config.json); train one with "
+                              "`python -m t2mlab train --data DIR --out RUN` or point at an existing run")
+        cfg = load_config(run_dir)
+        for part in ("tagger.json", "vectors.npy", "meta/mean.npy"):
+            if not (run_dir / part).is_file():
+                raise T2MLabError(f"run folder {run_dir} lacks {part}; rerun `python -m t2mlab train` on it to "
+                                  "complete it")
+        device = device or resolve_device(cfg)
+        vae, decoder = load_vae(cfg, run_dir, device)  # a finished stage only (vae/DONE)
+        record = run_record(run_dir)  # the finished stages, how they were trained, the training data
+        est = load_length_estimator(cfg, run_dir, device) if "length" in record["stages"] else None
+        info = {"config_hash": config_hash(cfg),
+                "stages_done": {s: s in record["stages"] for s in ("autoencoder", "length", "vae")}, **record}
+        return cls(name or run_dir.name, cfg, vae, decoder, est, WordVectors.load(run_dir, "vectors"),
+                   *load_meta_stats(run_dir, cfg), run_dir, info)
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.vae.parameters()).device
+
+    @property
+    def config_hash(self) -> str:
+        from t2mlab.config import config_hash
+
+        return config_hash(self.cfg)
+
+    def length_logits(self, word_emb, pos_onehot, cap_len) -> torch.Tensor:
+        """text2length's scores over the snippet-count bins, on the CPU.
+
+        Shapes: word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,) -> (B, n_bins) float32.
+        """
+        if self.length_estimator is None:
+            raise T2MLabError(no_estimator_message(self.name))
+        dev = self.device
+        with torch.inference_mode():
+            logits = self.length_estimator(torch.as_tensor(word_emb).to(dev), torch.as_tensor(pos_onehot).to(dev),
+                                           torch.as_tensor(cap_len))  # (B, n_bins)
+        return logits.float().cpu()
+
+    def lengths_from_logits(self, logits: torch.Tensor, generator: torch.Generator) -> np.ndarray:
+        """Lengths in frames drawn from ``length_logits`` with the official resampling of short draws.
+
+        Shapes: logits (B, n_bins) -> (B,) int64 frames.
+        """
+        from t2mlab.models.length_estimator import sample_snippet_lengths
+
+        g = self.cfg.generate
+        snippets = sample_snippet_lengths(logits, generator, g.min_mov_length, g.resample)  # (B,)
+        # bin k is k snippets; a draw of 0 snippets cannot be generated, so it becomes 1 (never
+        # reached in practice: 0 is under min_mov_length and redrawn; the official code would crash)
+        return np.maximum(snippets.numpy().astype(np.int64), 1) * self.cfg.data.unit_length
+
+    def sample_lengths(self, word_emb, pos_onehot, cap_len, generator: torch.Generator) -> np.ndarray:
+        """Lengths in frames drawn from text2length (official resampling of short draws).
+
+        Shapes: word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,) -> (B,) int64 frames.
+        """
+        return self.lengths_from_logits(self.length_logits(word_emb, pos_onehot, cap_len), generator)
+
+    def sample(self, word_emb, pos_onehot, cap_len, m_lens, generator: torch.Generator) -> GeneratedBatch:
+        """Motions (and the attention) for encoded captions and lengths, in the run's precision.
+
+        One batch: the caller groups items (by caption length when the attention has no padding
+        mask). The decoder runs once per distinct length on exactly that many codes, as when an
+        item is decoded alone (its transposed convolutions would otherwise see the codes
+        generated past the item's end at its last frames), and under the same precision as in
+        training (bf16 autocast with ``train.precision=bf16``).
+
+        Shapes: word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,), m_lens (B,) frames -> see
+        ``GeneratedBatch``.
+        """
+        from t2mlab.models.precision import precision_context
+
+        d = self.cfg.data
+        T = d.max_motion_length
+        m_lens = np.asarray(m_lens, dtype=np.int64)
+        dev = self.device
+        with torch.inference_mode(), precision_context(self.cfg.train.precision, dev):
+            out = self.vae.generate(torch.as_tensor(word_emb).to(dev), torch.as_tensor(pos_onehot).to(dev),
+                                    torch.as_tensor(cap_len), torch.from_numpy(m_lens), generator=generator)
+            codes = out.codes.float()  # (B, S, C); with w/o SnC the "codes" are frames (B, T', D)
+            unit = self.vae.unit
+            steps = m_lens // unit  # (B,)
+            motion = np.zeros((codes.shape[0], T, d.dim_pose), dtype=np.float32)  # (B, T, D)
+            for s in np.unique(steps):
+                rows = np.nonzero(steps == s)[0]
+                own = codes[torch.from_numpy(rows).to(codes.device), :s]  # (b, s, C): only its own steps
+                frames = self.decoder(own) if self.decoder is not None else own  # (b, unit * s, D)
+                n = min(int(s) * unit, T)
+                motion[rows, :n] = frames[:, :n].float().cpu().numpy()  # official: then zero padding to 196
+        return GeneratedBatch(motion, steps, out.att_weights)
+
+    def generate(self, word_emb, pos_onehot, cap_len, m_lens, generator: torch.Generator) -> np.ndarray:
+        """``sample``'s motions only. Shapes: as ``sample`` -> (B, T, D) normalised, zero-padded."""
+        return self.sample(word_emb, pos_onehot, cap_len, m_lens, generator).motion
+
+
+def no_estimator_message(name: str) -> str:
+    return (f"run {name!r} has no trained length estimator; train it (`python -m t2mlab train --stage length`) "
+            "or evaluate with ground-truth lengths (`--length-protocol real`; in Python length_protocol='real')")
+
+
+@dataclass
+class Run:
+    """A trained run folder loaded for free text (``load_run``): its ``MotionGenerator`` and tagger."""
+
+    path: Path
+    generator: MotionGenerator
+    tagger: object
     device: str = "cpu"
+
+    @property
+    def cfg(self):
+        return self.generator.cfg
+
+    @property
+    def vectors(self):
+        return self.generator.vectors
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self.generator.mean
+
+    @property
+    def std(self) -> np.ndarray:
+        return self.generator.std
+
+    @property
+    def vae(self) -> torch.nn.Module:
+        return self.generator.vae
+
+    @property
+    def decoder(self) -> torch.nn.Module | None:
+        return self.generator.decoder
+
+    @property
+    def estimator(self) -> torch.nn.Module | None:
+        return self.generator.length_estimator
 
 
 _CACHE: dict = {}
+#: what a loaded run is read from: when one of these changes on disk, ``load_run`` loads it again
+_STAMPED = ("config.json", "tagger.json", "vectors.npy", "vectors.json", "meta/mean.npy", "meta/std.npy",
+            "vae/checkpoint.pt", "vae/DONE", "length/checkpoint.pt", "length/DONE")
 
 
 def _stamp(path: Path) -> tuple:
-    files = [path / "config.json", path / "vae" / "checkpoint.pt", path / "length" / "checkpoint.pt"]
+    files = [path / name for name in _STAMPED]
     return tuple(f.stat().st_mtime_ns if f.is_file() else 0 for f in files)
 
 
 def load_run(run, device: str = "cpu") -> Run:
-    """Load (and cache) what generation needs from a run folder: config, text assets, models."""
+    """Load (and cache) what generation needs from a run folder: config, text assets, models.
+
+    A ``Run`` already loaded on ``device`` is returned as it is; one loaded on another device is
+    loaded again from its folder onto ``device``.
+    """
+    device = check_device(device)
     if isinstance(run, Run):
-        return run
+        if run.device == device:
+            return run
+        run = run.path
     if not isinstance(run, (str, os.PathLike)):
         raise T2MLabError(f"run must be a run folder path (or a Run from load_run), got {type(run).__name__}; "
                           "pass the folder made by `python -m t2mlab train`")
-    from t2mlab.checkpoint import load_config
     from t2mlab.text.tokenize import run_tagger
-    from t2mlab.text.vectors import WordVectors
-    from t2mlab.train.length import load_length_estimator
-    from t2mlab.train.loop import done_hash
-    from t2mlab.train.runner import load_meta_stats
-    from t2mlab.train.vae import load_vae
 
     path = Path(run)
-    if not path.is_dir() or not (path / "config.json").is_file():
-        raise T2MLabError(f"{path} is not a t2mlab run folder (no config.json); train one with "
-                          "`python -m t2mlab train --data DIR --out RUN` or point at an existing run")
     key = (str(path.resolve()), device)
     stamp = _stamp(path)
     hit = _CACHE.get(key)
     if hit is not None and hit[0] == stamp:
         return hit[1]
-    cfg = load_config(path)
-    for name in ("tagger.json", "vectors.npy", "meta/mean.npy"):
-        if not (path / name).is_file():
-            raise T2MLabError(f"run folder {path} lacks {name}; rerun `python -m t2mlab train` on it to complete it")
-    vae, decoder = load_vae(cfg, path, device)  # a finished stage only (vae/DONE)
-    estimator = load_length_estimator(cfg, path, device) if done_hash(path, "length") is not None else None
-    loaded = Run(path, cfg, run_tagger(path), WordVectors.load(path, "vectors"),
-                 *load_meta_stats(path, cfg), vae, decoder, estimator, device)
+    gen = MotionGenerator.from_run(path, device=device)  # checks the folder first
+    loaded = Run(path, gen, run_tagger(path), device)
     _CACHE[key] = (stamp, loaded)
     return loaded
 
@@ -223,8 +393,6 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
     (as the official code does); ``Generation.cut_tokens`` lists what was cut. Returns a
     ``Generation``.
     """
-    from t2mlab.models import sample_snippet_lengths
-    from t2mlab.models.precision import precision_context
     from t2mlab.representation import features_to_joints
     from t2mlab.text.caption import encode_text
 
@@ -247,47 +415,39 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
                           "so every word would be encoded as unk and the motions would not depend on the text; "
                           "describe the motion in English words like the training captions' (e.g. 'a person walks "
                           "forward and waves')")
-    word_emb = torch.from_numpy(enc.word_emb).unsqueeze(0).expand(n, -1, -1).contiguous().to(device)  # (n, L, E)
-    pos_onehot = torch.from_numpy(enc.pos_onehot).unsqueeze(0).expand(n, -1, -1).contiguous().to(device)  # (n, L, P)
-    cap_len = torch.full((n,), enc.cap_len, dtype=torch.int64)  # (n,)
+    word_emb = np.repeat(enc.word_emb[None], n, axis=0)  # (n, L, E)
+    pos_onehot = np.repeat(enc.pos_onehot[None], n, axis=0)  # (n, L, P)
+    cap_len = np.full((n,), enc.cap_len, dtype=np.int64)  # (n,)
     g = torch.Generator().manual_seed(int(seed))
-    unit = cfg.data.unit_length
+    gen = r.generator
     probs = None
-    with torch.inference_mode():
-        if frames is None:
-            if r.estimator is None:
-                raise T2MLabError(f"run {r.path} has no trained length estimator (length/DONE); give a length in frames "
-                                  f"({lo}-{hi}) or train it with --stage length")
-            logits = r.estimator(word_emb, pos_onehot, cap_len).float().cpu()  # (n, n_bins)
-            probs = torch.softmax(logits[0], -1).numpy()
-            snippets = sample_snippet_lengths(logits, generator=g, min_mov_length=cfg.generate.min_mov_length,
-                                              resample=cfg.generate.resample)  # (n,)
-            # a draw of 0 snippets (possible only if bin 0 keeps mass) would be an empty motion
-            m_lens = snippets.clamp(min=1) * unit  # (n,) frames
+    if frames is None:
+        if gen.length_estimator is None:
+            raise T2MLabError(f"run {r.path} has no trained length estimator (length/DONE); give a length in frames "
+                              f"({lo}-{hi}) or train it with --stage length")
+        logits = gen.length_logits(word_emb, pos_onehot, cap_len)  # (n, n_bins)
+        probs = torch.softmax(logits[0], -1).numpy()
+        m_lens = gen.lengths_from_logits(logits, g)  # (n,) frames
+    else:
+        m_lens = np.full((n,), frames, dtype=np.int64)
+    batch = gen.sample(word_emb, pos_onehot, cap_len, m_lens, g)
+    feats, joints, norm, atts = [], [], [], []
+    for k in range(n):
+        S_k = int(batch.steps[k])
+        motion = batch.motion[k, : S_k * gen.vae.unit]  # (T_k, D) normalised
+        norm.append(motion)
+        f = motion * r.std + r.mean  # de-normalised with the run's meta statistics  # (T_k, D)
+        if not np.isfinite(f).all():
+            raise T2MLabError(f"run {r.path} generated NaN or inf features: its weights hold non-finite values "
+                              f"(a diverged or damaged {Path(r.path) / 'vae' / 'checkpoint.pt'}); retrain the vae "
+                              f"stage: delete {Path(r.path) / 'vae'} and rerun `python -m t2mlab train` with the "
+                              "same flags")
+        feats.append(f.astype(np.float32))
+        joints.append(np.asarray(features_to_joints(f.astype(np.float32), cfg.data.dataset), dtype=np.float32))
+        if batch.attention is not None:
+            atts.append(batch.attention[k, : enc.cap_len, :S_k].float().cpu().numpy())  # (L, S_k)
         else:
-            m_lens = torch.full((n,), frames, dtype=torch.int64)
-        with precision_context(cfg.train.precision, device):  # the run's own precision
-            out = r.vae.generate(word_emb, pos_onehot, cap_len, m_lens, generator=g)
-        steps = out.lengths.cpu()  # (n,) steps per motion
-        feats, joints, norm, atts = [], [], [], []
-        for k in range(n):
-            S_k = int(steps[k])
-            codes = out.codes[k : k + 1, :S_k].float()  # (1, S_k, C); float32 also after bf16
-            motion = r.decoder(codes)[0] if r.decoder is not None else codes[0]  # (T_k, D) normalised
-            motion = motion.float().cpu().numpy()
-            norm.append(motion)
-            f = motion * r.std + r.mean  # de-normalised with the run's meta statistics  # (T_k, D)
-            if not np.isfinite(f).all():
-                raise T2MLabError(f"run {r.path} generated NaN or inf features: its weights hold non-finite values "
-                                  f"(a diverged or damaged {Path(r.path) / 'vae' / 'checkpoint.pt'}); retrain the vae "
-                                  f"stage: delete {Path(r.path) / 'vae'} and rerun `python -m t2mlab train` with the "
-                                  "same flags")
-            feats.append(f.astype(np.float32))
-            joints.append(np.asarray(features_to_joints(f.astype(np.float32), cfg.data.dataset), dtype=np.float32))
-            if out.att_weights is not None:
-                atts.append(out.att_weights[k, : enc.cap_len, :S_k].float().cpu().numpy())  # (L, S_k)
-            else:
-                atts.append(None)
+            atts.append(None)
     used, cut = list(enc.tokens[: cfg.text.max_text_len]), list(enc.tokens[cfg.text.max_text_len:])
     seen = {t.split("/")[0] for t in used}
     return Generation(text=text, tokens=used, features=feats, joints=joints,
@@ -401,6 +561,6 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
     return 0
 
 
-__all__ = ["Generation", "Run", "load_run", "check_length", "check_device", "check_seed", "generate",
+__all__ = ["Generation", "GeneratedBatch", "MotionGenerator", "Run", "load_run", "check_length", "check_device", "check_seed", "generate",
            "check_generation_out", "save_generation", "cli_generate",
            "MIN_LENGTH", "MAX_LENGTH"]

@@ -394,3 +394,41 @@ def test_a_stage_still_training_is_never_used_for_generation_or_evaluation(run, 
     assert MotionGenerator.from_run(half).length_estimator is None
     with pytest.raises(T2MLabError, match="length"):
         generate(half, TEXT, n=1)  # no length given and no finished estimator to draw one
+
+
+def test_free_text_and_the_evaluation_generate_through_one_path(run):
+    """generate() is MotionGenerator's lengths and motions, cropped and de-normalised: same seed, same numbers."""
+    import torch
+
+    from t2mlab.eval.protocol import MotionGenerator
+    from t2mlab.generate import load_run
+    from t2mlab.text.caption import encode_text
+
+    out = generate(run, TEXT, n=3, seed=5)
+    r = load_run(run)
+    enc = encode_text(TEXT, r.tagger, r.vectors, max_text_len=r.cfg.text.max_text_len)
+    batch = (np.repeat(enc.word_emb[None], 3, 0), np.repeat(enc.pos_onehot[None], 3, 0), np.full(3, enc.cap_len))
+    gen, g = MotionGenerator.from_run(run, device="cpu"), torch.Generator().manual_seed(5)
+    lengths = gen.sample_lengths(*batch, g)
+    np.testing.assert_array_equal(out.lengths, lengths)
+    motion = gen.generate(*batch, lengths, g)
+    for k, n in enumerate(lengths):
+        np.testing.assert_array_equal(out.normalized[k], motion[k, :n])
+        np.testing.assert_allclose(out.features[k], motion[k, :n] * r.std + r.mean, rtol=1e-6)
+
+
+def test_load_run_keeps_a_run_on_its_device_and_reloads_it_for_another_or_after_a_change(run):
+    import dataclasses
+    import os
+
+    from t2mlab.generate import load_run
+
+    r = load_run(run)
+    assert load_run(r) is r and load_run(run) is r and r.device == "cpu"
+    elsewhere = dataclasses.replace(r, device="cuda:0")  # as if loaded on a GPU
+    back = load_run(elsewhere, "cpu")
+    assert back is not elsewhere and back.device == "cpu" and next(back.vae.parameters()).device.type == "cpu"
+    vectors = run / "vectors.npy"  # the run's assets rebuilt: the cached copy is not used
+    st = vectors.stat()
+    os.utime(vectors, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+    assert load_run(run) is not r

@@ -177,7 +177,7 @@ def test_batched_decoding_equals_decoding_each_item_alone(setup, monkeypatch):
     def fake_generate(word_emb, pos_onehot, cap_len, m_lens, generator=None):
         S = int(torch.as_tensor(m_lens).max()) // 4
         rows = [int(b) for b in word_emb[:, 0, 0]]  # the row number travels in the first feature
-        return types.SimpleNamespace(codes=codes[rows, :S])
+        return types.SimpleNamespace(codes=codes[rows, :S], att_weights=None)
 
     monkeypatch.setattr(gen.vae, "generate", fake_generate)
     E, Pd = gen.cfg.text.word_dim, gen.cfg.text.pos_dim

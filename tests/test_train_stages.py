@@ -369,6 +369,9 @@ def test_opt_in_bf16_trains_generates_and_evaluates_in_float32_outputs(smoke_run
     assert all(f.dtype == np.float32 and np.isfinite(f).all() for f in g.features)
     motion = MotionGenerator.from_run(bf).generate(*_caption_batch(bf), np.array([48, 40]), torch.Generator().manual_seed(0))
     assert motion.dtype == np.float32 and np.isfinite(motion).all()
+    # free text and the evaluation decode alike, in the precision the decoder was trained in
+    same = MotionGenerator.from_run(bf).generate(*_caption_batch(bf), np.array([48, 48]), torch.Generator().manual_seed(0))
+    np.testing.assert_array_equal(np.stack(g.normalized), same[:, :48])
 
 
 def _caption_batch(run):

@@ -52,14 +52,13 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from t2mlab.checkpoint import load_config
-from t2mlab.config import RunConfig, config_hash, resolve_device, to_dict
+from t2mlab.config import to_dict
 from t2mlab.data.humanml3d import HumanML3DFolder
 from t2mlab.data.items import items_for
 from t2mlab.errors import T2MLabError
@@ -67,10 +66,9 @@ from t2mlab.eval import journal as J
 from t2mlab.eval import metrics as M
 from t2mlab.eval.evaluator import EvaluatorHandle, load_evaluator, train_evaluator, vectors_sha256
 from t2mlab.eval.stats import summarize
-from t2mlab.models.precision import precision_context
+from t2mlab.generate import MotionGenerator, no_estimator_message
 from t2mlab.io import write_json
 from t2mlab.provenance import code_revision, data_fingerprint, machine_info
-from t2mlab.text.vectors import WordVectors
 
 GT_NAME = "real motions"
 #: metric keys in the order of the paper's Tables 2-4, and their column names
@@ -81,113 +79,6 @@ LABELS = {"top1": "R-precision top-1", "top2": "top-2", "top3": "top-3", "fid": 
 DIRECTION = {"top1": 1, "top2": 1, "top3": 1, "fid": -1, "mm_dist": -1, "diversity": 0, "multimodality": 1}
 GEN_BATCH = 256  # items per generation batch (speed only)
 LENGTH_PROTOCOLS = ("estimated", "real")
-
-
-# ----------------------------------------------------------------------------- the generator
-
-
-@dataclass
-class MotionGenerator:
-    """A trained run as the protocol sees it: captions in, normalised zero-padded motions out.
-
-    ``vectors``, ``mean`` and ``std`` are the run's own (captions for the generator are
-    encoded with its vectors; its motions live in its normalised space).
-    """
-
-    name: str
-    cfg: RunConfig
-    vae: torch.nn.Module
-    decoder: torch.nn.Module | None
-    length_estimator: torch.nn.Module | None
-    vectors: WordVectors
-    mean: np.ndarray
-    std: np.ndarray
-    run_dir: Path | None = None
-    info: dict = field(default_factory=dict)
-
-    @classmethod
-    def from_run(cls, run_dir, *, name: str | None = None, device: str | None = None) -> "MotionGenerator":
-        """Load the temporal VAE (+ decoder) and, when trained, the length estimator of a run folder."""
-        from t2mlab.train.length import load_length_estimator
-        from t2mlab.train.runner import load_meta_stats, run_record
-        from t2mlab.train.vae import load_vae
-
-        run_dir = Path(run_dir)
-        if not (run_dir / "config.json").is_file():
-            raise T2MLabError(f"{run_dir} is not a run folder (no config.json); train one with "
-                              "`python -m t2mlab train --data DIR --out RUN`")
-        cfg = load_config(run_dir)
-        device = device or resolve_device(cfg)
-        vae, decoder = load_vae(cfg, run_dir, device)
-        record = run_record(run_dir)  # the finished stages, how they were trained, the training data
-        est = load_length_estimator(cfg, run_dir, device) if "length" in record["stages"] else None
-        info = {"config_hash": config_hash(cfg),
-                "stages_done": {s: s in record["stages"] for s in ("autoencoder", "length", "vae")}, **record}
-        return cls(name or run_dir.name, cfg, vae, decoder, est, WordVectors.load(run_dir, "vectors"),
-                   *load_meta_stats(run_dir, cfg), run_dir, info)
-
-    @property
-    def device(self) -> torch.device:
-        return next(self.vae.parameters()).device
-
-    @property
-    def config_hash(self) -> str:
-        return config_hash(self.cfg)
-
-    def sample_lengths(self, word_emb, pos_onehot, cap_len, generator: torch.Generator) -> np.ndarray:
-        """Lengths in frames drawn from text2length (official resampling of short draws).
-
-        Shapes: word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,) -> (B,) int64 frames.
-        """
-        from t2mlab.models.length_estimator import sample_snippet_lengths
-
-        if self.length_estimator is None:
-            raise T2MLabError(_no_estimator_message(self.name))
-        g = self.cfg.generate
-        dev = self.device
-        with torch.inference_mode():
-            logits = self.length_estimator(torch.as_tensor(word_emb).to(dev), torch.as_tensor(pos_onehot).to(dev),
-                                           torch.as_tensor(cap_len))  # (B, n_bins)
-            snippets = sample_snippet_lengths(logits.cpu(), generator, g.min_mov_length, g.resample)  # (B,)
-        # bin k is k snippets; a draw of 0 snippets cannot be generated, so it becomes 1 (never
-        # reached in practice: 0 is under min_mov_length and redrawn; the official code would crash)
-        return np.maximum(snippets.numpy().astype(np.int64), 1) * self.cfg.data.unit_length
-
-    def generate(self, word_emb, pos_onehot, cap_len, m_lens, generator: torch.Generator) -> np.ndarray:
-        """Motions for encoded captions and lengths, normalised, zero-padded to 196 frames.
-
-        One batch: the caller groups items (by caption length when the attention has no
-        padding mask). Frames past each item's length are zero. The decoder runs once per
-        distinct length on exactly that many codes, as when an item is decoded alone (its
-        transposed convolutions would otherwise see the codes generated past the item's end
-        at its last frames).
-
-        Shapes: word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,), m_lens (B,) frames
-        -> (B, T, D) with T = data.max_motion_length.
-        """
-        d = self.cfg.data
-        T = d.max_motion_length
-        m_lens = np.asarray(m_lens, dtype=np.int64)
-        dev = self.device
-        with torch.inference_mode(), precision_context(self.cfg.train.precision, dev):
-            out = self.vae.generate(torch.as_tensor(word_emb).to(dev), torch.as_tensor(pos_onehot).to(dev),
-                                    torch.as_tensor(cap_len), torch.from_numpy(m_lens), generator=generator)
-            codes = out.codes.float()  # (B, S, C); with w/o SnC the "codes" are frames (B, T', D)
-            unit = self.vae.unit
-            steps = m_lens // unit  # (B,)
-            motion = np.zeros((codes.shape[0], T, d.dim_pose), dtype=np.float32)  # (B, T, D)
-            for s in np.unique(steps):
-                rows = np.nonzero(steps == s)[0]
-                own = codes[torch.from_numpy(rows).to(codes.device), :s]  # (b, s, C): only its own steps
-                frames = self.decoder(own) if self.decoder is not None else own  # (b, unit * s, D)
-                n = min(int(s) * unit, T)
-                motion[rows, :n] = frames[:, :n].float().cpu().numpy()  # official: then zero padding to 196
-        return motion
-
-
-def _no_estimator_message(name: str) -> str:
-    return (f"run {name!r} has no trained length estimator; train it (`python -m t2mlab train --stage length`) "
-            "or evaluate with ground-truth lengths (`--length-protocol real`; in Python length_protocol='real')")
 
 
 def _as_generators(run_or_generator) -> list[MotionGenerator]:
@@ -653,7 +544,7 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
                               f"{folder.dim}-d ones; evaluate it on its own dataset")
     for g in gens:
         if protocols[g.name] == "estimated" and g.length_estimator is None:
-            raise T2MLabError(_no_estimator_message(g.name))
+            raise T2MLabError(no_estimator_message(g.name))
     # every size against the test split before any work (the evaluator may take minutes to train)
     items = items_for(folder, "test", cfg0.data)
     check_protocol_sizes(len(items), folder.root, pool=pool, mm_n=mm_n, mm_k=mm_k, diversity_times=diversity_times,
