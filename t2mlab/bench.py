@@ -16,7 +16,7 @@ Every training step is built from the models exactly as the trainers in ``t2mlab
 it per batch (forward, losses, ``zero_grad``, backward, per-network ``clip_grad_norm_``,
 Adam) on random inputs of the real shapes -- timing does not depend on values, and no data
 loading is included. The VAE step and generation come from
-``models.benchmark.vae_step_functions``; their same-run baseline is ``plain_loop``, the
+``vae_step_functions``, built from the trainer's own functions; their same-run baseline is ``plain_loop``, the
 official per-step formulation (``baseline_seconds``; ``speedup`` = baseline / seconds).
 Quoted official figures (issue 9 / the model issue: 4.2 s per VAE step and 0.97 s per
 generated batch of 32 at paper size, 17.5 ms per 171-frame feature clip, all on this
@@ -61,6 +61,7 @@ import numpy as np
 import torch
 
 from t2mlab.errors import T2MLabError
+from t2mlab.train.loop import optimisation_step
 
 #: record names in table order
 NAMES = ("features", "corpus", "train_autoencoder", "train_length", "train_vae", "generate",
@@ -304,17 +305,14 @@ def autoencoder_step(cfg, batch_size: int = BATCH, seed: int = 0) -> Callable[[]
     enc, dec = build_movement_autoencoder(cfg)
     enc.train()
     dec.train()
-    opts = [torch.optim.Adam(enc.parameters(), lr=a.lr), torch.optim.Adam(dec.parameters(), lr=a.lr)]
+    opts = {"movement_encoder": torch.optim.Adam(enc.parameters(), lr=a.lr),
+            "movement_decoder": torch.optim.Adam(dec.parameters(), lr=a.lr)}
     motion = torch.randn(batch_size, a.window, cfg.data.dim_pose, generator=torch.Generator().manual_seed(seed))  # (B, W, D)
 
     def step():
         codes = enc(drop_contacts(motion))  # (B, W/4, C)
         out = autoencoder_loss(dec(codes), motion, codes, a.lambda_sparsity, a.lambda_smooth)
-        for o in opts:
-            o.zero_grad(set_to_none=True)
-        out["loss"].backward()
-        for o in opts:
-            o.step()
+        optimisation_step(out["loss"], opts)
 
     return step
 
@@ -330,7 +328,7 @@ def length_step(cfg, batch_size: int = BATCH, seed: int = 0) -> Callable[[], Non
     g = torch.Generator().manual_seed(seed)
     est = build_length_estimator(cfg)
     est.train()
-    opt = torch.optim.Adam(est.parameters(), lr=c.lr)
+    opts = {"estimator": torch.optim.Adam(est.parameters(), lr=c.lr)}
     L = CAPTION_LEN
     word_emb = torch.randn(batch_size, L, cfg.text.word_dim, generator=g)  # (B, L, E)
     pos = torch.zeros(batch_size, L, cfg.text.pos_dim)  # (B, L, P)
@@ -341,12 +339,78 @@ def length_step(cfg, batch_size: int = BATCH, seed: int = 0) -> Callable[[], Non
 
     def step():
         loss = F.cross_entropy(est(word_emb, pos, cap_len), target)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(est.parameters(), c.clip)
-        opt.step()
+        optimisation_step(loss, opts, {"estimator": est}, c.clip)
 
     return step
+
+
+def vae_step_functions(cfg, batch_size: int = BATCH, steps: int = SNIPPETS, caption_len: int = CAPTION_LEN,
+                       teacher_force: bool = False, seed: int = 0, plain: bool = False,
+                       precision: str = "float32"):
+    """``(train_step, generate)``: zero-argument callables doing one unit of work each.
+
+    ``train_step`` is one optimisation step of the VAE stage, through the trainer's own functions
+    (``train.vae.vae_optimisers``, ``vae_batch_losses``, ``train.loop.optimisation_step``: frozen
+    encoder, VAE pass, decoder, Eq. 6, backward, per-network clip, Adam); ``generate`` is one
+    batch of ``vae.generate`` from the prior plus the movement decoder, in inference mode.
+    ``plain=True`` uses ``TemporalVAE.plain_loop`` (the official per-step formulation: the
+    same-run baseline). ``precision`` stands for ``train.precision`` ("bf16": the opt-in autocast).
+    The modules are in train mode for ``train_step`` and eval mode for ``generate``.
+
+    Shapes: the random inputs are word_emb (B, L, E), motion (B, 4S, D), m_lens (B,) = 4S.
+    """
+    from dataclasses import replace
+
+    from t2mlab.config import validate
+    from t2mlab.models import build_movement_autoencoder, build_temporal_vae, start_code
+    from t2mlab.models.precision import precision_context
+    from t2mlab.train.vae import vae_batch_losses, vae_optimisers
+
+    cfg = replace(cfg, train=replace(cfg.train, precision=precision))
+    validate(cfg)  # an unknown precision is refused before anything is built
+    torch.manual_seed(seed)
+    g = torch.Generator().manual_seed(seed)
+    B, S, L = batch_size, steps, caption_len
+    D, E, P = cfg.data.dim_pose, cfg.text.word_dim, cfg.text.pos_dim
+    vae = build_temporal_vae(cfg)
+    unit = vae.unit
+    motion = torch.randn(B, unit * S, D, generator=g)  # (B, 4S, D)
+    word_emb = torch.randn(B, L, E, generator=g)  # (B, L, E)
+    pos = torch.zeros(B, L, P)  # (B, L, P)
+    pos[..., 0] = 1
+    cap_len = torch.randint(max(1, L // 2), L + 1, (B,), generator=g)
+    cap_len[0] = L
+    m_lens = torch.full((B,), unit * S)
+    enc = dec = None
+    if cfg.vae.snippets:
+        enc, dec = build_movement_autoencoder(cfg)
+        enc.eval()
+        for p in enc.parameters():
+            p.requires_grad_(False)  # frozen, as in the trainer
+        vae.set_start_code(start_code(enc))
+    nets, opts = vae_optimisers(vae, dec, cfg)
+
+    def train_step():
+        vae.train()
+        if dec is not None:
+            dec.train()
+        losses = vae_batch_losses(vae, enc, dec, word_emb, pos, cap_len, motion, m_lens, teacher_force=teacher_force,
+                                  generator=g, cfg=cfg, plain=plain)
+        optimisation_step(losses["loss"], opts, nets, cfg.vae.clip)
+
+    def generate():
+        vae.eval()
+        if dec is not None:
+            dec.eval()
+        with torch.inference_mode(), precision_context(precision):
+            if plain:
+                out = vae.plain_loop(word_emb, pos, cap_len, m_lens, generator=g)
+            else:
+                out = vae.generate(word_emb, pos, cap_len, m_lens, generator=g)
+            if dec is not None:
+                dec(out.codes)  # (B, 4S, D)
+
+    return train_step, generate
 
 
 _PLAIN = "plain_loop (official per-step formulation), interleaved"
@@ -367,8 +431,6 @@ def _vae_variants(cfg, batch: int, which: int, baseline: bool, bf16: bool, unpac
 
     ``unpacked`` runs the same float32 callable (same modules) with weight packing off.
     """
-    from t2mlab.models.benchmark import vae_step_functions
-
     fns = {"float32": vae_step_functions(cfg, batch, SNIPPETS, CAPTION_LEN)[which]}
     if unpacked:
         fns["unpacked"] = _without_packing(fns["float32"])
@@ -849,4 +911,4 @@ def cli_bench(out, quick: bool = False, compare=None, threads: int | None = None
 __all__ = ["NAMES", "OFFICIAL_SECONDS", "BenchPlan", "quick_plan", "full_plan", "run_bench", "time_calls",
            "Times", "time_alternating", "matmul_flops", "gflops", "matmul_peak",
            "count_flops", "machine", "compare_reports", "format_table", "format_comparison", "load_report",
-           "cli_bench", "autoencoder_step", "length_step"]
+           "cli_bench", "autoencoder_step", "length_step", "vae_step_functions"]

@@ -217,7 +217,7 @@ def test_variants_are_timed_in_turn_so_they_share_the_load():
 
 
 def test_bf16_precision_is_opt_in_and_unknown_precisions_are_refused():
-    from t2mlab.models.benchmark import precision_context
+    from t2mlab.models.precision import precision_context
 
     with precision_context("float32"):
         assert not torch.is_autocast_enabled("cpu")
@@ -253,7 +253,7 @@ def test_bf16_on_a_cpu_without_bf16_units_warns_once_that_it_is_emulated(monkeyp
 def test_bf16_vae_pass_stays_close_to_float32_and_returns_float32_gradients():
     from t2mlab.config import preset
     from t2mlab.models import build_temporal_vae
-    from t2mlab.models.benchmark import precision_context
+    from t2mlab.models.precision import precision_context
 
     cfg = preset("lab")
     torch.manual_seed(0)
@@ -305,3 +305,23 @@ def test_quick_plan_times_bf16_only_with_bf16_units(monkeypatch):
     assert not bench.quick_plan().bf16 and bench.full_plan().bf16
     monkeypatch.setattr(precision, "bf16_units", lambda: ("amx_bf16",))
     assert bench.quick_plan().bf16
+
+
+def test_the_timed_vae_step_is_the_trainers_own_step(monkeypatch):
+    """The bench builds its VAE step from train.vae's functions, so the two cannot drift apart."""
+    from t2mlab.config import preset
+    from t2mlab.models import build_temporal_vae
+    from t2mlab.train import loop, vae
+
+    seen = []
+    losses, step = vae.vae_batch_losses, loop.optimisation_step
+    monkeypatch.setattr(vae, "vae_batch_losses", lambda *a, **k: seen.append(("losses", k["plain"])) or losses(*a, **k))
+    monkeypatch.setattr(bench, "optimisation_step", lambda *a, **k: seen.append(("update", len(a[1]))) or step(*a, **k))
+    cfg = preset("smoke")
+    for plain in (False, True):
+        train_step, _ = bench.vae_step_functions(cfg, batch_size=4, steps=3, caption_len=6, plain=plain)
+        train_step()
+    n_opts = len(vae.vae_networks(build_temporal_vae(cfg))) + 1  # and the movement decoder's
+    assert seen == [("losses", False), ("update", n_opts), ("losses", True), ("update", n_opts)]
+    with pytest.raises(T2MLabError, match="train.precision"):
+        bench.vae_step_functions(cfg, precision="fp8")

@@ -24,7 +24,8 @@ from t2mlab.errors import T2MLabError
 from t2mlab.models import autoencoder_loss, build_movement_autoencoder, drop_contacts
 from t2mlab.train.dataset import MotionWindowDataset, make_loader
 from t2mlab.train.loop import (
-    LossLog, ValidationCheck, done_hash, mix_seed, reused_summary, run_epoch_stage, seed_everything,
+    LossLog, ValidationCheck, done_hash, mix_seed, optimisation_step, reused_summary, run_epoch_stage,
+    seed_everything,
 )
 
 STAGE = "autoencoder"
@@ -77,11 +78,7 @@ def train_autoencoder(cfg, folder, run_dir, *, progress: bool = True, ctx=None, 
     def step(batch, _step):
         motion = batch["motion"].to(device)  # (B, W, D)
         out = losses(motion)
-        for opt in optimizers.values():
-            opt.zero_grad(set_to_none=True)
-        out["loss"].backward()
-        for opt in optimizers.values():
-            opt.step()
+        optimisation_step(out["loss"], optimizers)  # official: no gradient clipping in stage 1
         return {k: float(v.detach()) for k, v in out.items()}
 
     @torch.no_grad()
@@ -110,12 +107,10 @@ def train_autoencoder(cfg, folder, run_dir, *, progress: bool = True, ctx=None, 
 
 
 def load_autoencoder(cfg, run_dir, device: str = "cpu"):
-    """The trained (encoder, decoder) of a run, in eval mode."""
-    from t2mlab.train.loop import load_stage, load_stage_weights
+    """The trained (encoder, decoder) of a run, in eval mode: a finished stage only (its DONE marker)."""
+    from t2mlab.train.loop import load_finished_stage, load_stage_weights
 
-    state = load_stage(Path(run_dir), STAGE)
-    if state is None:
-        raise T2MLabError(f"{run_dir} has no trained autoencoder; run `python -m t2mlab train --stage autoencoder` first")
+    state = load_finished_stage(Path(run_dir), STAGE, "snippet autoencoder")
     encoder, decoder = build_movement_autoencoder(cfg)
     load_stage_weights(encoder, state, "movement_encoder", Path(run_dir), STAGE)
     load_stage_weights(decoder, state, "movement_decoder", Path(run_dir), STAGE)

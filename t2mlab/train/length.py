@@ -23,8 +23,8 @@ from t2mlab.errors import T2MLabError
 from t2mlab.models import build_length_estimator
 from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
-    LossLog, ValidationCheck, clip_per_network, done_hash, mix_seed, reused_summary, run_epoch_stage, seed_everything,
-    stage_text_datasets,
+    LossLog, ValidationCheck, done_hash, mix_seed, optimisation_step, reused_summary, run_epoch_stage,
+    seed_everything, stage_text_datasets,
 )
 
 STAGE = "length"
@@ -71,10 +71,7 @@ def train_length_estimator(cfg, folder, run_dir, *, progress: bool = True, ctx=N
         logits = logits_of(batch)
         target = labels(batch)
         loss = F.cross_entropy(logits, target)
-        optimizers["estimator"].zero_grad(set_to_none=True)
-        loss.backward()
-        clip_per_network(models, c.clip)
-        optimizers["estimator"].step()
+        optimisation_step(loss, optimizers, models, c.clip)
         acc = (logits.argmax(-1) == target).float().mean()
         return {"loss": float(loss.detach()), "accuracy": float(acc)}
 

@@ -125,6 +125,18 @@ def clip_per_network(nets: dict, clip: float) -> None:
             torch.nn.utils.clip_grad_norm_(net.parameters(), clip)
 
 
+def optimisation_step(loss: torch.Tensor, optimizers: dict, clip_nets: dict | None = None, clip: float = 0.0) -> None:
+    """One update of every stage (and of the bench's timed steps): zero the gradients, backward,
+    clip each of ``clip_nets`` to ``clip`` (``clip_per_network``; none by default), step every optimiser."""
+    for opt in optimizers.values():
+        opt.zero_grad(set_to_none=True)
+    loss.backward()
+    if clip_nets is not None:
+        clip_per_network(clip_nets, clip)
+    for opt in optimizers.values():
+        opt.step()
+
+
 # ----------------------------------------------------------------------------- loss log
 class LossLog:
     """``losses.csv`` of one stage: one row per ``log_every`` training steps (window means)

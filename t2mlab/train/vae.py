@@ -42,8 +42,9 @@ from t2mlab.models import build_temporal_vae, drop_contacts, start_code, vae_los
 from t2mlab.models.precision import precision_context
 from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
-    LossLog, StepTimer, budget_left, check_finite_loss, clip_per_network, ValidationCheck, done_hash, load_finished_stage, mark_done, mix_seed, progress_bar,
-    load_stage_weights, resume_stage, reused_summary, save_stage, seed_everything, stage_text_datasets, step_generator,
+    LossLog, StepTimer, ValidationCheck, budget_left, check_finite_loss, done_hash, load_finished_stage,
+    load_stage_weights, mark_done, mix_seed, optimisation_step, progress_bar, resume_stage, reused_summary,
+    save_stage, seed_everything, stage_text_datasets, step_generator,
 )
 
 STAGE = "vae"
@@ -84,19 +85,54 @@ def vae_networks(vae) -> dict:
     return nets
 
 
+def vae_optimisers(vae, decoder, cfg) -> tuple[dict, dict]:
+    """(networks, optimisers) of stage 3 by official name: one Adam per VAE network at ``vae.lr``
+    and, with snippets, the movement decoder's at ``vae.lr * vae.dec_lr_scale`` (fine-tuned)."""
+    v = cfg.vae
+    nets = vae_networks(vae)
+    optimizers = {k: torch.optim.Adam(n.parameters(), lr=v.lr) for k, n in nets.items()}
+    if decoder is not None:
+        nets["movement_decoder"] = decoder
+        optimizers["movement_decoder"] = torch.optim.Adam(decoder.parameters(), lr=v.lr * v.dec_lr_scale)
+    return nets, optimizers
+
+
+def vae_batch_losses(vae, encoder, decoder, word_emb, pos_onehot, cap_len, motion, m_lens, *, teacher_force: bool,
+                     generator: torch.Generator, cfg, device=None, plain: bool = False) -> dict:
+    """Eq. 6 losses of one batch, as float32 tensors: the frozen movement encoder's codes (float32,
+    no gradient), the VAE pass (``plain=True``: ``plain_loop``, the official per-step formulation
+    the bench times as its baseline), the movement decoder, ``vae_losses``; the last three in
+    ``train.precision``. With ``vae.snippets=false`` (no encoder) the frames are the steps.
+
+    Shapes: word_emb (B, L, E), pos_onehot (B, L, P), cap_len (B,), motion (B, 4S, D) normalised
+    frames, m_lens (B,) frames -> {"loss", "rec_mot", "rec_code", "kl"} scalars.
+    """
+    v = cfg.vae
+    if encoder is not None:
+        with torch.no_grad():
+            codes = encoder(drop_contacts(motion))  # (B, S, C): frozen, eval mode, float32
+    else:
+        codes = motion  # (B, 4S, D): w/o SnC, the frames are the steps
+    with precision_context(cfg.train.precision, device):  # float32 unless train.precision=bf16
+        if plain:
+            out = vae.plain_loop(word_emb, pos_onehot, cap_len, m_lens, codes=codes, teacher_force=teacher_force,
+                                 generator=generator)
+        else:
+            out = vae(word_emb, pos_onehot, cap_len, codes, m_lens, teacher_force=teacher_force, generator=generator)
+        fake_motion = decoder(out.codes) if decoder is not None else None  # (B, 4S, D)
+        losses = vae_losses(out, codes, fake_motion, motion if decoder is not None else None,
+                            lambda_kld=v.lambda_kld, lambda_rec_mot=v.lambda_rec_mot, lambda_rec_code=v.lambda_rec_code)
+    return {k: x.float() for k, x in losses.items()}
+
+
 def build_vae_for_training(cfg, run_dir, device):
     """(vae, movement encoder, movement decoder); the autoencoder comes from the run's stage 1."""
     vae = build_temporal_vae(cfg)
     if not cfg.vae.snippets:
         return vae.to(device), None, None
-    from t2mlab.train.autoencoder import STAGE as AE
-
-    if done_hash(Path(run_dir), AE) is None:
-        raise T2MLabError(f"the temporal VAE fine-tunes the snippet autoencoder, which {run_dir} has not finished "
-                          "training; run `python -m t2mlab train --stage autoencoder` (or all stages) first")
     from t2mlab.train.autoencoder import load_autoencoder
 
-    encoder, decoder = load_autoencoder(cfg, run_dir, device)
+    encoder, decoder = load_autoencoder(cfg, run_dir, device)  # refused unless stage 1 is finished
     for p in encoder.parameters():
         p.requires_grad_(False)  # frozen (official: not in any optimiser)
     vae.set_start_code(start_code(encoder).cpu())  # codes of 4 mean-pose frames (§8 item 4)
@@ -145,36 +181,23 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
     device = resolve_device(cfg)
     seed_everything(mix_seed(seed, STAGE))
     vae, encoder, decoder = build_vae_for_training(cfg, run_dir, device)
-    nets = vae_networks(vae)
-    optimizers = {k: torch.optim.Adam(n.parameters(), lr=v.lr) for k, n in nets.items()}
+    nets, optimizers = vae_optimisers(vae, decoder, cfg)
     models = {"vae": vae}
     if decoder is not None:
-        nets["movement_decoder"] = decoder
-        optimizers["movement_decoder"] = torch.optim.Adam(decoder.parameters(), lr=v.lr * v.dec_lr_scale)
         models.update(movement_decoder=decoder, movement_encoder=encoder)
     ds = curriculum_datasets(cfg, ctx)
     train_ds, val_ds = ds["train"], ds.get("val")
     check = ValidationCheck(STAGE, v.batch_size)
 
     def forward(batch, step: int, kind: str):
-        motion = batch["motion"].to(device)  # (B, 4L, D)
-        if encoder is not None:
-            with torch.no_grad():
-                codes = encoder(drop_contacts(motion))  # (B, L, C): frozen, eval mode, float32
-        else:
-            codes = motion  # (B, 4L, D): w/o SnC, the frames are the steps
         if kind == "train":
             tf, g = teacher_force_coin(seed, step, v.tf_ratio)
         else:
             tf, g = False, step_generator(seed, STAGE, step, kind)
-        with precision_context(t.precision, device):  # float32 unless train.precision=bf16
-            out = vae(batch["word_emb"].to(device), batch["pos_onehot"].to(device), batch["cap_len"], codes,
-                      batch["m_len"], teacher_force=tf, generator=g)
-            fake_motion = decoder(out.codes) if decoder is not None else None  # (B, 4L, D)
-            losses = vae_losses(out, codes, fake_motion, motion if decoder is not None else None,
-                                lambda_kld=v.lambda_kld, lambda_rec_mot=v.lambda_rec_mot,
-                                lambda_rec_code=v.lambda_rec_code)
-        return {k: x.float() for k, x in losses.items()}, tf
+        losses = vae_batch_losses(vae, encoder, decoder, batch["word_emb"].to(device), batch["pos_onehot"].to(device),
+                                  batch["cap_len"], batch["motion"].to(device), batch["m_len"], teacher_force=tf,
+                                  generator=g, cfg=cfg, device=device)
+        return losses, tf
 
     def train_step(batch, step):
         vae.train()
@@ -182,12 +205,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
             decoder.train()
             encoder.eval()
         losses, tf = forward(batch, step, "train")
-        for opt in optimizers.values():
-            opt.zero_grad(set_to_none=True)
-        losses["loss"].backward()
-        clip_per_network(nets, v.clip)
-        for opt in optimizers.values():
-            opt.step()
+        optimisation_step(losses["loss"], optimizers, nets, v.clip)
         return {**{k: float(x.detach()) for k, x in losses.items()}, "teacher_force": float(tf)}
 
     @torch.no_grad()
