@@ -197,6 +197,37 @@ def test_a_report_stopped_midway_is_never_taken_for_a_whole_one(clean, tmp_path,
     assert all(file_sha256(out / name) == sha for name, sha in prov["outputs_sha256"].items())
 
 
+def test_a_results_folder_of_another_spec_is_refused_not_overwritten(clean, tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"], out)
+    before = {f.name: f.read_bytes() for f in (out / "cells").glob("*.json")}
+    other = dataclasses.replace(clean["spec"], name="other")  # the same grid under another name, too
+    with pytest.raises(T2MLabError, match=r"holds the results of another spec \('smoke' \(6 cells\).*its own results"):
+        run_ablation(other, out=out, work=clean["work"], workers=1, threads=1, progress=False)
+    assert {f.name: f.read_bytes() for f in (out / "cells").glob("*.json")} == before
+    assert make_plan(clean["spec"], out=out, work=clean["work"]).pending() == []  # its own spec: as before
+
+
+def test_a_report_is_retracted_as_soon_as_its_cells_are_to_change(clean, tmp_path, monkeypatch):
+    import t2mlab.ablation.runner as RN
+
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"], out)
+
+    # nothing to compute: the report stays
+    run_ablation(clean["spec"], out=out, work=clean["work"], workers=1, threads=1, progress=False, report=False)
+    assert (out / "report.md").is_file() and (out / "provenance.json").is_file()
+
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt  # Ctrl-C while the first changed cell evaluates
+
+    monkeypatch.setattr(RN, "_schedule", killed)
+    changed = dataclasses.replace(clean["spec"], protocol={**clean["spec"].protocol, "mm_times": 3})
+    with pytest.raises(KeyboardInterrupt):
+        run_ablation(changed, out=out, work=clean["work"], workers=1, threads=1, progress=False)
+    assert not (out / "report.md").exists() and not (out / "provenance.json").exists()
+
+
 def test_length_plots_come_from_the_stored_cells_not_the_cache(clean, tmp_path):
     """Each cell with a length estimator stores text2length's distributions; the report plots the
     reference cell's, so the plots are the same on a machine whose cache and work folder are empty."""

@@ -100,6 +100,20 @@ def _error(raw) -> str:
     (_spec(protocol={"batchsize": 4}), ["unknown key 'batchsize' in [protocol]"]),
     (_spec(variants=[{"name": "a b", "overrides": []}]), ["needs a name"]),
     ({"preset": "smoke"}, ["no variants"]),
+    # a registered variant with overrides would be set beside the paper's figure of another model
+    (_spec(variants=["full", {"name": "wo_att", "overrides": ["vae.lambda_kld=0.001"]}]),
+     ["'wo_att' is registered", "takes no overrides", "a name of its own"]),
+    # what every cell must share: the test set and the evaluator
+    (_spec(variants=["full", {"name": "evx", "overrides": ["evaluator.coemb=16"]}]),
+     ["'evx' may not set evaluator.coemb", "common overrides"]),
+    (_spec(variants=["full", {"name": "long", "overrides": ["data.min_motion_len=60"]}]),
+     ["'long' may not set data.min_motion_len", "same test set"]),
+    # rows are told apart by their labels, in the tables and on the figures
+    (_spec(variants=["full", {"name": "a", "label": "KLD", "overrides": ["vae.lambda_kld=0.1"]},
+                     {"name": "b", "label": "kld ", "overrides": ["vae.z_dim=8"]}]),
+     ["'a' and 'b' have the same label"]),
+    (_spec(variants=["full", {"name": "c", "label": "Real motions", "overrides": ["vae.z_dim=8"]}]),
+     ["names the real motions' row"]),
 ])
 def test_spec_mistakes_are_one_sentence_errors_naming_the_problem(raw, words):
     msg = _error(raw)
@@ -218,3 +232,15 @@ def test_a_spec_for_kit_without_a_kit_data_folder_is_refused_when_it_is_read():
     with pytest.raises(T2MLabError, match=r"\[data\]: the spec's config has data.dataset=kit, but without a \[data\] "
                                           r"path it uses the embedded corpus"):
         parse_spec(_spec(overrides=["data.dataset=kit"]))
+
+
+def test_the_module_docstrings_example_spec_is_valid_toml():
+    """The layout in ablation.spec's docstring parses (its variants line once mixed a key and [[variants]])."""
+    import tomllib
+
+    from t2mlab.ablation import spec as S
+
+    doc = S.__doc__
+    block = doc[doc.index("Layout::") + len("Layout::"):doc.index("\nA new variant")]
+    raw = tomllib.loads("\n".join(line[4:] for line in block.splitlines()))
+    assert raw["variants"][2] == {"name": "z64", "label": "z = 64", "overrides": ["vae.z_dim=64"]}

@@ -217,6 +217,17 @@ def length_distributions(plan, n_captions: int) -> tuple[list[dict], str | None]
 
 
 # ----------------------------------------------------------------------------- the report
+VOUCHING = ("report.md", "provenance.json")  # written last; present only for a whole, current report
+
+
+def retract_report(out) -> None:
+    """Delete ``report.md`` and ``provenance.json``: done before the report is rewritten and before any
+    cell of the folder changes, so a folder whose cells moved on never shows the old report as current
+    (the other outputs stay until the next report replaces them)."""
+    for name in VOUCHING:
+        (Path(out) / name).unlink(missing_ok=True)
+
+
 def write_report(plan, *, progress: bool = False) -> dict:
     """Write every output of a finished grid into ``plan.out``; returns paths and the Markdown table.
 
@@ -230,8 +241,7 @@ def write_report(plan, *, progress: bool = False) -> dict:
 
     spec, out = plan.spec, Path(plan.out)
     out.mkdir(parents=True, exist_ok=True)
-    for vouching in ("report.md", "provenance.json"):
-        (out / vouching).unlink(missing_ok=True)
+    retract_report(out)
     records, cell_prov = collect_records(plan)
     labels = {v.name: v.label for v in spec.variants}
     write_text(out / "records.jsonl", "".join(json.dumps(r, sort_keys=True) + "\n" for r in records))
@@ -353,4 +363,4 @@ def write_report(plan, *, progress: bool = False) -> dict:
             "paper": paper_rows, "figures": [n for n, _ in figures], "records": len(records)}
 
 
-__all__ = ["write_report", "collect_records", "bayes_comparisons", "length_distributions", "text2length_entries"]
+__all__ = ["write_report", "retract_report", "collect_records", "bayes_comparisons", "length_distributions", "text2length_entries"]

@@ -159,6 +159,8 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
     data = Path(data) if data is not None else resolve_data(spec, progress=progress)
     fp = data_fingerprint(data)
     out = Path(out) if out is not None else spec.out
+    if (foreign_spec := other_spec_message(out, spec.name)) is not None:
+        raise T2MLabError(foreign_spec)
     work = Path(work) if work is not None else (spec.work or default_work())
     base = spec.base_config()
     ev_root = default_cache_root()
@@ -270,6 +272,25 @@ def evaluator_mix_message(stored: dict[str, list[str]], checksum: str | None, ou
             f"so {len(todo)} new cells ({', '.join(list(todo)[:3])}{', ...' if len(todo) > 3 else ''}) would not be "
             "comparable with them; compute the whole grid with this evaluator in --out ANOTHER_FOLDER, or put back "
             "the evaluator those cells used (its $T2MLAB_CACHE/evaluators/evaluator-<key> folder) and rerun")
+
+
+def other_spec_message(out: Path, name: str) -> str | None:
+    """Why results folder ``out`` is not spec ``name``'s (its stored cells name another spec), or None.
+
+    A cell file counts as done by its key alone, so another grid writing into the folder would
+    replace some of its cells, keep the rest beside its own, and rewrite its report."""
+    owners: dict[str, int] = {}
+    for file in sorted((Path(out) / "cells").glob("*.json")):
+        stored = _read_cell(file)
+        owner = stored.get("spec") if isinstance(stored, dict) else None
+        if isinstance(owner, str) and owner != name:
+            owners[owner] = owners.get(owner, 0) + 1
+    if not owners:
+        return None
+    which = ", ".join(f"{o!r} ({n} cells)" for o, n in sorted(owners.items()))
+    return (f"{out} holds the results of another spec ({which} in {Path(out) / 'cells'}), and spec {name!r} would "
+            f"overwrite and mix with them; give spec {name!r} its own results folder (--out DIR, or out = \"...\" in "
+            "the spec), or delete that folder's cells to recompute there.")
 
 
 def _read_cell(path: Path) -> dict | None:
@@ -672,6 +693,10 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
     stored = next((t.payload["stored_evaluators"] for t in plan.tasks.values() if t.payload.get("stored_evaluators")),
                   None)
     todo = [t.key.removeprefix("cell:") for t in plan.pending() if t.kind == "cell"]
+    if todo:  # cells are about to change: an earlier report no longer vouches for the folder
+        from t2mlab.ablation.report import retract_report
+
+        retract_report(plan.out)
 
     def check_evaluator(key: str, info: dict) -> None:
         # an evaluator trained now is compared with the stored cells' at once, before any stage trains

@@ -15,6 +15,9 @@ protocol (paper §5.1.1). Layout::
     reference = "full"               # the variant every other one is compared with
     out = "results/table4"           # results folder, relative to the spec file
     work = ""                        # trained stages and run folders ("" = $T2MLAB_CACHE/ablation)
+    variants = ["full", "wo_snc",    # registered variants by name, and new ones as tables
+                {name = "z64", label = "z = 64", overrides = ["vae.z_dim=64"]}]
+    # (top-level keys come before the first [section], as TOML reads them)
 
     [data]                           # the embedded corpus (default) or a HumanML3D-layout folder
     motions = 3000                   # embedded corpus size (leave out for the default size)
@@ -37,11 +40,13 @@ protocol (paper §5.1.1). Layout::
     slurm_partition = "gpu"
     timeout_min = 600
 
-    variants = ["full", "wo_snc"]    # registered variants by name, or tables:
-    [[variants]]
-    name = "z64"                     # a new variant: a name, a label and its overrides
-    label = "z = 64"
-    overrides = ["vae.z_dim=64"]
+
+A new variant has a name, a label (unique in the grid) and overrides. A registered name
+(``full``, ``wo_snc``, ... in ``ablation.registry``) takes no overrides: the report sets it
+beside the paper's figures, so a changed one needs a name of its own. A variant's overrides may
+not set ``data.*`` (every cell is evaluated on the same test set) or ``evaluator.*`` (every
+cell is scored by the one evaluator built from the common settings): put those in the common
+``overrides``.
 
 Every mistake (unknown key, unknown variant, bad override, bad value) is a ``T2MLabError``
 naming the file and the fix.
@@ -73,6 +78,9 @@ _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 # keys the spec sets in its own way, never through overrides
 _RESERVED = {"train.seed": "list the seeds in training_seeds", "data.path": "give the folder as [data] path",
              "preset": "set the top-level preset key"}
+# sections every cell of a grid shares, so a variant may not set them
+_SHARED_SECTIONS = {"data": "every cell is evaluated on the same test set",
+                    "evaluator": "every cell is scored by the one evaluator built from the common settings"}
 
 
 @dataclass(frozen=True)
@@ -197,17 +205,36 @@ def _variants(where: str, raw: Any) -> tuple[SpecVariant, ...]:
             raise _fail(where, f"variant {name!r} appears twice; give each row its own name.")
         seen.add(name)
         extra = _str_list(where, f"variant {name!r} overrides", item.get("overrides", []))
+        for o in extra:
+            section = o.split("=", 1)[0].strip().split(".", 1)[0]
+            if section in _SHARED_SECTIONS:
+                raise _fail(where, f"variant {name!r} may not set {o.split('=', 1)[0].strip()} "
+                                   f"({_SHARED_SECTIONS[section]}); put it in the common overrides.")
         label = item.get("label")
-        if label is not None and not isinstance(label, str):
-            raise _fail(where, f"variant {name!r} label must be a string, got {label!r}.")
+        if label is not None and (not isinstance(label, str) or not label.strip()):
+            raise _fail(where, f"variant {name!r} label must be a non-empty string, got {label!r}.")
         if name in VARIANTS:
             reg = VARIANTS[name]
-            out.append(SpecVariant(name, label or reg.label, reg.overrides + extra, True))
+            if extra:
+                raise _fail(where, f"variant {name!r} is registered ({', '.join(reg.overrides) or 'the paper model'}) "
+                                   "and the report sets it beside the paper's figures, so it takes no overrides; give "
+                                   f"your variant a name of its own, e.g. {name + '_2'!r}.")
+            out.append(SpecVariant(name, label or reg.label, reg.overrides, True))
         elif "overrides" not in item:
             raise _fail(where, f"unknown variant {name!r}; registered variants are {', '.join(VARIANTS)}, "
                                "or give a new variant its own overrides (and a label).")
         else:
             out.append(SpecVariant(name, label or name, extra, False))
+    labels: dict[str, str] = {}
+    for v in out:  # tables and figures tell rows apart by their labels
+        key = v.label.strip().casefold()
+        if key == "real motions":
+            raise _fail(where, f"variant {v.name!r} has the label {v.label!r}, which names the real motions' row; "
+                               "give it another label.")
+        if key in labels:
+            raise _fail(where, f"variants {labels[key]!r} and {v.name!r} have the same label {v.label!r}; give each "
+                               "its own label.")
+        labels[key] = v.name
     return tuple(out)
 
 
