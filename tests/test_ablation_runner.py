@@ -86,6 +86,9 @@ def test_a_rerun_recomputes_nothing_and_a_changed_protocol_redoes_only_the_cells
     changed = dataclasses.replace(clean["spec"], replications=clean["spec"].replications + 1)
     plan = make_plan(changed, out=clean["out"], work=clean["work"])
     assert sorted(t.kind for t in plan.pending()) == ["cell"] * len(VARIANTS)  # trained stages are reused
+    n = clean["spec"].replications
+    assert set(plan.recomputed.values()) == {f"the protocol (replications {n} -> {n + 1})"}  # said in the log
+    assert len(plan.recomputed) == len(VARIANTS)
 
 
 def test_stored_cells_need_no_stage_when_the_work_folder_and_cache_are_gone(clean, tmp_path):
@@ -226,6 +229,19 @@ def test_a_report_is_retracted_as_soon_as_its_cells_are_to_change(clean, tmp_pat
     with pytest.raises(KeyboardInterrupt):
         run_ablation(changed, out=out, work=clean["work"], workers=1, threads=1, progress=False)
     assert not (out / "report.md").exists() and not (out / "provenance.json").exists()
+
+
+def test_the_report_names_its_reference_and_what_each_length_plot_compares_with(clean, tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"], out)
+    spec = dataclasses.replace(clean["spec"], reference="wo_att")
+    write_report(make_plan(spec, out=out, work=clean["work"]))
+    report = (out / "report.md").read_text()
+    assert "relative to w/o Att" in report and "Δ top-1 vs w/o Att" in report and "(dashed: w/o Att)" in report
+    assert "Ours" not in report.split("## Drop in top-1")[1].split("\n")[0]
+    plots = json.loads((out / "provenance.json").read_text())["length_plots"]
+    for p in plots:  # the smoke corpus's 12 test clips: never "the 20 ... most similar"
+        assert p["n_empirical"] <= 12 and "20" not in p["empirical_is"], p
 
 
 def test_length_plots_come_from_the_stored_cells_not_the_cache(clean, tmp_path):
@@ -484,6 +500,8 @@ def test_a_cell_that_stopped_mid_evaluation_runs_only_its_missing_replications(c
     cell = json.loads((out / "cells" / "full-seed0.json").read_text())
     stored = json.loads((clean["out"] / "cells" / "full-seed0.json").read_text())
     assert cell["records"] == stored["records"]  # the same numbers as the uninterrupted grid
+    assert "done cell:full-seed0 (" in (log := (out / "runner.log").read_text())
+    assert "2 of 3 replications kept from its killed evaluation" in log  # said, not only in the provenance
 
 
 def test_several_training_seeds_reuse_the_stored_stages_and_switch_to_the_paired_hierarchical_model(clean, tmp_path):

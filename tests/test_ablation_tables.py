@@ -102,6 +102,26 @@ def test_paper_comparison_puts_our_drop_beside_the_papers():
     assert "| w/o SnC |" in md and "-8.5" in md
 
 
+def test_user_labels_cannot_break_the_markdown_or_latex_tables(summary):
+    labels = {**LABELS, "wo_att": r"KLD|0.1 ~ x^2 λ {a}\b"}
+    rows = table_rows(summary, ["full", "wo_snc", "wo_att"], labels)
+    md = markdown_table(rows)
+    line = next(l for l in md.splitlines() if l.startswith("| KLD"))
+    assert line.replace("\\|", "").count("|") == len(METRICS) + 2  # the label's bar is escaped, no extra column
+    tex = latex_table(rows, "caption")
+    assert tex.isascii()
+    assert (r"KLD|0.1 \textasciitilde{} x\textasciicircum{}2 $\lambda$ \{a\}\textbackslash{}b" in tex), tex
+    _, cmp_md = paper_comparison(summary, ["full", "wo_snc", "wo_att"], labels)
+    assert "| KLD\\|0.1" in cmp_md
+
+
+def test_the_paper_comparison_names_the_reference_it_subtracts(summary):
+    rows, md = paper_comparison(summary, ["full", "wo_snc", "wo_att"], LABELS, reference="wo_att")
+    assert "Δ top-1 vs w/o Att" in md and "vs Ours" not in md
+    assert {r["variant"] for r in rows} == {"full", "wo_snc"}
+    assert all(r["paper_delta"] is not None for r in rows)  # w/o Att is in the paper too
+
+
 def test_bayes_pairs_a_grids_cells_with_one_seed_and_with_several():
     spec = parse_spec({"preset": "smoke", "variants": ["full", "wo_snc", "wo_att"], "training_seeds": [0],
                        "bayes": {"n_walkers": 16, "n_steps": 80, "burn_in": 30}})

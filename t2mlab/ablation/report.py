@@ -179,7 +179,8 @@ def text2length_entries(cfg, run_dir, data, n_captions: int, run: str) -> list[d
         if len(same) < 5:
             sim = [len(words[i] & w) / max(1, len(words[i] | w)) for w in words]
             same = list(np.argsort(-np.array(sim), kind="stable")[:20])
-            how = "the 20 test clips with the most similar captions"
+            how = (f"the {len(same)} test clips with the most similar captions" if len(same) < len(caps) else
+                   f"all {len(caps)} test clips (too few to pick similar captions from)")
         out.append({"caption": caps[i].text, "probs": probs[i].tolist(), "empirical": lengths[same].tolist(),
                     "own_length": int(lengths[i]), "empirical_is": how, "run": run})
     out.append({"caption": "all test captions (mean prediction)", "probs": probs.mean(axis=0).tolist(),
@@ -270,12 +271,14 @@ def write_report(plan, *, progress: bool = False) -> dict:
                   for r in summary]
     fig = plot_metric_bars(label_rows, metrics=list(METRICS), reference=labels[spec.reference])
     _save_figure(fig, out / "metrics.png", dpi)
-    figures.append(("metrics.png", "mean and 95% interval of every metric per variant (dashed: Ours)"))
+    ref_label = labels[spec.reference]  # "Ours" for the paper's reference, the spec's label otherwise
+    figures.append(("metrics.png", f"mean and 95% interval of every metric per variant (dashed: {ref_label})"))
     ok = [dict(c, variant=labels.get(c["variant"], c["variant"]), metric=LABELS[c["metric"]],
                reference=labels[spec.reference]) for c in comps if "error" not in c and c.get("delta_samples")]
     if ok:
         _save_figure(plot_posterior_differences(ok), out / "posteriors.png", dpi)
-        figures.append(("posteriors.png", "posterior densities of (variant − Ours), 95% credible intervals shaded"))
+        figures.append(("posteriors.png", f"posterior densities of (variant − {ref_label}), 95% credible intervals "
+                                          "shaded"))
     lengths, lengths_from = length_distributions(plan, spec.plots["length_captions"])
     from t2mlab.data.humanml3d import HumanML3DFolder
 
@@ -335,7 +338,7 @@ def write_report(plan, *, progress: bool = False) -> dict:
                 f"`{plan.fingerprint[:12]}`, the same motions and captions rounded differently) and are reported "
                 "as they were computed"] if plan.foreign else []), "",
              "## Table", "", md, "", "## The paper's numbers", "", paper_table(rows),
-             "## Drop in top-1 R-precision relative to Ours: ours vs the paper", "",
+             f"## Drop in top-1 R-precision relative to {ref_label}: ours vs the paper", "",
              "Points of R-precision (×100); the credible interval is the Bayesian one of the difference.", "",
              paper_md, "",
              f"## Bayesian comparison with {labels[spec.reference]}", "",

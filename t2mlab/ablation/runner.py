@@ -78,6 +78,8 @@ class Plan:
     cells: dict[tuple[str, int], dict]  # (variant, seed) -> {"task", "file", "run_dir", "config_hash", "key"}
     # stored cells computed on this embedded corpus as another CPU generated it: {cell name: its fingerprint}
     foreign: dict[str, str] = field(default_factory=dict)
+    # stored cells whose key no longer matches, so they are computed again: {cell name: what changed}
+    recomputed: dict[str, str] = field(default_factory=dict)
 
     def pending(self) -> list[Task]:
         """The tasks still to run: not done and needed by an unfinished cell."""
@@ -170,7 +172,7 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
     tasks["evaluator"] = Task("evaluator", "evaluator", {**common, "kind": "evaluator", "cfg": to_json(base),
                                                          "cache_root": str(ev_root)},
                               done=(ev_root / f"evaluator-{ev_key}" / INFO_FILE).is_file())
-    cells, foreign = {}, {}
+    cells, foreign, recomputed = {}, {}, {}
     stored_evaluators: dict[str, list[str]] = {}  # {evaluator checksum: stored cells it scored} (this CPU's)
     ev_part = evaluator_config_part(base)
     for variant, seed in spec.cells():
@@ -205,6 +207,8 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
             old = _foreign_fingerprint(stored, lambda f: cell_key(chash, spec, evaluator_key(f, ev_part), f), data, fp)
             if old is not None:
                 foreign[name], done = old, True
+            else:
+                recomputed[name] = _what_changed(stored, chash, spec, ev_key, fp)
         task = Task(f"cell:{name}", "cell",
                     {**common, "kind": "cell", "cfg": to_json(cfg), "base_cfg": to_json(base),
                      "cache_root": str(ev_root), "variant": variant, "seed": seed, "label": spec.variant(variant).label,
@@ -235,7 +239,7 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
             f"{', ...' if len(todo) > 4 else ''}) would be computed here with this machine's corpus and evaluator, "
             "and one table must not mix the two; compute the whole grid here with --out ANOTHER_FOLDER, or leave "
             "the new seeds or variants out of the spec to rewrite the report from the stored cells.")
-    return Plan(spec, data, fp, work, out, tasks, cells, foreign)
+    return Plan(spec, data, fp, work, out, tasks, cells, foreign, recomputed)
 
 
 def _mark_needed(tasks: dict[str, Task]) -> None:
@@ -272,6 +276,24 @@ def evaluator_mix_message(stored: dict[str, list[str]], checksum: str | None, ou
             f"so {len(todo)} new cells ({', '.join(list(todo)[:3])}{', ...' if len(todo) > 3 else ''}) would not be "
             "comparable with them; compute the whole grid with this evaluator in --out ANOTHER_FOLDER, or put back "
             "the evaluator those cells used (its $T2MLAB_CACHE/evaluators/evaluator-<key> folder) and rerun")
+
+
+def _what_changed(stored: dict, cfg_hash: str, spec: AblationSpec, evaluator_key: str, fingerprint: str) -> str:
+    """Why a stored cell's key differs from the one the spec gives now, in words (``cell_key``'s parts)."""
+    prov = stored.get("provenance") or {}
+    why = []
+    if stored.get("config_hash") != cfg_hash:
+        why.append("its config")
+    protocol = prov.get("protocol") or {}
+    settings = [f"{k} {protocol[k]} -> {v}" for k, v in spec.eval_options().items()
+                if k in protocol and protocol[k] != v]
+    if settings:
+        why.append("the protocol (" + ", ".join(settings) + ")")
+    if prov.get("evaluator_key") not in (None, evaluator_key):
+        why.append("the evaluator")
+    if prov.get("data_fingerprint") not in (None, fingerprint):
+        why.append("the data")
+    return ", ".join(why) or "the protocol seed or another setting"
 
 
 def other_spec_message(out: Path, name: str) -> str | None:
@@ -416,7 +438,9 @@ def _run_cell(p: dict, progress: bool) -> dict:
         result["text2length"] = {"n_captions": n_captions, "entries": entries}
     write_json(p["file"], result)  # atomic: the cell is done exactly when this file exists
     discard_journal(journal)
-    return {"file": p["file"]}
+    resumed = res.provenance.get("replications_resumed") or []
+    note = f"{len(resumed)} of {len(res.replications)} replications kept from its killed evaluation" if resumed else ""
+    return {"file": p["file"], "note": note}
 
 
 def run_task(payload: dict, progress: bool = False, threads: int | None = None) -> dict:
@@ -606,7 +630,8 @@ def _schedule(plan: Plan, executor, *, progress: bool, log, on_done=None) -> tup
                     done.add(k)
                     plan.tasks[k].done = True
                     ran.append(k)
-                    log(f"done {k} ({info.get('seconds', time.perf_counter() - started[k]):.1f} s)")
+                    note = f"; {info['note']}" if isinstance(info, dict) and info.get("note") else ""
+                    log(f"done {k} ({info.get('seconds', time.perf_counter() - started[k]):.1f} s{note})")
                 except Exception as err:  # noqa: BLE001 - one failed task must not stop independent ones
                     failed[k] = f"{type(err).__name__}: {err}"
                     log(f"FAILED {k}: {failed[k]}")
@@ -665,7 +690,7 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
             return
         if not progress:
             print(line, file=sys.stderr)
-        elif msg.startswith(("done", "FAILED")):
+        elif not msg.startswith("start "):  # between the progress bars: what finished, failed or changed
             from tqdm.auto import tqdm
 
             tqdm.write(line, file=sys.stderr)
@@ -680,6 +705,12 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
         log(f"{len(plan.foreign)} stored cells were computed on {plan.data.name} as another CPU generated it "
             f"(data fingerprint {olds}, here {plan.fingerprint[:12]}: the same motions and captions, rounded "
             "differently); they are reused as they are")
+    by_reason: dict[str, list[str]] = {}
+    for name, why in plan.recomputed.items():
+        by_reason.setdefault(why, []).append(name)
+    for why, names in by_reason.items():
+        log(f"{len(names)} stored cells ({', '.join(names[:4])}{', ...' if len(names) > 4 else ''}) are computed "
+            f"again: {why} changed since they were stored")
     if executor == "local" and workers == 1:
         ex = _InlineExecutor(threads, progress)
         import torch

@@ -105,12 +105,17 @@ def table_rows(summary: Sequence[Mapping], variants: Sequence[str], labels: Mapp
     return rows
 
 
+def md_escape(text: str) -> str:
+    """Text for a Markdown table cell: a ``|`` of a label would start another column."""
+    return str(text).replace("\\", "\\\\").replace("|", "\\|")
+
+
 def markdown_table(rows: Sequence[dict], caption: str | None = None) -> str:
     """The table as GitHub Markdown: ``**0.455** ± 0.003`` for a best cell, ``-`` when absent."""
     head = ["Method"] + [f"{COLUMNS[m]} {ARROWS[DIRECTION[m]]}" for m in METRICS]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + [":---:"] * len(METRICS)) + "|"]
     for r in rows:
-        out = [r["label"]]
+        out = [md_escape(r["label"])]
         for m in METRICS:
             c = r["cells"][m]
             if c is None:
@@ -141,16 +146,35 @@ def csv_table(rows: Sequence[dict]) -> str:
 
 _TEX_UNICODE = (("√n", r"$\sqrt{n}$"), ("↑", r"$\uparrow$"), ("↓", r"$\downarrow$"), ("→", r"$\rightarrow$"),
                  ("±", r"$\pm$"), ("·", r"$\cdot$"), ("−", "-"), ("×", r"$\times$"), ("Δ", r"$\Delta$"))
+_TEX_SPECIAL = str.maketrans({"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "_": r"\_", "#": r"\#",
+                              "$": r"\$", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}",
+                              "^": r"\textasciicircum{}"})
+
+
+def _tex_greek(ch: str) -> str | None:
+    """A Greek letter as LaTeX math (λ -> $\\lambda$), or None."""
+    import unicodedata
+
+    name = unicodedata.name(ch, "")
+    for case, prefix in (("small", "GREEK SMALL LETTER "), ("capital", "GREEK CAPITAL LETTER ")):
+        if name.startswith(prefix) and " " not in name[len(prefix):]:
+            word = name[len(prefix):].lower().replace("lamda", "lambda")
+            if case == "capital":  # LaTeX has capitals only where they differ from Latin letters
+                word = word.capitalize()
+                if word not in {"Gamma", "Delta", "Theta", "Lambda", "Xi", "Pi", "Sigma", "Upsilon", "Phi", "Psi",
+                                "Omega"}:
+                    return None
+            return rf"${chr(92)}{word}$"
+    return None
 
 
 def _tex_escape(text: str) -> str:
-    """LaTeX-safe text: special characters escaped, the report's symbols as math (pdflatex has no Unicode)."""
-    for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"), ("#", r"\#"),
-                 ("$", r"\$"), ("{", r"\{"), ("}", r"\}")):
-        text = text.replace(a, b)
+    """LaTeX-safe text for pdflatex: special characters escaped in one pass, the report's symbols and
+    Greek letters as math; other non-ASCII text (accented letters) is left as UTF-8, which LaTeX reads."""
+    text = text.translate(_TEX_SPECIAL)
     for a, b in _TEX_UNICODE:
         text = text.replace(a, b)
-    return text
+    return "".join(_tex_greek(ch) or ch if ord(ch) > 127 else ch for ch in text)
 
 
 def _tex_num(x: float) -> str:
@@ -233,16 +257,17 @@ def paper_comparison(summary: Sequence[Mapping], variants: Sequence[str], labels
     def f(x, unit=""):
         return "-" if x is None else f"{x:+.1f}{unit}"
 
-    lines = ["| Variant | top-1 (ours) | Δ top-1 vs Ours, points (ours) | 95% CrI | relative (ours) "
+    lines = [f"| Variant | top-1 (ours) | Δ top-1 vs {md_escape(labels.get(reference, reference))}, points (ours) "
+             "| 95% CrI | relative (ours) "
              "| top-1 (paper) | Δ top-1, points (paper) | relative (paper) |",
              "|---|:---:|:---:|:---:|:---:|:---:|:---:|:---:|"]
     for r in rows:
         ci = "-" if r["ours_ci"] is None else f"[{r['ours_ci'][0]:+.1f}, {r['ours_ci'][1]:+.1f}]"
         paper = "-" if r["paper"] is None else f"{r['paper']:.3f}"
-        lines.append(f"| {r['label']} | {r['ours']:.3f} | {f(r['ours_delta'])} | {ci} | {f(r['ours_relative'], '%')} "
+        lines.append(f"| {md_escape(r['label'])} | {r['ours']:.3f} | {f(r['ours_delta'])} | {ci} | {f(r['ours_relative'], '%')} "
                      f"| {paper} | {f(r['paper_delta'])} | {f(r['paper_relative'], '%')} |")
     return rows, "\n".join(lines) + "\n"
 
 
 __all__ = ["best_variants", "covers_sentence", "table_rows", "markdown_table", "csv_table", "latex_table",
-           "paper_table", "paper_comparison", "COLUMNS", "GT_LABEL", "PAPER_TABLE2", "PAPER_TABLE4"]
+           "paper_table", "paper_comparison", "md_escape", "COLUMNS", "GT_LABEL", "PAPER_TABLE2", "PAPER_TABLE4"]
