@@ -244,6 +244,20 @@ def test_the_report_names_its_reference_and_what_each_length_plot_compares_with(
         assert p["n_empirical"] <= 12 and "20" not in p["empirical_is"], p
 
 
+def test_the_library_replots_a_grids_metrics_from_its_table_or_summary(clean):
+    import matplotlib.pyplot as plt
+
+    from t2mlab.viz.plots import plot_metric_bars
+
+    for source in (clean["out"] / "table.csv", json.loads((clean["out"] / "summary.json").read_text())):
+        fig = plot_metric_bars(source)
+        titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+        assert titles == list(METRICS), titles
+        labels = [t.get_text() for t in fig.axes[0].get_xticklabels()]
+        assert len(labels) == len(VARIANTS) + 1  # every variant and the real motions
+        plt.close(fig)
+
+
 def test_length_plots_come_from_the_stored_cells_not_the_cache(clean, tmp_path):
     """Each cell with a length estimator stores text2length's distributions; the report plots the
     reference cell's, so the plots are the same on a machine whose cache and work folder are empty."""

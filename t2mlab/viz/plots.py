@@ -256,15 +256,35 @@ def plot_loss_curves(source: Any, *, x: str | None = None, columns: Sequence[str
     return fig
 
 
+def _long_rows(wide: list[dict]) -> list[dict]:
+    """Rows of the wide table an ablation writes (``table.csv``: variant, method, ``<metric>``,
+    ``<metric>_ci95`` ...) as summarize-style rows (variant, metric, mean, ci95); the method
+    (label) names the variant. Rows without such columns are returned unchanged."""
+    keys = list(wide[0])
+    metrics = [k[: -len("_ci95")] for k in keys if k.endswith("_ci95") and k[: -len("_ci95")] in keys]
+    if not metrics:
+        return wide
+    out = []
+    for r in wide:
+        name = r.get("method") or r.get("variant")
+        for m in metrics:
+            if r.get(m) not in (None, ""):
+                out.append({"variant": name, "metric": m, "mean": r[m], "ci95": r.get(f"{m}_ci95") or None})
+    return out
+
+
 def plot_metric_bars(table: Any, *, metrics: Sequence[str] | None = None, variants: Sequence[str] | None = None, reference: str | None = "full") -> Figure:
     """Bars of each variant's mean with its 95% interval, one panel per metric (Table 4).
 
     ``table`` is rows with keys variant, metric, mean and ci95 (or ci: the half-width; None
-    means no interval), as ``t2mlab.eval.stats.summarize`` returns, or a CSV path of them.
+    means no interval), as ``t2mlab.eval.stats.summarize`` returns (an ablation's
+    ``summary.json``), or a CSV path of them, or an ablation's wide ``table.csv``.
     The ``reference`` variant's mean is drawn as a dashed line across its panel.
     """
     _, rows = _read_csv(table, "metric CSV", "pass the CSV of summarize rows (variant, metric, mean, ci95), or "
                         "summarize(records)")
+    if rows and "metric" not in rows[0]:
+        rows = _long_rows(rows)  # an ablation's table.csv: one row per variant, <metric> and <metric>_ci95
     if not rows:
         raise T2MLabError("the metric table is empty; run the evaluation or pass summarize(records).")
     for key in ("variant", "metric", "mean"):
