@@ -6,7 +6,8 @@ Dimension letters used in every ``Shapes:`` docstring and ``# (...)`` comment:
     L  caption tokens             D  pose features (263; 251 for KIT)
     J  joints (22; 21 for KIT)    E  word-vector size (300)    P  POS one-hot size (15)
     H  hidden size                C  snippet-code size         Z  latent size
-    K  samples per text (MultiModality)
+    K  samples per text (MultiModality)  A  attention size (vae.att_dim)
+    L' the batch's longest caption        H_text  the text encoder's hidden size (a word feature is 2 H_text)
 """
 
 __version__ = "0.1.0"

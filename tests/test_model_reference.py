@@ -310,7 +310,7 @@ def test_attention_scaling_is_one_over_sqrt_d_att():
     att = AttLayer(4, 4, 16)
     keys = torch.randn(1, 5, 16)
     q = torch.randn(1, 16)
-    w = att.weights_projected(q, keys)
+    w = att.softmax(torch.bmm(keys, q.unsqueeze(-1)).squeeze(-1))  # the loop's path: q already projected
     dots = npy(keys[0] @ q[0])
     np.testing.assert_allclose(npy(w[0]), softmax(dots / 4.0), rtol=RTOL, atol=ATOL)  # sqrt(16) = 4
     assert not np.allclose(npy(w[0]), softmax(dots), atol=1e-3)

@@ -86,7 +86,19 @@ def make_vae(*over, seed=0, dtype=torch.float64):
 @pytest.mark.parametrize("mask", [True, False])
 @pytest.mark.parametrize("attention", [True, False])
 def test_fast_vae_loop_matches_plain_official_loop_values_and_gradients(teacher_force, mask, attention):
-    cfg, vae = make_vae(f"vae.attention_mask={mask}", f"vae.attention={attention}")
+    _assert_fast_loop_is_the_plain_loop([f"vae.attention_mask={mask}", f"vae.attention={attention}"], teacher_force)
+
+
+@pytest.mark.parametrize("teacher_force", [False, True])
+@pytest.mark.parametrize("over", [["vae.snippets=false"], ["vae.tta_encoding=false"], ["text.pos_tags=false"],
+                                  ["vae.n_layers_pri=2", "vae.n_layers_pos=2", "vae.n_layers_dec=2"]])
+def test_fast_vae_loop_matches_the_plain_loop_for_the_other_switches_and_stacked_grus(over, teacher_force):
+    _assert_fast_loop_is_the_plain_loop(over, teacher_force)
+
+
+def _assert_fast_loop_is_the_plain_loop(over, teacher_force):
+    cfg, vae = make_vae(*over)
+    attention = cfg.vae.attention
     word_emb, pos, cap_len = (t.double() if t.is_floating_point() else t for t in caption_batch())
     B, S, C = 3, 5, vae.code_dim
     codes = torch.randn(B, S, C, dtype=torch.float64, generator=torch.Generator().manual_seed(1))

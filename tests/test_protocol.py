@@ -159,7 +159,7 @@ def test_generated_motions_are_zero_past_their_length(setup):
     import torch
 
     m_len = np.array([40, 196, 64] * 4)[: len(p.m_len)]
-    motion = P._generate_rows(gen, p.word_emb, p.pos_onehot, p.cap_len, m_len, torch.Generator().manual_seed(0))
+    motion = gen.generate(p.word_emb, p.pos_onehot, p.cap_len, m_len, torch.Generator().manual_seed(0))
     assert motion.shape == (len(m_len), 196, folder.dim)
     for b, n in enumerate(m_len):
         assert np.all(motion[b, n:] == 0) and np.any(motion[b, :n] != 0)

@@ -681,3 +681,12 @@ def test_prepare_run_refuses_a_folder_it_cannot_write(data_dir):
 
     with pytest.raises(T2MLabError, match="the run folder /proc/t2mlab-run .*not writable"):
         prepare_run(preset("smoke"), data_dir, "/proc/t2mlab-run")
+
+
+def test_validation_noise_streams_never_repeat_across_epochs_even_with_many_batches():
+    from t2mlab.train.loop import mix_seed
+    from t2mlab.train.vae import STAGE, val_noise_id
+
+    assert val_noise_id(3, 7) == 3007  # below 1000 batches: the ids every run so far has used
+    ids = {mix_seed(0, STAGE, "val", val_noise_id(e, i)) for e in range(3) for i in range(2500)}
+    assert len(ids) == 3 * 2500  # epoch e batch 1000+k no longer shares epoch e+1 batch k's stream

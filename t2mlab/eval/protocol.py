@@ -69,6 +69,7 @@ from t2mlab.eval.stats import summarize
 from t2mlab.generate import MotionGenerator, no_estimator_message
 from t2mlab.io import write_json
 from t2mlab.provenance import code_revision, data_fingerprint, machine_info
+from t2mlab.train.loop import mix_seed
 
 GT_NAME = "real motions"
 #: metric keys in the order of the paper's Tables 2-4, and their column names
@@ -96,13 +97,6 @@ def _as_generators(run_or_generator) -> list[MotionGenerator]:
 
 
 # ----------------------------------------------------------------------------- passes
-
-
-def _mix(*parts) -> int:
-    """A 63-bit seed from ints and strings (the training loop's SeedSequence hashing)."""
-    from t2mlab.train.loop import mix_seed
-
-    return mix_seed(*parts)
 
 
 @dataclass
@@ -167,20 +161,11 @@ def _batches_for(cap_len: np.ndarray, m_len: np.ndarray, group_by_caption: bool,
     while i < len(order):
         j = min(i + size, len(order))
         if group_by_caption:  # never mix caption lengths: without a padding mask they change attention
-            same = np.nonzero(cap_len[order[i:j]] != cap_len[order[i]])[0]
-            if same.size:
-                j = i + int(same[0])
+            first_other = np.nonzero(cap_len[order[i:j]] != cap_len[order[i]])[0]  # rows of another length
+            if first_other.size:
+                j = i + int(first_other[0])
         out.append(order[i:j])
         i = j
-    return out
-
-
-def _generate_rows(gen: MotionGenerator, word_emb, pos_onehot, cap_len, m_len, g: torch.Generator) -> np.ndarray:
-    """Generated motions for all rows, batched. Shapes: -> (N, T, D) in the run's normalisation."""
-    group = not gen.cfg.vae.attention_mask
-    out = np.zeros((len(cap_len), gen.cfg.data.max_motion_length, gen.cfg.data.dim_pose), np.float32)
-    for rows in _batches_for(cap_len, m_len, group, GEN_BATCH):
-        out[rows] = gen.generate(word_emb[rows], pos_onehot[rows], cap_len[rows], m_len[rows], g)
     return out
 
 
@@ -588,7 +573,7 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
                           "pass them to load_evaluator(path, vectors=load_our_vab(DIR))")
     else:
         ev_vectors = ev.vectors
-    data_seed = _mix(seed, "test data")
+    data_seed = mix_seed(seed, "test data")
 
     def dataset(vectors, mean, std):
         return TextMotionEvalDataset(folder, items, vectors, mean, std, unit_length=d.unit_length,
@@ -605,7 +590,7 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
             run_ds[sha] = dataset(g.vectors, ev_mean, ev_std)
     gen_sha = {g.name: vectors_sha256(g.vectors) for g in gens}
 
-    rep_seeds = [_mix(seed, "replication", r) for r in range(R)]
+    rep_seeds = [mix_seed(seed, "replication", r) for r in range(R)]
     setup = _Setup(gens, ev, gt_ds, run_ds, gen_sha, ev_sha, protocols, n_items, pool, mm_n, mm_k, mm_times,
                    diversity_times, data_seed)
     fingerprint = data_fingerprint(folder.root)

@@ -10,8 +10,10 @@ Two departures, both switchable:
   a real word, removes padded words from the softmax. Pass ``mask=None`` for the official
   behaviour (``vae.attention_mask=false``).
 - Speed. Keys and values do not change while a sequence is generated, so ``precompute``
-  projects them ONCE per sequence; ``step`` then projects only the query. ``forward`` does
-  both at once (same numbers).
+  projects them ONCE per sequence. ``forward`` (projection and ``step`` together) is the
+  official step, used by ``TemporalVAE.plain_loop``; the fast loop (``TemporalVAE._loop``)
+  calls ``precompute`` once and, at each step, projects only the query and uses ``softmax``,
+  with the value projection already pushed through the input layers.
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ from t2mlab.models.common import init_weight
 class AttLayer(nn.Module):
     """Scaled dot-product attention of one query over the caption's words.
 
-    Shapes:
+    Shapes (Hq = the query's size, the generator's hidden; Hw = a word feature's, 2 H_text;
+    A = ``vae.att_dim``):
         query (B, Hq), words (B, L, Hw), mask (B, L) or None -> output (B, A), weights (B, L).
     """
 
@@ -43,16 +46,6 @@ class AttLayer(nn.Module):
         """Project keys and values once per sequence.  (B, L, Hw) -> K (B, L, A), V (B, L, A)."""
         return self.W_k(words), self.W_v(words)
 
-    def weights(self, query: torch.Tensor, keys: torch.Tensor,
-                mask: torch.Tensor | None = None) -> torch.Tensor:
-        """Softmax attention weights over words.  query (B, Hq), keys (B, L, A) -> (B, L)."""
-        return self.weights_projected(self.W_q(query), keys, mask)
-
-    def weights_projected(self, q: torch.Tensor, keys: torch.Tensor,
-                          mask: torch.Tensor | None = None) -> torch.Tensor:
-        """Same, from an already projected query q = W_q(query) (B, A)."""
-        return self.softmax(torch.bmm(keys, q.unsqueeze(-1)).squeeze(-1), mask)
-
     def softmax(self, dots: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
         """Weights from the dot products K q (B, L): scaled by 1/sqrt(A), masked, softmax."""
         scores = dots / math.sqrt(self.dim)  # (B, L)
@@ -62,8 +55,9 @@ class AttLayer(nn.Module):
 
     def step(self, query: torch.Tensor, keys: torch.Tensor, values: torch.Tensor,
              mask: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-        """One time step with precomputed K, V.  -> output (B, A), weights (B, L)."""
-        w = self.weights(query, keys, mask)  # (B, L)
+        """One time step with precomputed K, V.  query (B, Hq) -> output (B, A), weights (B, L)."""
+        q = self.W_q(query)  # (B, A)
+        w = self.softmax(torch.bmm(keys, q.unsqueeze(-1)).squeeze(-1), mask)  # (B, L)
         out = torch.bmm(w.unsqueeze(1), values).squeeze(1)  # (B, A)
         return out, w
 

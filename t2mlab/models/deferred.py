@@ -208,9 +208,6 @@ class DeferredWeight:
         t, self._t = self._t, self._t + 1
         return _Tap.apply(x, self.weight, self, t)
 
-    def t(self) -> torch.Tensor:  # for code that wants the plain matrix
-        return self.weight.t()
-
 
 def gru_cell(x: torch.Tensor, h: torch.Tensor, w_ih, w_hh, b_ih: torch.Tensor,
              b_hh: torch.Tensor) -> torch.Tensor:

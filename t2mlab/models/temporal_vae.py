@@ -17,19 +17,9 @@ generator), ``PositionalEncoding`` and the per-step loop of ``CompTrainerV6.forw
 linear maps (``z2init``) of the sentence feature. KL (Eq. 3) is between the two diagonal
 Gaussians, summed over Z and averaged over S * B as in the official code.
 
-Speed (same mathematics as the official per-step code, fewer FLOPs): every input layer is a
-Linear of a concatenation, so it is split into per-block weight slices; the blocks that do not
-depend on the recurrence (the posterior's target code, the previous code under teacher
-forcing, the attention-free sentence projection, the biases) are projected for all steps in
-one batched matmul, and attention values are pushed through the three input layers once per
-sequence (softmax weights are linear in V, so ``W_emb @ (w V) = w (V W_emb^T)``). The prior's
-mu/logvar and (under teacher forcing) the generator's output MLP are applied to all steps at
-once after the loop, and the gradient of every weight used at every step (GRU, previous
-code, query, z, output MLP) and of the per-sequence keys and projected values is one GEMM
-over all steps (``deferred.py``). On the CPU each step's small-batch products use weights
-packed once per sequence for the BLAS kernel (``packed.py``; same products, rounding-level
-differences). ``plain_loop`` is the official formulation; tests check that both give the
-same values and gradients.
+To learn the loop, read ``TemporalVAE.plain_loop`` first: it is the official formulation, step
+by step as above. ``forward`` and ``generate`` run the same mathematics faster (``_loop``, whose
+docstring says how); tests check that both give the same values and gradients.
 Opt-in bfloat16 (changes numerics; float32 is the default): call ``forward``/``generate``
 inside ``torch.autocast(device, dtype=torch.bfloat16)`` (``train.precision=bf16``, ``models.precision``);
 every loop weight is then cast once per sequence, not at every step (``deferred.py``).
@@ -108,8 +98,8 @@ class _RecurrentCell(nn.Module):
         packed once per sequence for every step's product (training and inference), and
         cast once per sequence under bf16 autocast (``deferred.py``, ``packed.py``).
 
-        None (``nn.GRUCell`` runs) in float32 inference when the weights are not packed,
-        so that those results stay bit-identical to earlier versions.
+        None in float32 inference with unpacked (small) weights: there is no gradient to defer,
+        no cast and no packing, so ``nn.GRUCell`` runs the same maths in one fused call.
         """
         w = self.gru[0].weight_hh
         if (not torch.is_grad_enabled() and autocast_dtype(w.device.type) is None
@@ -239,12 +229,9 @@ class TemporalVAE(nn.Module):
     def __init__(self, cfg):
         super().__init__()
         v, t = cfg.vae, cfg.text
-        self.snippets = v.snippets
-        self.use_attention = v.attention
         self.attention_mask = v.attention_mask
         self.unit = cfg.data.unit_length if v.snippets else 1
         self.code_dim = cfg.autoencoder.latent if v.snippets else cfg.data.dim_pose  # C
-        self.max_len_steps = cfg.data.max_motion_length // self.unit
         self.pe_max_len = v.pe_max_len
         self.z_dim = v.z_dim
         C, A, Z, text_size = self.code_dim, v.att_dim, v.z_dim, 2 * v.text_hidden
@@ -315,8 +302,37 @@ class TemporalVAE(nn.Module):
         return torch.cat(W_prev), torch.cat(W_att), torch.cat(bias), sizes
 
     # --------------------------------------------------------------------------- loop
-    def _loop(self, words, sentence, mask, tta0, codes, S: int, teacher_force: bool,
-              train: bool, generator: torch.Generator | None):
+    def _loop(self, words, sentence, mask, tta0, codes, S: int, *, teacher_force: bool,
+              use_posterior: bool, generator: torch.Generator | None):
+        """The §4.2 loop of ``plain_loop``, the same mathematics with fewer and larger products.
+
+        ``use_posterior``: the posterior's z drives the generator (training and validation:
+        ``codes`` are the targets) or the prior's (generation: ``codes`` None).
+
+        How it differs from ``plain_loop`` (same values; rounding-level differences):
+
+        - every input layer is a Linear of a concatenation, so it is split into per-block weight
+          slices (``_input_weights``); the blocks that do not depend on the recurrence (the
+          posterior's target code, the previous code under teacher forcing, the attention-free
+          sentence projection, the biases) are projected for all steps in one batched matmul;
+        - attention values are pushed through the three input layers once per sequence: the
+          softmax weights are linear in V, so ``W_emb @ (w V) = w (V W_emb^T)``, and the keys
+          are projected once, not at every step;
+        - the prior's mu/logvar (training) and, under teacher forcing, the generator's output
+          MLP are applied to all steps at once after the loop;
+        - the gradient of every weight used at every step (GRU, previous code, query, z, output
+          MLP) and of the per-sequence keys and projected values is one GEMM over all steps
+          (``deferred.py``), not S small ones summed;
+        - on the CPU each step's small-batch products use weights packed once per sequence for
+          the BLAS kernel (``packed.py``; the same products).
+
+        Shapes: words (B, L', 2H_text), sentence (B, 2H_text), mask (B, L') or None, tta0 (B,)
+        steps, codes (B, S, C) or None -> codes (B, S, C), mu_p/logvar_p (B, S, Z),
+        mu_q/logvar_q (B, S, Z) or None, attention (B, L', S) or None. Inside: L' = the
+        longest caption of the batch, Hsum = the summed input-layer widths of the nets run
+        (prior, posterior if used, generator), H_n = one net's width, A = ``vae.att_dim``.
+        """
+        train = use_posterior
         B = sentence.shape[0]
         C, A = self.code_dim, self.att_dim
         dev, dt = sentence.device, sentence.dtype
@@ -509,7 +525,8 @@ class TemporalVAE(nn.Module):
             raise T2MLabError(f"every m_lens // {self.unit} must be at least the {S} target steps, "
                               f"got {(tta0 * self.unit).tolist()}; pass the full cropped lengths.")
         words, sentence, mask, _ = self.encode_text(word_emb, pos_onehot, cap_len)
-        out = self._loop(words, sentence, mask, tta0, codes, S, bool(teacher_force), True, generator)
+        out = self._loop(words, sentence, mask, tta0, codes, S, teacher_force=bool(teacher_force),
+                         use_posterior=True, generator=generator)
         codes_out, mu_p, logvar_p, mu_q, logvar_q, att = out
         return VAEOutput(codes_out, mu_p, logvar_p, mu_q, logvar_q,
                          self._pad_words(att, word_emb.shape[1]), tta0.new_full((B,), S))
@@ -530,8 +547,8 @@ class TemporalVAE(nn.Module):
         tta0 = self._steps(m_lens, B, word_emb.device)
         S = int(tta0.max())
         words, sentence, mask, _ = self.encode_text(word_emb, pos_onehot, cap_len)
-        codes_out, mu_p, logvar_p, _, _, att = self._loop(words, sentence, mask, tta0, None, S,
-                                                          False, False, generator)
+        codes_out, mu_p, logvar_p, _, _, att = self._loop(words, sentence, mask, tta0, None, S, teacher_force=False,
+                                                          use_posterior=False, generator=generator)
         return VAEOutput(codes_out, mu_p, logvar_p, None, None,
                          self._pad_words(att, word_emb.shape[1]), tta0)
 

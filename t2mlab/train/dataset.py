@@ -41,6 +41,7 @@ from t2mlab.data.normalize import training_std
 from t2mlab.errors import T2MLabError
 from t2mlab.text.caption import encode_caption, frame_tokens
 from t2mlab.text.vectors import WordVectors
+from t2mlab.train.loop import mix_seed
 
 
 # ------------------------------------------------------------------------ normalisation
@@ -380,7 +381,7 @@ class EpochBatchSampler(Sampler):
 
     def batches(self) -> list[list[int]]:
         if self.shuffle:
-            g = torch.Generator().manual_seed(_mix(self.seed, self.epoch))
+            g = torch.Generator().manual_seed(mix_seed(self.seed, self.epoch))
             order = torch.randperm(self.n, generator=g).tolist()
         else:
             order = list(range(self.n))
@@ -395,12 +396,6 @@ class EpochBatchSampler(Sampler):
     def __len__(self) -> int:
         full = self.n // self.batch_size if self.drop_last else -(-self.n // self.batch_size)
         return max(0, full - self.start_batch)
-
-
-def _mix(seed: int, epoch: int) -> int:
-    # a 63-bit torch seed from (seed, epoch) via numpy's SeedSequence hashing
-    state = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, int(epoch)]).generate_state(1, np.uint64)
-    return int(state[0] >> np.uint64(1))
 
 
 def make_loader(dataset: Dataset, batch_size: int, *, seed: int = 0, epoch: int = 0, shuffle: bool = True,
@@ -420,7 +415,7 @@ def make_loader(dataset: Dataset, batch_size: int, *, seed: int = 0, epoch: int 
                                 drop_last=drop_last, start_batch=start_batch)
     # the DataLoader draws a base seed for its workers when an iterator starts; from its own
     # generator, so rebuilding a loader on resume never moves the global torch RNG (dropout)
-    loader_gen = torch.Generator().manual_seed(_mix(seed, epoch))
+    loader_gen = torch.Generator().manual_seed(mix_seed(seed, epoch))
     return DataLoader(dataset, batch_sampler=sampler, collate_fn=collate, num_workers=num_workers,
                       generator=loader_gen)
 

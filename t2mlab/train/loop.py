@@ -57,7 +57,7 @@ def mix_seed(*parts) -> int:
     return int(np.random.SeedSequence(ints).generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
-def step_generator(seed: int, stage: str, step: int, kind: str = "train") -> torch.Generator:
+def step_generator(seed: int, stage: str, step: int | str, kind: str = "train") -> torch.Generator:
     """The torch.Generator of one step: teacher-forcing coin and posterior noise draw from it."""
     return torch.Generator().manual_seed(mix_seed(seed, stage, kind, step))
 
@@ -423,11 +423,6 @@ class StepTimer:
 
 Hook = Callable[[str, int, dict], None]
 
-__all__ = [
-    "STAGES", "StageStopped", "mix_seed", "step_generator", "seed_everything", "rng_state", "set_rng_state",
-    "budget_left", "clip_per_network", "LossLog", "read_losses", "stage_checkpoint", "save_stage", "load_stage",
-    "restore", "load_stage_weights", "mark_done", "done_hash", "check_finite_loss", "retrain_hint", "progress_bar", "StepTimer", "Hook", "stage_text_datasets", "resume_stage",
-]
 
 
 # ----------------------------------------------------------------- the epoch-stage driver
@@ -591,3 +586,13 @@ def resume_stage(run_dir, stage: str, models: dict, optimizers: dict, log: "Loss
     log.truncate(prog["step"])
     set_rng_state(state["rng"])
     return True
+
+
+__all__ = [
+    "CHECKPOINT_FORMAT", "STAGES", "StageStopped", "mix_seed", "step_generator", "seed_everything",
+    "rng_state", "set_rng_state", "check_finite_loss", "budget_left", "clip_per_network", "optimisation_step",
+    "LossLog", "read_losses", "stage_checkpoint", "save_stage", "load_stage", "load_finished_stage",
+    "load_stage_weights", "retrain_hint", "restore", "mark_done", "done_hash", "progress_bar", "StepTimer",
+    "Hook", "run_epoch_stage", "reused_summary", "stage_text_datasets", "ValidationCheck", "threads_so_far",
+    "resume_stage",
+]

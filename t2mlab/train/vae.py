@@ -77,6 +77,16 @@ def early_stopping(val: float, min_val: float, stop_cnt: int, patience: int) -> 
     return min_val, stop_cnt, None
 
 
+def val_noise_id(epoch: int, batch: int) -> int | str:
+    """Which noise stream batch ``batch`` of the validation pass after ``epoch`` draws its z from.
+
+    ``epoch * 1000 + batch`` below 1000 batches (the numbers every run so far has used); from
+    batch 1000 on (e.g. ``vae.batch_size=1`` on HumanML3D's 1,460 validation clips) that number
+    would repeat the next epoch's batch ``batch - 1000``, so those batches get an id of their own.
+    """
+    return epoch * 1000 + batch if batch < 1000 else f"{epoch}/{batch}"
+
+
 def vae_networks(vae) -> dict:
     """The VAE's networks by official name, each with its own optimiser and gradient clip."""
     nets = {"text_encoder": vae.text_encoder, "prior": vae.prior, "posterior": vae.posterior,
@@ -221,7 +231,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
         for i, batch in enumerate(loader):
             if val_cap is not None and i >= val_cap:
                 break
-            losses, _ = forward(batch, epoch * 1000 + i, "val")
+            losses, _ = forward(batch, val_noise_id(epoch, i), "val")
             for k, x in losses.items():
                 sums[k] = sums.get(k, 0.0) + float(x)
             n += 1
