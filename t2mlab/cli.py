@@ -122,7 +122,7 @@ def _cmd_evaluate(args) -> int:
                           "file of that name beside --out; move the folder away or pick another --out.")
     return cli_evaluate(args.run, args.data, replications=args.replications, out=args.out,
                         length_protocol=args.length_protocol, seed=args.seed, evaluator=args.evaluator,
-                        workers=args.workers, progress=not args.no_progress,
+                        workers=args.workers, progress=not args.no_progress, device=args.device,
                         **{k: v for k in ("batch_size", "mm_num_samples", "diversity_times")
                            if (v := getattr(args, k)) is not None})
 
@@ -250,6 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--diversity-times", type=int, default=None, help="Diversity pairs (default: the official 300)")
     ev.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                     help="worker processes for the replications (results do not depend on it)")
+    ev.add_argument("--device", default=None,
+                    help="where the run is loaded: cpu, cuda, cuda:N or auto (default: the run's train.device)")
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(handler=_cmd_evaluate)
 

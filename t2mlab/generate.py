@@ -135,7 +135,7 @@ class MotionGenerator:
         """Load the temporal VAE (+ decoder) and, when trained, the length estimator of a run folder
         (finished stages only), on ``device`` (default: the run's ``train.device``)."""
         from t2mlab.checkpoint import load_config
-        from t2mlab.config import config_hash, resolve_device
+        from t2mlab.config import concrete_device, config_hash
         from t2mlab.text.vectors import WordVectors
         from t2mlab.train.length import load_length_estimator
         from t2mlab.train.runner import load_meta_stats, run_record
@@ -150,7 +150,9 @@ class MotionGenerator:
             if not (run_dir / part).is_file():
                 raise T2MLabError(f"run folder {run_dir} lacks {part}; rerun `python -m t2mlab train` on it to "
                                   "complete it")
-        device = device or resolve_device(cfg)
+        if device is None:  # the run's own train.device, which may name a GPU this machine lacks
+            device = concrete_device(cfg.train.device, f"the run's train.device ({run_dir / 'config.json'})",
+                                     "load it on the CPU: device='cpu' (evaluate --device cpu)")
         vae, decoder = load_vae(cfg, run_dir, device)  # a finished stage only (vae/DONE)
         record = run_record(run_dir)  # the finished stages, how they were trained, the training data
         est = load_length_estimator(cfg, run_dir, device) if "length" in record["stages"] else None

@@ -426,3 +426,21 @@ def test_the_table_shows_an_undefined_interval_for_one_replication():
     many = {"variant": "r", "metric": "top1", "mean": 0.5, "ci95": 0.01, "n": 20}
     table = EvalResult([], [one, many], {}, []).table()
     assert "0.250 ±n/a" in table and "0.500 ±0.010" in table and "±0.000" not in table
+
+
+@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="needs a machine without CUDA")
+def test_a_run_trained_on_a_gpu_is_evaluated_here_with_device_cpu(setup, tmp_path):
+    import shutil
+
+    run = tmp_path / "gpu_run"
+    shutil.copytree(setup["run"], run, symlinks=True)
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["train"]["device"] = "cuda"  # as written by a GPU machine
+    (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(T2MLabError, match=r"train.device.*evaluate --device cpu"):
+        P.MotionGenerator.from_run(run)
+    assert str(P.MotionGenerator.from_run(run, device="cpu").device) == "cpu"
+    res = P.evaluate(run, setup["corpus"], setup["ev"], replications=1, seed=5, device="cpu", **SMALL)
+    assert {r["model"] for r in res.records} == {P.GT_NAME, "gpu_run"}
+    with pytest.raises(T2MLabError, match="unknown device"):
+        P.evaluate(run, setup["corpus"], setup["ev"], replications=1, device="tpu", **SMALL)

@@ -82,16 +82,18 @@ GEN_BATCH = 256  # items per generation batch (speed only)
 LENGTH_PROTOCOLS = ("estimated", "real")
 
 
-def _as_generators(run_or_generator) -> list[MotionGenerator]:
+def _as_generators(run_or_generator, device: str | None = None) -> list[MotionGenerator]:
+    """The MotionGenerators to evaluate; run folders are loaded on ``device`` (None: each run's
+    ``train.device``), given MotionGenerators stay where they are."""
     if isinstance(run_or_generator, MotionGenerator):
         return [run_or_generator]
     if isinstance(run_or_generator, dict):
-        return [g if isinstance(g, MotionGenerator) else MotionGenerator.from_run(g, name=str(name))
+        return [g if isinstance(g, MotionGenerator) else MotionGenerator.from_run(g, name=str(name), device=device)
                 for name, g in run_or_generator.items()]
     if isinstance(run_or_generator, (list, tuple)):
-        return [g for r in run_or_generator for g in _as_generators(r)]
+        return [g for r in run_or_generator for g in _as_generators(r, device)]
     if isinstance(run_or_generator, (str, Path)):
-        return [MotionGenerator.from_run(run_or_generator)]
+        return [MotionGenerator.from_run(run_or_generator, device=device)]
     raise T2MLabError("evaluate needs a run folder, a MotionGenerator, or a list/dict of them; "
                       f"got {type(run_or_generator).__name__}")
 
@@ -476,7 +478,7 @@ def _run_replications(setup: _Setup, jobs: list[tuple[int, int]], workers: int):
 def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20, length_protocol: str | None = None,
              seed: int = 0, batch_size: int = M.POOL_SIZE, mm_num_samples: int = 100, mm_num_repeats: int = 30,
              diversity_times: int = M.DIVERSITY_TIMES, mm_times: int = M.MM_NUM_TIMES, progress: bool = True,
-             cache_root=None, workers: int = 1, journal=None) -> EvalResult:
+             cache_root=None, workers: int = 1, journal=None, device: str | None = None) -> EvalResult:
     """Run the replicated protocol for one run (or several) on ``folder``'s test split.
 
     ``run_or_generator``: a run folder, a ``MotionGenerator``, or a list / ``{name: run}``
@@ -494,8 +496,14 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     killed evaluation called again with the same journal runs only the missing replications and
     gives the same result; the caller deletes it (``discard_journal``) once the result is saved.
     ``python -m t2mlab evaluate`` and the ablation runner keep one beside their result file.
+    ``device``: where run folders are loaded ("cpu", "cuda[:N]", "auto"; None: each run's
+    ``train.device``, so a run trained on a GPU is evaluated on one unless told otherwise).
     """
-    gens = [] if run_or_generator is None else _as_generators(run_or_generator)
+    if device is not None:
+        from t2mlab.generate import check_device
+
+        device = check_device(device)
+    gens = [] if run_or_generator is None else _as_generators(run_or_generator, device)
     if not gens and run_or_generator is not None:
         raise T2MLabError("evaluate got no run to evaluate; pass a run folder")
     if not gens and evaluator is None:
@@ -688,7 +696,8 @@ def _lengths_sha(m_len: np.ndarray) -> str:
 
 
 def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: str | None = None, seed: int = 0,
-                 *, evaluator=None, cache_root=None, workers: int = 1, progress: bool = True, **options) -> int:
+                 *, evaluator=None, cache_root=None, workers: int = 1, progress: bool = True, device=None,
+                 **options) -> int:
     """``python -m t2mlab evaluate RUN --data DIR [--replications R] --out RESULTS.json``.
 
     Prints the summary table and writes records, summary and provenance to ``out``. Finished
@@ -704,7 +713,8 @@ def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: s
         raise T2MLabError(f"--out must name a .json file, got {out}")
     journal = journal_path(out)
     result = evaluate(run, data, evaluator, replications=replications, length_protocol=length_protocol, seed=seed,
-                      progress=progress, cache_root=cache_root, workers=workers, journal=journal, **options)
+                      progress=progress, cache_root=cache_root, workers=workers, journal=journal, device=device,
+                      **options)
     result.save(out)
     J.discard_journal(journal)
     if result.provenance["replications_resumed"]:
