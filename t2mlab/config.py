@@ -492,13 +492,17 @@ def validate(cfg: RunConfig) -> None:
     # alias a smaller one's numbers while being recorded as another seed
     need(0 <= cfg.train.seed < 2**32, f"config key 'train.seed' must be an integer in [0, 2**32), got {cfg.train.seed}; "
                                       "pick a smaller seed.")
-    need(1 <= cfg.vae.curriculum_start <= cfg.vae.curriculum_end,
-         "vae.curriculum_start must be at least 1 and at most vae.curriculum_end.")
-    need(cfg.vae.curriculum_end <= cfg.data.max_motion_length // cfg.data.unit_length,
-         "vae.curriculum_end must not exceed data.max_motion_length // data.unit_length.")
-    need(cfg.vae.pe_max_len > cfg.data.max_motion_length,
-         "vae.pe_max_len must exceed data.max_motion_length (time-to-arrival counts frames "
-         "when vae.snippets=false).")
+    v, d = cfg.vae, cfg.data
+    need(1 <= v.curriculum_start <= v.curriculum_end,
+         f"vae.curriculum_start must be at least 1 and at most vae.curriculum_end, got {v.curriculum_start} and "
+         f"{v.curriculum_end}.")
+    need(v.curriculum_end <= d.max_motion_length // d.unit_length,
+         f"vae.curriculum_end must not exceed data.max_motion_length // data.unit_length "
+         f"({d.max_motion_length} // {d.unit_length} = {d.max_motion_length // d.unit_length}), got "
+         f"{v.curriculum_end}.")
+    need(v.pe_max_len > d.max_motion_length,
+         f"vae.pe_max_len must exceed data.max_motion_length ({d.max_motion_length}; time-to-arrival counts frames "
+         f"when vae.snippets=false), got {v.pe_max_len}.")
 
 
 # ------------------------------------------------------------------------------------ JSON

@@ -114,6 +114,11 @@ def _error(raw) -> str:
      ["'a' and 'b' have the same label"]),
     (_spec(variants=["full", {"name": "c", "label": "Real motions", "overrides": ["vae.z_dim=8"]}]),
      ["names the real motions' row"]),
+    # the same model twice, and a key given two values
+    (_spec(variants=["full", {"name": "same", "overrides": ["vae.attention=true"]}]),
+     ["'full' and 'same' give the same config"]),
+    (_spec(variants=["full", {"name": "both", "overrides": ["vae.attention=false", "vae.attention=true"]}]),
+     ["'both' sets vae.attention twice"]),
 ])
 def test_spec_mistakes_are_one_sentence_errors_naming_the_problem(raw, words):
     msg = _error(raw)

@@ -663,7 +663,7 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
         raise T2MLabError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}.")
     workers = (spec.workers or default_workers()) if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise T2MLabError(f"workers must be a positive integer, got {workers!r}.")
+        raise T2MLabError(f"--workers (the spec's workers) must be a positive integer, got {workers!r}.")
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
         raise T2MLabError(f"--threads must be at least 1, got {threads!r}.")  # as train and bench
     if threads is None:

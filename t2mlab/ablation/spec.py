@@ -63,7 +63,7 @@ from pathlib import Path
 from typing import Any
 
 from t2mlab.ablation.registry import VARIANTS
-from t2mlab.config import PRESETS, RunConfig, apply_overrides, preset
+from t2mlab.config import PRESETS, RunConfig, apply_overrides, config_hash, preset
 from t2mlab.errors import T2MLabError
 
 TOP_KEYS = {"name", "description", "preset", "overrides", "training_seeds", "replications", "eval_seed", "workers",
@@ -205,6 +205,10 @@ def _variants(where: str, raw: Any) -> tuple[SpecVariant, ...]:
             raise _fail(where, f"variant {name!r} appears twice; give each row its own name.")
         seen.add(name)
         extra = _str_list(where, f"variant {name!r} overrides", item.get("overrides", []))
+        keys = [o.split("=", 1)[0].strip() for o in extra]
+        twice = sorted({k for k in keys if keys.count(k) > 1})
+        if twice:
+            raise _fail(where, f"variant {name!r} sets {twice[0]} twice; keep one value.")
         for o in extra:
             section = o.split("=", 1)[0].strip().split(".", 1)[0]
             if section in _SHARED_SECTIONS:
@@ -321,11 +325,17 @@ def parse_spec(raw: dict, source: str | Path | None = None) -> AblationSpec:
         apply_overrides(preset(preset_name), list(overrides))
     except T2MLabError as err:
         raise _fail(where, f"common overrides: {err}") from None
+    same_as: dict[str, str] = {}
     for v in variants:
         try:
-            spec.cell_config(v.name, seeds[0])
+            cfg = spec.cell_config(v.name, seeds[0])
         except T2MLabError as err:
             raise _fail(where, f"variant {v.name!r}: {err}") from None
+        h = config_hash(cfg)
+        if h in same_as:  # the same model trained and scored twice: identical numbers, not a comparison
+            raise _fail(where, f"variants {same_as[h]!r} and {v.name!r} give the same config (their overrides change "
+                               "nothing between them); remove one or change its overrides.")
+        same_as[h] = v.name
     _check_data(where, spec)
     return spec
 

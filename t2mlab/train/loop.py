@@ -426,6 +426,45 @@ Hook = Callable[[str, int, dict], None]
 
 
 # ----------------------------------------------------------------- the epoch-stage driver
+def train_batches(loader, train_step: Callable, prog: dict, *, stage: str, run_dir: Path, log: LossLog, bar,
+                  timer: StepTimer, save: Callable, checkpoint_every: int, hook: Hook | None, spent: Callable,
+                  length=None, counters: tuple[str, ...] = ("step", "batch")) -> None:
+    """The inner loop of every stage: ``train_step(batch, step)`` per batch of ``loader``, until
+    the loader ends or ``spent()`` (a step budget) says so.
+
+    After each step: the losses kept in ``prog["last"]`` (they ride in the checkpoint), a non-finite
+    loss stops the stage (``check_finite_loss``), ``counters`` of ``prog`` grow by one, the loss log
+    and the progress bar are updated, a checkpoint is written every ``checkpoint_every`` steps, and
+    ``hook(stage, step, losses)`` runs (the tests' kill points).
+    """
+    for batch in loader:
+        timer.start()
+        last = train_step(batch, prog["step"])
+        timer.stop()
+        prog["last"] = {k: float(x) for k, x in last.items()}
+        check_finite_loss(stage, prog["step"] + 1, last, run_dir)
+        for counter in counters:
+            prog[counter] += 1
+        log.add_train(prog["step"], prog["epoch"], length, last)
+        bar.update(1)
+        bar.set_postfix(loss=f"{last.get('loss', float('nan')):.4f}", epoch=prog["epoch"])
+        if checkpoint_every and prog["step"] % checkpoint_every == 0:
+            save()
+        if hook is not None:
+            hook(stage, prog["step"], last)
+        if spent():
+            break
+
+
+def stage_summary(prog: dict, timer: StepTimer) -> dict:
+    """The part of a stage's summary (its DONE marker) that every stage has."""
+    return {"steps": prog["step"], "epochs": prog["epoch"], "seconds": round(prog["seconds"], 3),
+            "threads_during_training": prog["torch_threads"],
+            "sec_per_step": timer.mean if timer.steps else None,
+            "cpu_sec_per_step": timer.cpu_mean if timer.steps else None,
+            "final": {k: round(float(x), 6) for k, x in prog["last"].items()} if prog["last"] else None}
+
+
 def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, models: dict, optimizers: dict,
                     make_loader: Callable, train_step: Callable, validate: Callable | None, epochs: int,
                     max_steps: int, log: LossLog, progress: bool, checkpoint_every: int,
@@ -448,7 +487,6 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, models: dict,
     if max_steps > 0:
         total = max_steps
     bar = progress_bar(total, stage, progress, initial=prog["step"])
-    last = {}
     t_stage = time.perf_counter()
     seconds0 = prog["seconds"]
 
@@ -457,30 +495,19 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, models: dict,
         prog["timer"] = timer.state()
         save_stage(run_dir, stage, stage_hash, models, optimizers, prog, log)
 
+    def step(batch, i):
+        for m in models.values():
+            m.train()
+        return train_step(batch, i)
+
     try:
         # prog["batch"] > 0 with the budget spent: resumed from a checkpoint taken on the budget's
         # last step, before that epoch's validation, which still has to run (and train nothing)
         while prog["epoch"] < epochs and (budget_left(prog["step"], max_steps) or prog["batch"] > 0):
             loader = make_loader(prog["epoch"], prog["batch"]) if budget_left(prog["step"], max_steps) else ()
-            for batch in loader:
-                for m in models.values():
-                    m.train()
-                timer.start()
-                last = train_step(batch, prog["step"])
-                timer.stop()
-                prog["last"] = {k: float(v) for k, v in last.items()}
-                check_finite_loss(stage, prog["step"] + 1, last, run_dir)
-                prog["step"] += 1
-                prog["batch"] += 1
-                log.add_train(prog["step"], prog["epoch"], length, last)
-                bar.update(1)
-                bar.set_postfix(epoch=prog["epoch"], loss=f"{last.get('loss', float('nan')):.4f}")
-                if checkpoint_every and prog["step"] % checkpoint_every == 0:
-                    save()
-                if hook is not None:
-                    hook(stage, prog["step"], last)
-                if not budget_left(prog["step"], max_steps):
-                    break
+            train_batches(loader, step, prog, stage=stage, run_dir=run_dir, log=log, bar=bar, timer=timer, save=save,
+                          checkpoint_every=checkpoint_every, hook=hook, length=length,
+                          spent=lambda: not budget_left(prog["step"], max_steps))
             if validate is not None:
                 val = validate(prog["epoch"])
                 if val:
@@ -492,12 +519,7 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, models: dict,
     finally:
         bar.close()
     save()
-    summary = {"steps": prog["step"], "epochs": prog["epoch"], "seconds": round(prog["seconds"], 3),
-               "threads_during_training": prog["torch_threads"],
-               "sec_per_step": (timer.mean if timer.steps else None),
-               "cpu_sec_per_step": (timer.cpu_mean if timer.steps else None),
-               "final": {k: round(float(v), 6) for k, v in prog["last"].items()} if prog["last"] else None,
-               "val": prog["last_val"]}
+    summary = {**stage_summary(prog, timer), "val": prog["last_val"]}
     mark_done(run_dir, stage, stage_hash, summary)
     return summary
 
@@ -593,6 +615,6 @@ __all__ = [
     "rng_state", "set_rng_state", "check_finite_loss", "budget_left", "clip_per_network", "optimisation_step",
     "LossLog", "read_losses", "stage_checkpoint", "save_stage", "load_stage", "load_finished_stage",
     "load_stage_weights", "retrain_hint", "restore", "mark_done", "done_hash", "progress_bar", "StepTimer",
-    "Hook", "run_epoch_stage", "reused_summary", "stage_text_datasets", "ValidationCheck", "threads_so_far",
+    "Hook", "train_batches", "stage_summary", "run_epoch_stage", "reused_summary", "stage_text_datasets", "ValidationCheck", "threads_so_far",
     "resume_stage",
 ]

@@ -42,9 +42,9 @@ from t2mlab.models import build_temporal_vae, drop_contacts, start_code, vae_los
 from t2mlab.models.precision import precision_context
 from t2mlab.train.dataset import make_loader
 from t2mlab.train.loop import (
-    LossLog, StepTimer, ValidationCheck, budget_left, check_finite_loss, done_hash, load_finished_stage,
-    load_stage_weights, mark_done, mix_seed, optimisation_step, progress_bar, resume_stage, reused_summary,
-    save_stage, seed_everything, stage_text_datasets, step_generator,
+    LossLog, StepTimer, ValidationCheck, budget_left, done_hash, load_finished_stage, load_stage_weights, mark_done,
+    mix_seed, optimisation_step, progress_bar, resume_stage, reused_summary, save_stage, seed_everything,
+    stage_summary, stage_text_datasets, step_generator, train_batches,
 )
 
 STAGE = "vae"
@@ -248,7 +248,6 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
     timer = StepTimer(prog["timer"])
     t0, seconds0 = time.perf_counter(), prog["seconds"]
     bar = progress_bar(t.vae_max_steps or None, STAGE, progress, initial=prog["step"])
-    last: dict = {}
 
     def save():
         prog["seconds"] = seconds0 + time.perf_counter() - t0
@@ -288,24 +287,9 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
                 if not spent():
                     loader = make_loader(train_ds, v.batch_size, seed=mix_seed(seed, STAGE, "data", L),
                                          epoch=prog["epoch"], start_batch=prog["batch"])
-                for batch in loader:
-                    timer.start()
-                    last = train_step(batch, prog["step"])
-                    timer.stop()
-                    prog["last"] = {k: float(v) for k, v in last.items()}
-                    check_finite_loss(STAGE, prog["step"] + 1, last, run_dir)
-                    prog["step"] += 1
-                    prog["batch"] += 1
-                    prog["length_steps"] += 1
-                    log.add_train(prog["step"], prog["epoch"], L, last)
-                    bar.update(1)
-                    bar.set_postfix(loss=f"{last['loss']:.4f}", epoch=prog["epoch"])
-                    if checkpoint_every and prog["step"] % checkpoint_every == 0:
-                        save()
-                    if hook is not None:
-                        hook(STAGE, prog["step"], last)
-                    if spent():
-                        break
+                train_batches(loader, train_step, prog, stage=STAGE, run_dir=run_dir, log=log, bar=bar, timer=timer,
+                              save=save, checkpoint_every=checkpoint_every, hook=hook, spent=spent, length=L,
+                              counters=("step", "batch", "length_steps"))
                 val = validate(prog["epoch"])
                 if val is not None:
                     log.add_val(prog["step"], prog["epoch"], L, val)
@@ -333,16 +317,12 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
     finally:
         bar.close()
     save()
-    summary = {"steps": prog["step"], "epochs": prog["epoch"], "seconds": round(prog["seconds"], 3),
-               "threads_during_training": prog["torch_threads"],
-               "sec_per_step": timer.mean if timer.steps else None,
-               "cpu_sec_per_step": timer.cpu_mean if timer.steps else None,
+    summary = {**stage_summary(prog, timer),
                # the longest length actually trained (a length with fewer items than a batch is skipped)
                "final_length": max((x["length"] for x in prog["lengths"] if x["steps"] > 0), default=None),
                # every length up to curriculum_end was visited (no total-budget cut)
                "reached_end": bool(prog["lengths"]) and prog["lengths"][-1]["length"] >= v.curriculum_end,
-               "lengths": prog["lengths"],
-               "final": {k: round(float(x), 6) for k, x in prog["last"].items()} if prog["last"] else None}
+               "lengths": prog["lengths"]}
     mark_done(run_dir, STAGE, h, summary)
     return summary
 
