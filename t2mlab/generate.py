@@ -18,8 +18,9 @@ decoded from its own codes only (the convolutional decoder would otherwise mix i
 past a shorter motion's end). ``MotionGenerator`` holds the trained models and draws the
 lengths and motions; the evaluation protocol uses the same object, so free text and the
 evaluation generate alike (also in the run's precision: with ``train.precision=bf16`` the
-decoder runs under bf16 autocast, as in training). The official ``gen_motion_script.py`` also smooths the joints
-with a Gaussian filter (sigma 1) before saving; that is display-only and not done here.
+decoder runs under bf16 autocast, as in training). The official ``gen_motion_script.py``
+also smooths the joints with a Gaussian filter (sigma 1) before saving; that is display-only
+and not done here.
 
 Shapes: features (T, D), joints (T, J, 3), attention (L, S) with L = the caption's tokens
 (sos ... eos) and S = steps (snippets; frames with ``vae.snippets=false``); each column sums

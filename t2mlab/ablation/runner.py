@@ -312,7 +312,7 @@ def other_spec_message(out: Path, name: str) -> str | None:
     which = ", ".join(f"{o!r} ({n} cells)" for o, n in sorted(owners.items()))
     return (f"{out} holds the results of another spec ({which} in {Path(out) / 'cells'}), and spec {name!r} would "
             f"overwrite and mix with them; give spec {name!r} its own results folder (--out DIR, or out = \"...\" in "
-            "the spec), or delete that folder's cells to recompute there.")
+            f"the spec), or, if it is that grid renamed, give it back its name ({sorted(owners)[0]!r}).")
 
 
 def _read_cell(path: Path) -> dict | None:
