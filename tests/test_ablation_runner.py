@@ -485,6 +485,37 @@ def test_kill_9_then_rerun_finishes_only_unfinished_cells_with_the_same_numbers(
     assert _values(records) == _values(clean_records)
 
 
+def _forget_kept_evaluations(work: Path) -> None:
+    from t2mlab.ablation.runner import KEPT_JOURNAL
+
+    for kept in work.glob(f"cells/*/{KEPT_JOURNAL}"):
+        kept.unlink()
+
+
+def test_more_replications_compute_only_the_new_ones_with_the_same_numbers_for_the_old(clean, tmp_path):
+    from t2mlab.eval import protocol as P
+
+    full = tuple(v for v in clean["spec"].variants if v.name == "full")
+    R = clean["spec"].replications
+    more = dataclasses.replace(clean["spec"], variants=full, replications=R + 2)
+    out = tmp_path / "out"
+    real_replication, ran = P._replication, []
+
+    def counting(S, r, rs):
+        ran.append(r)
+        return real_replication(S, r, rs)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("T2MLAB_CACHE", str(clean["root"] / "cache"))
+        mp.setattr(P, "_replication", counting)
+        run_ablation(more, out=out, work=clean["work"], workers=1, threads=1, progress=False, report=False)
+    assert ran == [R, R + 1]  # the clean run's R replications were kept in the cell's run folder
+    cell = json.loads((out / "cells" / "full-seed0.json").read_text())
+    stored = json.loads((clean["out"] / "cells" / "full-seed0.json").read_text())
+    assert [r for r in cell["records"] if r["replication"] < R] == stored["records"]
+    assert f"{R} of {R + 2} replications kept from an earlier evaluation" in (out / "runner.log").read_text()
+
+
 def test_a_cell_that_stopped_mid_evaluation_runs_only_its_missing_replications(clean, tmp_path):
     from t2mlab.eval import protocol as P
 
@@ -500,6 +531,7 @@ def test_a_cell_that_stopped_mid_evaluation_runs_only_its_missing_replications(c
         return replication
 
     out = tmp_path / "out"
+    _forget_kept_evaluations(clean["work"])  # else every replication would come from the clean run's
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("T2MLAB_CACHE", str(clean["root"] / "cache"))
         mp.setattr(P, "_replication", failing_at(2))
@@ -515,7 +547,7 @@ def test_a_cell_that_stopped_mid_evaluation_runs_only_its_missing_replications(c
     stored = json.loads((clean["out"] / "cells" / "full-seed0.json").read_text())
     assert cell["records"] == stored["records"]  # the same numbers as the uninterrupted grid
     assert "done cell:full-seed0 (" in (log := (out / "runner.log").read_text())
-    assert "2 of 3 replications kept from its killed evaluation" in log  # said, not only in the provenance
+    assert "2 of 3 replications kept from an earlier evaluation" in log  # said, not only in the provenance
 
 
 def test_several_training_seeds_reuse_the_stored_stages_and_switch_to_the_paired_hierarchical_model(clean, tmp_path):

@@ -444,3 +444,25 @@ def test_a_run_trained_on_a_gpu_is_evaluated_here_with_device_cpu(setup, tmp_pat
     assert {r["model"] for r in res.records} == {P.GT_NAME, "gpu_run"}
     with pytest.raises(T2MLabError, match="unknown device"):
         P.evaluate(run, setup["corpus"], setup["ev"], replications=1, device="tpu", **SMALL)
+
+
+def test_an_earlier_evaluations_journal_is_reused_only_where_its_key_fits_and_silently_otherwise(
+        setup, result, tmp_path, monkeypatch):
+    import warnings
+
+    from t2mlab.eval.journal import keep_journal
+
+    first = tmp_path / "first.partial"
+    P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=2, seed=5, journal=first, **SMALL)
+    kept = tmp_path / "kept.json"
+    keep_journal(first, kept)
+    assert kept.is_file() and not first.exists()
+    real_replication, ran = P._replication, []
+    monkeypatch.setattr(P, "_replication", lambda S, r, rs: ran.append(r) or real_replication(S, r, rs))
+    more = P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=R, seed=5, reuse=[kept], **SMALL)
+    assert ran == list(range(2, R)) and more.records == result.records and more.provenance["replications_resumed"] == [0, 1]
+    ran.clear()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # another seed: not this evaluation's, ignored without a word
+        P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=2, seed=6, reuse=[kept], **SMALL)
+    assert ran == [0, 1]

@@ -49,6 +49,7 @@ from t2mlab.errors import T2MLabError
 from t2mlab.io import atomic_path, read_json, write_json
 
 EXECUTORS = ("local", "slurm", "submitit-local")
+KEPT_JOURNAL = "evaluation-journal.json"  # in a cell's run folder: its last evaluation's replications
 ASSET_FILES = ("meta/mean.npy", "meta/std.npy", "tagger.json", "vectors.npy", "vectors.json", "assets.json")
 
 
@@ -394,7 +395,7 @@ def _train_evaluator(p: dict, progress: bool) -> dict:
 def _run_cell(p: dict, progress: bool) -> dict:
     from t2mlab.ablation.report import text2length_entries
     from t2mlab.eval.evaluator import train_evaluator
-    from t2mlab.eval.journal import discard_journal
+    from t2mlab.eval.journal import keep_journal
     from t2mlab.eval.protocol import evaluate, journal_path
     from t2mlab.provenance import code_revision
     from t2mlab.train.runner import prepare_run
@@ -413,7 +414,9 @@ def _run_cell(p: dict, progress: bool) -> dict:
         raise T2MLabError(mixed)
     t0 = time.perf_counter()
     journal = journal_path(p["file"])  # a killed cell resumes its evaluation at the first missing replication
-    res = evaluate({p["variant"]: run_dir}, p["data"], ev, progress=progress, journal=journal, **p["eval"])
+    kept = run_dir / KEPT_JOURNAL  # the last finished evaluation's: more replications reuse its ones
+    res = evaluate({p["variant"]: run_dir}, p["data"], ev, progress=progress, journal=journal, reuse=[kept],
+                   **p["eval"])
     stage_done = {s: read_json(Path(src) / s / "DONE", "stage marker") for s, src in p["stages"].items()}
     result = {
         "format": "t2mlab-ablation-cell-1",
@@ -437,9 +440,10 @@ def _run_cell(p: dict, progress: bool) -> dict:
         entries = text2length_entries(cfg, run_dir, p["data"], n_captions, cell_name(p["variant"], p["seed"]))
         result["text2length"] = {"n_captions": n_captions, "entries": entries}
     write_json(p["file"], result)  # atomic: the cell is done exactly when this file exists
-    discard_journal(journal)
+    keep_journal(journal, kept)
     resumed = res.provenance.get("replications_resumed") or []
-    note = f"{len(resumed)} of {len(res.replications)} replications kept from its killed evaluation" if resumed else ""
+    note = (f"{len(resumed)} of {len(res.replications)} replications kept from an earlier evaluation of it "
+            "(killed, or with fewer replications)") if resumed else ""
     return {"file": p["file"], "note": note}
 
 

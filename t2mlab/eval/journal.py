@@ -11,7 +11,9 @@ The journal is one JSON file, rewritten atomically (temporary file, then rename)
 replication: ``{"format", "key", "replications": {r: {"rows", "info", "converted"}}}``.
 ``key`` is everything a replication depends on (``protocol._journal_key``); a journal with another key
 (another run, evaluator, dataset, protocol size, code revision or machine) is ignored and
-replaced, never mixed in. The caller deletes the journal once its final result is saved.
+replaced, never mixed in. The caller deletes the journal once its final result is saved, or keeps it
+(``keep_journal``; the ablation runner does, in the cell's run folder) so that a later evaluation of
+the same run with more replications computes only the new ones.
 (The code revision of a checkout with uncommitted changes, ``<commit>+dirty.<hash>``, hashes those
 changes: edit the code between a kill and the resume, and the journal is not reused.)
 """
@@ -52,11 +54,12 @@ def text_sha256(lines) -> str:
     return hashlib.sha256("\n".join(lines).encode()).hexdigest()
 
 
-def read_journal(path: str | os.PathLike | None, key: dict) -> dict[int, dict]:
+def read_journal(path: str | os.PathLike | None, key: dict, *, quiet: bool = False) -> dict[int, dict]:
     """{replication: {"rows", "info", "converted"}} of a journal written with this ``key``; {} otherwise.
 
     A missing journal is a fresh start; an unreadable one, or one of another evaluation, is
-    reported with a warning and ignored (the next write replaces it).
+    reported with a warning and ignored (the next write replaces it). ``quiet``: ignored without
+    a warning (an earlier evaluation's journal kept for reuse, which may well be of another one).
     """
     if path is None:
         return {}
@@ -70,10 +73,14 @@ def read_journal(path: str | os.PathLike | None, key: dict) -> dict[int, dict]:
         done = {int(r): {"rows": v["rows"], "info": v["info"], "converted": v["converted"]}
                 for r, v in data["replications"].items()}
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
+        if quiet:
+            return {}
         warnings.warn(f"the evaluation journal {path} is unreadable ({err}); its replications are run again",
                       stacklevel=3)
         return {}
     if data.get("key") != key:
+        if quiet:
+            return {}
         changed = sorted(k for k in set(key) | set(data.get("key") or {})
                          if (data.get("key") or {}).get(k) != key.get(k))
         warnings.warn(f"the evaluation journal {path} belongs to another evaluation (it differs in "
@@ -89,6 +96,14 @@ def write_journal(path: str | os.PathLike | None, key: dict, done: dict[int, dic
         return
     write_json(path, {"format": FORMAT, "key": key,
                       "replications": {str(r): done[r] for r in sorted(done)}})
+
+
+def keep_journal(path: str | os.PathLike | None, kept: str | os.PathLike) -> None:
+    """Move the journal to ``kept`` once the final result is saved (instead of discarding it): a
+    later evaluation of the same thing with more replications reuses it (``evaluate(reuse=...)``)."""
+    if path is not None and Path(path).is_file():
+        Path(kept).parent.mkdir(parents=True, exist_ok=True)
+        os.replace(path, kept)
 
 
 def discard_journal(path: str | os.PathLike | None) -> None:

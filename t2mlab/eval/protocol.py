@@ -478,7 +478,7 @@ def _run_replications(setup: _Setup, jobs: list[tuple[int, int]], workers: int):
 def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20, length_protocol: str | None = None,
              seed: int = 0, batch_size: int = M.POOL_SIZE, mm_num_samples: int = 100, mm_num_repeats: int = 30,
              diversity_times: int = M.DIVERSITY_TIMES, mm_times: int = M.MM_NUM_TIMES, progress: bool = True,
-             cache_root=None, workers: int = 1, journal=None, device: str | None = None) -> EvalResult:
+             cache_root=None, workers: int = 1, journal=None, reuse=(), device: str | None = None) -> EvalResult:
     """Run the replicated protocol for one run (or several) on ``folder``'s test split.
 
     ``run_or_generator``: a run folder, a ``MotionGenerator``, or a list / ``{name: run}``
@@ -496,6 +496,9 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     killed evaluation called again with the same journal runs only the missing replications and
     gives the same result; the caller deletes it (``discard_journal``) once the result is saved.
     ``python -m t2mlab evaluate`` and the ablation runner keep one beside their result file.
+    ``reuse``: journals of earlier evaluations (``eval.journal.keep_journal``); their replications
+    are used where their key is this evaluation's (the same runs, evaluator, data, sizes, seed,
+    code and machine), so raising ``replications`` computes only the new ones.
     ``device``: where run folders are loaded ("cpu", "cuda[:N]", "auto"; None: each run's
     ``train.device``, so a run trained on a GPU is evaluated on one unless told otherwise).
     """
@@ -603,9 +606,11 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
                    diversity_times, data_seed)
     fingerprint = data_fingerprint(folder.root)
     weights = {g.name: J.weights_sha256(g.vae, g.decoder, g.length_estimator) for g in gens}  # what is scored
-    key = None if journal is None else _journal_key(setup, folder, fingerprint, weights, ev_vectors, ev_mean, ev_std,
+    key = None if journal is None and not reuse else _journal_key(setup, folder, fingerprint, weights, ev_vectors, ev_mean, ev_std,
                                                     seed)
     done = {r: v for r, v in J.read_journal(journal, key).items() if r < R}
+    for earlier in reuse or ():
+        done.update({r: v for r, v in J.read_journal(earlier, key, quiet=True).items() if r < R and r not in done})
     reused = sorted(done)
     bar = None
     if progress:
