@@ -475,6 +475,46 @@ def _run_replications(setup: _Setup, jobs: list[tuple[int, int]], workers: int):
         yield from pool.imap(_worker_run, jobs)
 
 
+def _evaluator_space(ev: EvaluatorHandle, gens: list, folder: HumanML3DFolder):
+    """The normalisation and word vectors the evaluator sees the test data in.
+
+    Returns (evaluator handle, mean (D,), std (D,), what that normalisation is, word vectors). The
+    official evaluator gets the official meta statistics of the test data (a run normalised
+    otherwise has its motions converted) and needs GloVe word vectors; t2mlab's evaluator carries
+    its own; else the first run's are used.
+    """
+    if gens and ev.source == "official" and ev.vectors is None and gens[0].cfg.text.vectors == "ppmi":
+        raise T2MLabError(
+            f"the official evaluator was trained on GloVe word vectors, but run {gens[0].name!r} uses "
+            "text.vectors=ppmi (t2mlab's stand-in), so its captions would reach the evaluator in another word "
+            "space; evaluate a run trained with text.vectors=our_vab:DIR or glove:FILE, or pass the GloVe vectors "
+            "to the evaluator (t2mlab.eval.evaluator.load_evaluator(path, vectors=load_our_vab(DIR))).")
+    if ev.source == "official" and ev.mean is None:
+        # the Comp meta statistics the official evaluator was trained with, from this dataset: a run
+        # normalised otherwise (e.g. data.official_double_division=false) has its motions converted
+        from t2mlab.models.official import official_config
+        from t2mlab.train.dataset import run_mean_std
+
+        ev_mean, ev_std = run_mean_std(folder, official_config(folder.dataset))
+        ev = dataclasses.replace(ev, mean=ev_mean, std=ev_std)  # the caller's handle is left as it was
+        ev_norm = "official meta of the test data: Mean.npy, and Std.npy with the root and foot-contact dims /25"
+    elif ev.mean is not None:
+        ev_mean, ev_std, ev_norm = ev.mean, ev.std, "the evaluator's own"
+    elif gens:
+        ev_mean, ev_std, ev_norm = gens[0].mean, gens[0].std, f"run {gens[0].name!r}'s"
+    else:
+        raise T2MLabError("the evaluator carries no mean/std to normalise the real motions with; pass them to "
+                          "load_evaluator(path, mean=..., std=...)")
+    if gens:
+        ev_vectors = ev.vectors if ev.vectors is not None else gens[0].vectors
+    elif ev.vectors is None:
+        raise T2MLabError("an official evaluator needs its GloVe word vectors to evaluate real motions alone; "
+                          "pass them to load_evaluator(path, vectors=load_our_vab(DIR))")
+    else:
+        ev_vectors = ev.vectors
+    return ev, ev_mean, ev_std, ev_norm, ev_vectors
+
+
 def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20, length_protocol: str | None = None,
              seed: int = 0, batch_size: int = M.POOL_SIZE, mm_num_samples: int = 100, mm_num_repeats: int = 30,
              diversity_times: int = M.DIVERSITY_TIMES, mm_times: int = M.MM_NUM_TIMES, progress: bool = True,
@@ -555,35 +595,7 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     from t2mlab.train.dataset import TextMotionEvalDataset
 
     d = cfg0.data
-    if gens and ev.source == "official" and ev.vectors is None and gens[0].cfg.text.vectors == "ppmi":
-        raise T2MLabError(
-            f"the official evaluator was trained on GloVe word vectors, but run {gens[0].name!r} uses "
-            "text.vectors=ppmi (t2mlab's stand-in), so its captions would reach the evaluator in another word "
-            "space; evaluate a run trained with text.vectors=our_vab:DIR or glove:FILE, or pass the GloVe vectors "
-            "to the evaluator (t2mlab.eval.evaluator.load_evaluator(path, vectors=load_our_vab(DIR))).")
-    if ev.source == "official" and ev.mean is None:
-        # the Comp meta statistics the official evaluator was trained with, from this dataset: a run
-        # normalised otherwise (e.g. data.official_double_division=false) has its motions converted
-        from t2mlab.models.official import official_config
-        from t2mlab.train.dataset import run_mean_std
-
-        ev_mean, ev_std = run_mean_std(folder, official_config(folder.dataset))
-        ev = dataclasses.replace(ev, mean=ev_mean, std=ev_std)  # the caller's handle is left as it was
-        ev_norm = "official meta of the test data: Mean.npy, and Std.npy with the root and foot-contact dims /25"
-    elif ev.mean is not None:
-        ev_mean, ev_std, ev_norm = ev.mean, ev.std, "the evaluator's own"
-    elif gens:
-        ev_mean, ev_std, ev_norm = gens[0].mean, gens[0].std, f"run {gens[0].name!r}'s"
-    else:
-        raise T2MLabError("the evaluator carries no mean/std to normalise the real motions with; pass them to "
-                          "load_evaluator(path, mean=..., std=...)")
-    if gens:
-        ev_vectors = ev.vectors if ev.vectors is not None else gens[0].vectors
-    elif ev.vectors is None:
-        raise T2MLabError("an official evaluator needs its GloVe word vectors to evaluate real motions alone; "
-                          "pass them to load_evaluator(path, vectors=load_our_vab(DIR))")
-    else:
-        ev_vectors = ev.vectors
+    ev, ev_mean, ev_std, ev_norm, ev_vectors = _evaluator_space(ev, gens, folder)
     data_seed = mix_seed(seed, "test data")
 
     def dataset(vectors, mean, std):
