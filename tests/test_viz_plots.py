@@ -139,3 +139,13 @@ def test_posterior_densities_one_curve_per_variant_and_zero_marked(rng):
                                if len(line.get_xdata()) == 256} for ax in fig2.axes}
     assert colour["FID"]["w/o Att"] == colour["MM-Dist"]["w/o Att"] != colour["FID"]["w/o PoS"]
     _renders(fig)
+    assert fig.axes[0].get_ylabel() == "posterior density"  # comparable widths: true densities
+
+
+def test_a_sharp_posterior_beside_wide_ones_does_not_flatten_them(rng):
+    post = {"sharp": rng.normal(0.5, 0.001, 2000), "wide": rng.normal(-0.2, 0.1, 2000)}
+    ax = plot_posterior_differences(post, metric="MM-Dist").axes[0]
+    curves = {line.get_label().split(":")[0]: line for line in ax.lines if len(line.get_xdata()) == 256}
+    assert {k: max(v.get_ydata()) for k, v in curves.items()} == {"sharp": pytest.approx(1.0),
+                                                                 "wide": pytest.approx(1.0)}
+    assert "scaled to its peak" in ax.get_ylabel()

@@ -319,13 +319,18 @@ def _hdi_free_interval(samples: np.ndarray, mass: float) -> tuple[float, float]:
     return float(np.quantile(samples, lo)), float(np.quantile(samples, 1.0 - lo))
 
 
+PEAK_RATIO = 10.0  # posterior panels whose curves' peaks differ more than this draw each to its own peak
+
+
 def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, reference: str = "full", mass: float = 0.95) -> Figure:
     """Posterior densities of (variant - reference) for each ablation variant.
 
     ``posteriors`` is ``{variant: samples}`` (1-d arrays of posterior draws of the
     difference) or a list of ``t2mlab.eval.stats.Comparison`` objects / their ``to_dict()``
     (using ``delta_samples``; one panel per metric). Each curve is a Gaussian KDE with its
-    central ``mass`` credible interval shaded; zero (no difference) is a vertical line.
+    central ``mass`` credible interval shaded; zero (no difference) is a vertical line. In a panel
+    whose curves' peaks differ more than ``PEAK_RATIO`` times (one sharp posterior beside wide
+    ones), each curve is scaled to its own peak, and the axis label says so.
     """
     from scipy.stats import gaussian_kde
 
@@ -349,21 +354,29 @@ def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, re
     order = list(dict.fromkeys(v for by_variant in panels.values() for v in by_variant))
     colours = {v: f"C{i % 10}" for i, v in enumerate(order)}
     for ax, (name, by_variant) in zip(axes, panels.items()):
+        curves = {}
         for variant, s in by_variant.items():
-            colour = colours[variant]
-            lo, hi = _hdi_free_interval(s, mass)
             span = max(float(s.max() - s.min()), 1e-12)
             grid = np.linspace(s.min() - 0.1 * span, s.max() + 0.1 * span, 256)
             if np.std(s) > 0 and len(s) > 1:
                 dens = gaussian_kde(s)(grid)
             else:
                 dens = np.where(np.abs(grid - s.mean()) <= span / 256, 1.0, 0.0)
+            curves[variant] = (grid, dens, _hdi_free_interval(s, mass))
+        peaks = [float(d.max()) for _, d, _ in curves.values()]
+        # one sharp posterior would flatten the others to the axis: then each curve is drawn to its own peak
+        scaled = len(peaks) > 1 and min(peaks) > 0 and max(peaks) / min(peaks) > PEAK_RATIO
+        for variant, (grid, dens, (lo, hi)) in curves.items():
+            colour = colours[variant]
+            if scaled:
+                dens = dens / dens.max()
             ax.plot(grid, dens, color=colour, label=f"{variant}: {100 * mass:.0f}% [{lo:.3g}, {hi:.3g}]")
             inside = (grid >= lo) & (grid <= hi)
             ax.fill_between(grid[inside], dens[inside], color=colour, alpha=0.2)
         ax.axvline(0.0, color="k", lw=0.8)
         ax.set_xlabel(f"{name}: variant - {reference}")
-        ax.set_ylabel("posterior density")
+        ax.set_ylabel("posterior density, each curve scaled to its peak" if scaled else "posterior density",
+                      fontsize=8 if scaled else None)
         ax.set_title(name)
         ax.legend(fontsize=7)
     return fig
