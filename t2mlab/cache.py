@@ -134,7 +134,7 @@ def _vectors(folder: Path) -> list[Entry]:
 
 
 def _evaluators(folder: Path) -> list[Entry]:
-    from t2mlab.eval.evaluator import INFO_FILE
+    from t2mlab.paths import EVALUATOR_INFO_FILE as INFO_FILE
 
     def classify(p: Path):
         if p.is_dir() and p.name.startswith("evaluator-"):
@@ -178,7 +178,7 @@ def in_use(e: Entry) -> bool:
     """Whether a live process holds the entry's lock (an evaluator training holds its LOCK file)."""
     import fcntl
 
-    from t2mlab.eval.evaluator import LOCK_FILE
+    from t2mlab.paths import EVALUATOR_LOCK_FILE as LOCK_FILE
 
     lock = e.path / LOCK_FILE
     if e.kind != "evaluator-partial" or not lock.is_file():

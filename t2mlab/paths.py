@@ -17,6 +17,10 @@ from pathlib import Path
 
 #: the file written into an embedded corpus's cache folder after its last file
 CORPUS_COMPLETE = ".complete"
+#: in an evaluator cache entry: written last, its presence marks a complete entry (``eval.evaluator``)
+EVALUATOR_INFO_FILE = "evaluator.json"
+#: in an evaluator's work folder: held while it trains (``eval.evaluator``)
+EVALUATOR_LOCK_FILE = "LOCK"
 
 
 def cache_dir() -> Path:

@@ -74,10 +74,11 @@ from t2mlab.io import load_npy, read_json, save_npy, write_json
 from t2mlab.models import build_evaluator, contrastive_loss
 from t2mlab.models.snippet_autoencoder import MovementConvEncoder, drop_contacts
 from t2mlab.provenance import code_revision, data_fingerprint, file_sha256, machine_info, state_sha256
+from t2mlab.paths import EVALUATOR_INFO_FILE, EVALUATOR_LOCK_FILE
 from t2mlab.text.vectors import WordVectors
 
 WEIGHTS_FILE = "evaluator.pt"  # official layout of text_mot_match/model/finest.tar
-INFO_FILE = "evaluator.json"  # written last: its presence marks a complete cache entry
+INFO_FILE = EVALUATOR_INFO_FILE  # written last: its presence marks a complete cache entry
 VECTORS_NAME = "vectors"
 #: the evaluator belongs to the dataset, not to a run: its seed is fixed, not ``train.seed``
 EVALUATOR_SEED = 0
@@ -85,7 +86,7 @@ EMBED_BATCH = 256  # rows per forward pass when embedding (memory only; results 
 PARTIAL_SUFFIX = ".partial"  # cache_root/.evaluator-<key>.partial: the resumable work folder
 FIT_CHECKPOINT = "fit_checkpoint.pt"  # the encoders' training state inside the work folder
 FIT_FORMAT = "t2mlab-evaluator-fit-1"
-LOCK_FILE = "LOCK"
+LOCK_FILE = EVALUATOR_LOCK_FILE
 CHECKPOINT_EVERY = 200  # steps between checkpoints (as the training stages)
 
 
