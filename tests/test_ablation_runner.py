@@ -255,6 +255,7 @@ def test_the_library_replots_a_grids_metrics_from_its_table_or_summary(clean):
         assert titles == list(METRICS), titles
         labels = [t.get_text() for t in fig.axes[0].get_xticklabels()]
         assert len(labels) == len(VARIANTS) + 1  # every variant and the real motions
+        assert any(line.get_linestyle() == "--" for line in fig.axes[0].lines)  # the reference ("full") drawn
         plt.close(fig)
 
 
@@ -505,11 +506,16 @@ def test_more_replications_compute_only_the_new_ones_with_the_same_numbers_for_t
         ran.append(r)
         return real_replication(S, r, rs)
 
+    fewer = dataclasses.replace(more, replications=R)
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("T2MLAB_CACHE", str(clean["root"] / "cache"))
+        # the R replications (kept in the cell's run folder by the clean run, or made here if another
+        # test removed them); then R + 2
+        run_ablation(fewer, out=tmp_path / "first", work=clean["work"], workers=1, threads=1, progress=False,
+                     report=False)
         mp.setattr(P, "_replication", counting)
         run_ablation(more, out=out, work=clean["work"], workers=1, threads=1, progress=False, report=False)
-    assert ran == [R, R + 1]  # the clean run's R replications were kept in the cell's run folder
+    assert ran == [R, R + 1]  # the first R replications were kept in the cell's run folder
     cell = json.loads((out / "cells" / "full-seed0.json").read_text())
     stored = json.loads((clean["out"] / "cells" / "full-seed0.json").read_text())
     assert [r for r in cell["records"] if r["replication"] < R] == stored["records"]

@@ -116,7 +116,11 @@ def _error(raw) -> str:
      ["names the real motions' row"]),
     # the same model twice, and a key given two values
     (_spec(variants=["full", {"name": "same", "overrides": ["vae.attention=true"]}]),
-     ["'full' and 'same' give the same config"]),
+     ["'full' and 'same' train and evaluate the same model"]),
+    (_spec(variants=["full", {"name": "logs", "overrides": ["train.log_every=7"]}]),  # changes no stage
+     ["'full' and 'logs' train and evaluate the same model"]),
+    (_spec(variants=["full", {"name": "ev", "overrides": ["train.evaluator_max_steps=999"]}]),
+     ["'ev' may not set train.evaluator_max_steps", "one evaluator"]),
     (_spec(variants=["full", {"name": "both", "overrides": ["vae.attention=false", "vae.attention=true"]}]),
      ["'both' sets vae.attention twice"]),
 ])

@@ -325,3 +325,14 @@ def test_the_timed_vae_step_is_the_trainers_own_step(monkeypatch):
     assert seen == [("losses", False), ("update", n_opts), ("losses", True), ("update", n_opts)]
     with pytest.raises(T2MLabError, match="train.precision"):
         bench.vae_step_functions(cfg, precision="fp8")
+
+
+@pytest.mark.filterwarnings("ignore:train.precision=bf16 on a CPU without bf16")
+def test_the_opt_in_bf16_step_and_batch_run():
+    """The full bench times them at paper size; here at smoke size, one call each (it crashed once)."""
+    from t2mlab.config import preset
+
+    train_step, generate = bench.vae_step_functions(preset("smoke"), batch_size=2, steps=3, caption_len=5,
+                                                    precision="bf16")
+    train_step()
+    generate()

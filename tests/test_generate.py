@@ -432,3 +432,26 @@ def test_load_run_keeps_a_run_on_its_device_and_reloads_it_for_another_or_after_
     st = vectors.stat()
     os.utime(vectors, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
     assert load_run(run) is not r
+
+
+def test_generated_motions_are_the_official_formulation_decoded_item_by_item(run):
+    """An oracle independent of the inference path: plain_loop (the official per-step loop) from the
+    prior with the same noise, each item's own codes through the decoder."""
+    import torch
+
+    from t2mlab.generate import load_run
+    from t2mlab.text.caption import encode_text
+
+    out = generate(run, TEXT, n=2, length=48, seed=3)
+    r = load_run(run)
+    enc = encode_text(TEXT, r.tagger, r.vectors, max_text_len=r.cfg.text.max_text_len)
+    word_emb = torch.from_numpy(np.repeat(enc.word_emb[None], 2, 0))
+    pos = torch.from_numpy(np.repeat(enc.pos_onehot[None], 2, 0))
+    with torch.inference_mode():
+        plain = r.vae.plain_loop(word_emb, pos, torch.full((2,), enc.cap_len), torch.full((2,), 48),
+                                 generator=torch.Generator().manual_seed(3))
+        for k in range(2):
+            motion = r.decoder(plain.codes[k:k + 1, :48 // 4])[0].numpy()  # (48, D) normalised
+            np.testing.assert_allclose(out.normalized[k], motion, rtol=1e-4, atol=1e-5)
+            np.testing.assert_allclose(out.attention[k], plain.att_weights[k, :enc.cap_len].numpy(), rtol=1e-4,
+                                       atol=1e-6)

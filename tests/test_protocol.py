@@ -465,4 +465,12 @@ def test_an_earlier_evaluations_journal_is_reused_only_where_its_key_fits_and_si
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # another seed: not this evaluation's, ignored without a word
         P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=2, seed=6, reuse=[kept], **SMALL)
-    assert ran == [0, 1]
+    assert ran == [0, 1] and kept.is_file()
+    # a killed evaluation's journal of another evaluation is deleted when rejected, so that the runner's
+    # keep_journal can never move it over the kept one when every replication came from there
+    stale = tmp_path / "stale.partial"
+    P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=1, seed=6, journal=stale, **SMALL)
+    with pytest.warns(UserWarning, match="belongs to another evaluation .* it is deleted"):
+        P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=2, seed=5, journal=stale, reuse=[kept],
+                   **SMALL)
+    assert not stale.exists()

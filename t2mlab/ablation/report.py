@@ -34,7 +34,7 @@ import numpy as np
 
 from t2mlab.ablation.spec import cell_name
 from t2mlab.ablation.tables import (
-    covers_sentence, csv_table, latex_table, markdown_table, paper_comparison, paper_table, table_rows,
+    covers_sentence, csv_table, latex_table, markdown_table, md_escape, paper_comparison, paper_table, table_rows,
 )
 from t2mlab.errors import T2MLabError
 from t2mlab.eval.protocol import DIRECTION, GT_NAME, LABELS, METRICS
@@ -119,15 +119,15 @@ def _bayes_markdown(comps: list[dict], labels: dict) -> str:
              "| acceptance | max τ | min ESS | notes |",
              "|---|---|:---:|:---:|:---:|---|:---:|:---:|:---:|---|"]
     for c in comps:
-        label = labels.get(c["variant"], c["variant"])
+        label = md_escape(labels.get(c["variant"], c["variant"]))
         if "error" in c:
-            lines.append(f"| {label} | {LABELS[c['metric']]} | - | - | - | - | - | - | - | {c['error']} |")
+            lines.append(f"| {label} | {LABELS[c['metric']]} | - | - | - | - | - | - | - | {md_escape(c['error'])} |")
             continue
         d = c["diagnostics"]
         taus = [t for t in d["autocorr_time"].values() if t is not None]
         ess = [e for e in d["ess"].values() if e is not None]
         lo, hi = c["delta_ci95"]
-        notes = "; ".join(d.get("warnings", [])) or "ok"
+        notes = md_escape("; ".join(d.get("warnings", [])) or "ok")
         lines.append(f"| {label} | {LABELS[c['metric']]} | {c['delta_mean']:+.4f} | [{lo:+.4f}, {hi:+.4f}] "
                      f"| {c['p_worse']:.3f} | {c['model'].split(':')[0]} | {d['acceptance_fraction']:.2f} "
                      f"| {max(taus) if taus else float('nan'):.1f} | {min(ess) if ess else float('nan'):.0f} | {notes} |")

@@ -63,7 +63,7 @@ from pathlib import Path
 from typing import Any
 
 from t2mlab.ablation.registry import VARIANTS
-from t2mlab.config import PRESETS, RunConfig, apply_overrides, config_hash, preset
+from t2mlab.config import PRESETS, RunConfig, apply_overrides, preset, to_dict
 from t2mlab.errors import T2MLabError
 
 TOP_KEYS = {"name", "description", "preset", "overrides", "training_seeds", "replications", "eval_seed", "workers",
@@ -78,9 +78,10 @@ _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 # keys the spec sets in its own way, never through overrides
 _RESERVED = {"train.seed": "list the seeds in training_seeds", "data.path": "give the folder as [data] path",
              "preset": "set the top-level preset key"}
-# sections every cell of a grid shares, so a variant may not set them
+# what every cell of a grid shares, so a variant may not set it: config sections, and single keys
 _SHARED_SECTIONS = {"data": "every cell is evaluated on the same test set",
                     "evaluator": "every cell is scored by the one evaluator built from the common settings"}
+_SHARED_KEYS = {"train.evaluator_max_steps": _SHARED_SECTIONS["evaluator"]}
 
 
 @dataclass(frozen=True)
@@ -209,11 +210,10 @@ def _variants(where: str, raw: Any) -> tuple[SpecVariant, ...]:
         twice = sorted({k for k in keys if keys.count(k) > 1})
         if twice:
             raise _fail(where, f"variant {name!r} sets {twice[0]} twice; keep one value.")
-        for o in extra:
-            section = o.split("=", 1)[0].strip().split(".", 1)[0]
-            if section in _SHARED_SECTIONS:
-                raise _fail(where, f"variant {name!r} may not set {o.split('=', 1)[0].strip()} "
-                                   f"({_SHARED_SECTIONS[section]}); put it in the common overrides.")
+        for key in keys:
+            why = _SHARED_KEYS.get(key) or _SHARED_SECTIONS.get(key.split(".", 1)[0])
+            if why:
+                raise _fail(where, f"variant {name!r} may not set {key} ({why}); put it in the common overrides.")
         label = item.get("label")
         if label is not None and (not isinstance(label, str) or not label.strip()):
             raise _fail(where, f"variant {name!r} label must be a non-empty string, got {label!r}.")
@@ -331,13 +331,27 @@ def parse_spec(raw: dict, source: str | Path | None = None) -> AblationSpec:
             cfg = spec.cell_config(v.name, seeds[0])
         except T2MLabError as err:
             raise _fail(where, f"variant {v.name!r}: {err}") from None
-        h = config_hash(cfg)
+        h = _what_a_cell_computes(cfg)
         if h in same_as:  # the same model trained and scored twice: identical numbers, not a comparison
-            raise _fail(where, f"variants {same_as[h]!r} and {v.name!r} give the same config (their overrides change "
-                               "nothing between them); remove one or change its overrides.")
+            raise _fail(where, f"variants {same_as[h]!r} and {v.name!r} train and evaluate the same model (what "
+                               "differs between their configs, with the common overrides applied, changes no "
+                               "training stage and no generation setting); remove one, or give a new variant "
+                               "overrides that change the model.")
         same_as[h] = v.name
     _check_data(where, spec)
     return spec
+
+
+def _what_a_cell_computes(cfg: RunConfig) -> tuple:
+    """What a cell's numbers depend on besides the shared data and evaluator: the hashes of the
+    training stages it uses (``train.runner.stage_hashes``) and its generation settings. Settings
+    that change neither (``train.log_every``, ``train.threads``, ...) are not in it."""
+    from t2mlab.train.runner import stage_hashes
+
+    hashes = stage_hashes(cfg, "the grid's data")
+    stages = ["vae"] + (["autoencoder"] if cfg.vae.snippets else []) + (
+        ["length"] if cfg.generate.length_estimator else [])
+    return tuple(sorted((s, hashes[s]) for s in stages)) + (json.dumps(to_dict(cfg)["generate"], sort_keys=True),)
 
 
 def _check_bayes(where: str, bayes: dict) -> None:

@@ -156,6 +156,10 @@ def _tex_greek(ch: str) -> str | None:
     import unicodedata
 
     name = unicodedata.name(ch, "")
+    if name.endswith("LETTER OMICRON"):  # LaTeX has no \omicron: it is the Latin letter
+        return "o" if "SMALL" in name else "O"
+    if name == "GREEK SMALL LETTER FINAL SIGMA":
+        return r"$\varsigma$"
     for case, prefix in (("small", "GREEK SMALL LETTER "), ("capital", "GREEK CAPITAL LETTER ")):
         if name.startswith(prefix) and " " not in name[len(prefix):]:
             word = name[len(prefix):].lower().replace("lamda", "lambda")

@@ -10,8 +10,8 @@ never interrupted.
 The journal is one JSON file, rewritten atomically (temporary file, then rename) after each
 replication: ``{"format", "key", "replications": {r: {"rows", "info", "converted"}}}``.
 ``key`` is everything a replication depends on (``protocol._journal_key``); a journal with another key
-(another run, evaluator, dataset, protocol size, code revision or machine) is ignored and
-replaced, never mixed in. The caller deletes the journal once its final result is saved, or keeps it
+(another run, evaluator, dataset, protocol size, code revision or machine) is deleted, never
+mixed in. The caller deletes the journal once its final result is saved, or keeps it
 (``keep_journal``; the ablation runner does, in the cell's run folder) so that a later evaluation of
 the same run with more replications computes only the new ones.
 (The code revision of a checkout with uncommitted changes, ``<commit>+dirty.<hash>``, hashes those
@@ -58,8 +58,9 @@ def read_journal(path: str | os.PathLike | None, key: dict, *, quiet: bool = Fal
     """{replication: {"rows", "info", "converted"}} of a journal written with this ``key``; {} otherwise.
 
     A missing journal is a fresh start; an unreadable one, or one of another evaluation, is
-    reported with a warning and ignored (the next write replaces it). ``quiet``: ignored without
-    a warning (an earlier evaluation's journal kept for reuse, which may well be of another one).
+    reported with a warning and deleted (so that it can never be kept as this evaluation's).
+    ``quiet``: an earlier evaluation's journal kept for reuse, which may well be of another one:
+    ignored without a word and left as it is.
     """
     if path is None:
         return {}
@@ -75,8 +76,9 @@ def read_journal(path: str | os.PathLike | None, key: dict, *, quiet: bool = Fal
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
         if quiet:
             return {}
-        warnings.warn(f"the evaluation journal {path} is unreadable ({err}); its replications are run again",
-                      stacklevel=3)
+        warnings.warn(f"the evaluation journal {path} is unreadable ({err}); it is deleted and its replications "
+                      "are run again", stacklevel=3)
+        path.unlink(missing_ok=True)
         return {}
     if data.get("key") != key:
         if quiet:
@@ -84,8 +86,9 @@ def read_journal(path: str | os.PathLike | None, key: dict, *, quiet: bool = Fal
         changed = sorted(k for k in set(key) | set(data.get("key") or {})
                          if (data.get("key") or {}).get(k) != key.get(k))
         warnings.warn(f"the evaluation journal {path} belongs to another evaluation (it differs in "
-                      f"{', '.join(changed)}); its {len(done)} replication(s) are not reused and it will be replaced",
+                      f"{', '.join(changed)}); its {len(done)} replication(s) are not reused and it is deleted",
                       stacklevel=3)
+        path.unlink(missing_ok=True)
         return {}
     return done
 

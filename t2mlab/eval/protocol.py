@@ -683,7 +683,7 @@ def _journal_key(setup: _Setup, folder: HumanML3DFolder, fingerprint: str, weigh
                  seed: int) -> dict:
     """Everything a replication's numbers depend on (``eval.journal``): what may be resumed."""
     S, machine = setup, machine_info()
-    return {
+    key = {
         "models": {g.name: {"config_hash": g.config_hash, "device": str(g.device), "protocol": S.protocols[g.name],
                             "weights": weights[g.name],
                             "vectors": S.gen_sha[g.name], "normalisation": J.array_sha256(g.mean, g.std)}
@@ -698,6 +698,10 @@ def _journal_key(setup: _Setup, folder: HumanML3DFolder, fingerprint: str, weigh
         "replication_threads": REPLICATION_THREADS, "code_revision": code_revision(),
         "machine": {k: machine[k] for k in ("cpu_model", "torch", "numpy", "float32_packing_backend")},
     }
+    gpus = sorted({torch.cuda.get_device_name(g.device) for g in S.gens if g.device.type == "cuda"})
+    if gpus:  # a GPU model rounds its own way; CPU-only keys stay as they were
+        key["gpus"] = gpus
+    return key
 
 
 def journal_path(result_file) -> Path:

@@ -108,7 +108,7 @@ def vae_optimisers(vae, decoder, cfg) -> tuple[dict, dict]:
 
 
 def vae_batch_losses(vae, encoder, decoder, word_emb, pos_onehot, cap_len, motion, m_lens, *, teacher_force: bool,
-                     generator: torch.Generator, cfg, device=None, plain: bool = False) -> dict:
+                     generator: torch.Generator, cfg, device="cpu", plain: bool = False) -> dict:
     """Eq. 6 losses of one batch, as float32 tensors: the frozen movement encoder's codes (float32,
     no gradient), the VAE pass (``plain=True``: ``plain_loop``, the official per-step formulation
     the bench times as its baseline), the movement decoder, ``vae_losses``; the last three in

@@ -284,7 +284,11 @@ def plot_metric_bars(table: Any, *, metrics: Sequence[str] | None = None, varian
     _, rows = _read_csv(table, "metric CSV", "pass the CSV of summarize rows (variant, metric, mean, ci95), or "
                         "summarize(records)")
     if rows and "metric" not in rows[0]:
-        rows = _long_rows(rows)  # an ablation's table.csv: one row per variant, <metric> and <metric>_ci95
+        wide = rows
+        rows = _long_rows(wide)  # an ablation's table.csv: one row per variant, <metric> and <metric>_ci95
+        # its rows are named by label ("Ours"): the reference may be given by variant name ("full")
+        reference = next((r.get("method") for r in wide if r.get("variant") == reference and r.get("method")),
+                         reference)
     if not rows:
         raise T2MLabError("the metric table is empty; run the evaluation or pass summarize(records).")
     for key in ("variant", "metric", "mean"):
