@@ -262,6 +262,7 @@ assert all(r["paper_delta"] is None or r["paper_delta"] < 0 for r in paper_rows 
 #    does the report use now?
 # 3. Add a variant of your own: `{"name": "z2", "label": "z = 2", "overrides": ["vae.z_dim=2"]}`.
 # 4. Raise `replications` to 10: how much narrower do the intervals get (expect about
-#    sqrt(10/3))?
+#    sqrt(10/3))? Only the 7 new replications of each cell run: each cell's run folder keeps
+#    the ones it has evaluated (`runner.log` in the results folder says how many were kept).
 # 5. Run `ablations/quick.toml` (`python -m t2mlab ablate ablations/quick.toml`: about 4-5
 #    minutes on the Xeon, 9-10 on the AMD EPYC) and compare its drops with the paper's.
