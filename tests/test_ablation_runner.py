@@ -196,6 +196,9 @@ def test_a_report_stopped_midway_is_never_taken_for_a_whole_one(clean, tmp_path,
     result = write_report(make_plan(only_full, out=out, work=clean["work"]))
     assert "posteriors.png" not in result["figures"] and not (out / "posteriors.png").exists()
     prov = json.loads((out / "provenance.json").read_text())
+    # and the cells it leaves out are named, not silently kept
+    assert prov["cells_not_reported"] == sorted(f"{v}-seed0" for v in VARIANTS if v != "full")
+    assert f"not in this report: {len(VARIANTS) - 1} stored cells" in (out / "report.md").read_text()
     assert set(prov["outputs_sha256"]) >= {"table.md", "bayes.json", "metrics.png"}
     assert all(file_sha256(out / name) == sha for name, sha in prov["outputs_sha256"].items())
 

@@ -297,6 +297,8 @@ def write_report(plan, *, progress: bool = False) -> dict:
                             "empirical_is": entry["empirical_is"], "n_empirical": int(len(entry["empirical"])),
                             "run": entry["run"], "source": lengths_from})
 
+    reported = {Path(info["file"]).name for info in plan.cells.values()}
+    left_out = sorted(f.stem for f in (out / "cells").glob("*.json") if f.name not in reported)
     first = next(iter(cell_prov["cells"].values()))
     first_file = read_json(first["file"], "cell result")
     provenance = {
@@ -311,6 +313,7 @@ def write_report(plan, *, progress: bool = False) -> dict:
         # the fingerprints the cells were computed on (another CPU's copy of the embedded corpus: plan.foreign)
         "cells_data_fingerprints": sorted({r["data_fingerprint"] for r in records if r.get("data_fingerprint")}),
         "cells_from_another_cpu": dict(plan.foreign),
+        "cells_not_reported": left_out,  # stored cells of variants or seeds the spec no longer lists
         "length_plots": length_info, "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     drawn = {name for name, _ in figures}
@@ -336,7 +339,10 @@ def write_report(plan, *, progress: bool = False) -> dict:
              *([f"- the cells were computed on this corpus as another CPU generated it (data fingerprint "
                 f"{', '.join(f'`{f[:12]}`' for f in sorted(set(plan.foreign.values())))}; this machine's copy: "
                 f"`{plan.fingerprint[:12]}`, the same motions and captions rounded differently) and are reported "
-                "as they were computed"] if plan.foreign else []), "",
+                "as they were computed"] if plan.foreign else []),
+             *([f"- not in this report: {len(left_out)} stored cells of variants or seeds the spec no longer "
+                f"lists ({', '.join(left_out[:6])}{', ...' if len(left_out) > 6 else ''}; in `cells/`)"]
+               if left_out else []), "",
              "## Table", "", md, "", "## The paper's numbers", "", paper_table(rows),
              f"## Drop in top-1 R-precision relative to {ref_label}: ours vs the paper", "",
              "Points of R-precision (×100); the credible interval is the Bayesian one of the difference.", "",
