@@ -43,7 +43,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from t2mlab.ablation.spec import AblationSpec, cell_name, load_spec
+from t2mlab.ablation.spec import AblationSpec, cell_name, cell_stages, load_spec
 from t2mlab.config import config_hash, from_json, to_dict, to_json
 from t2mlab.errors import T2MLabError
 from t2mlab.io import atomic_path, read_json, write_json
@@ -162,7 +162,8 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
     data = Path(data) if data is not None else resolve_data(spec, progress=progress)
     fp = data_fingerprint(data)
     out = Path(out) if out is not None else spec.out
-    if (foreign_spec := other_spec_message(out, spec.name)) is not None:
+    stored_cells = {f.stem: _read_cell(f) for f in sorted((out / "cells").glob("*.json"))}  # each read once
+    if (foreign_spec := other_spec_message(stored_cells, out, spec.name)) is not None:
         raise T2MLabError(foreign_spec)
     work = Path(work) if work is not None else (spec.work or default_work())
     base = spec.base_config()
@@ -179,11 +180,7 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
     for variant, seed in spec.cells():
         cfg = spec.cell_config(variant, seed)
         hashes = stage_hashes(cfg, fp)
-        needed = ["vae"]
-        if cfg.vae.snippets:
-            needed.insert(0, "autoencoder")
-        if cfg.generate.length_estimator:
-            needed.insert(-1, "length")
+        needed = cell_stages(cfg)
         stage_dirs = {}
         for stage in needed:
             key = f"{stage}-{hashes[stage]}"
@@ -200,7 +197,7 @@ def make_plan(spec: AblationSpec, *, out=None, work=None, data: Path | None = No
         file = out / "cells" / f"{name}.json"
         ckey = cell_key(chash, spec, ev_key, fp)
         run_dir = work / "cells" / f"{name}-{chash}-{fp[:8]}"  # one per data too: grids on two corpora never share one
-        stored = _read_cell(file)
+        stored = stored_cells.get(name)
         done = stored is not None and stored.get("key") == ckey
         if done and (checksum := stored.get("provenance", {}).get("evaluator_checksum")):
             stored_evaluators.setdefault(checksum, []).append(name)  # which evaluator scored the stored cells
@@ -297,14 +294,14 @@ def _what_changed(stored: dict, cfg_hash: str, spec: AblationSpec, evaluator_key
     return ", ".join(why) or "the protocol seed or another setting"
 
 
-def other_spec_message(out: Path, name: str) -> str | None:
-    """Why results folder ``out`` is not spec ``name``'s (its stored cells name another spec), or None.
+def other_spec_message(stored_cells: dict[str, dict | None], out: Path, name: str) -> str | None:
+    """Why results folder ``out`` is not spec ``name``'s (its stored cells, ``{cell name: cell file's
+    JSON}``, name another spec), or None.
 
     A cell file counts as done by its key alone, so another grid writing into the folder would
     replace some of its cells, keep the rest beside its own, and rewrite its report."""
     owners: dict[str, int] = {}
-    for file in sorted((Path(out) / "cells").glob("*.json")):
-        stored = _read_cell(file)
+    for stored in stored_cells.values():
         owner = stored.get("spec") if isinstance(stored, dict) else None
         if isinstance(owner, str) and owner != name:
             owners[owner] = owners.get(owner, 0) + 1

@@ -44,9 +44,9 @@ protocol (paper §5.1.1). Layout::
 A new variant has a name, a label (unique in the grid) and overrides. A registered name
 (``full``, ``wo_snc``, ... in ``ablation.registry``) takes no overrides: the report sets it
 beside the paper's figures, so a changed one needs a name of its own. A variant's overrides may
-not set ``data.*`` (every cell is evaluated on the same test set) or ``evaluator.*`` (every
-cell is scored by the one evaluator built from the common settings): put those in the common
-``overrides``.
+not set ``data.*`` (every cell is evaluated on the same test set) or ``evaluator.*`` and
+``train.evaluator_max_steps`` (every cell is scored by the one evaluator built from the common
+settings): put those in the common ``overrides``.
 
 Every mistake (unknown key, unknown variant, bad override, bad value) is a ``T2MLabError``
 naming the file and the fix.
@@ -342,6 +342,13 @@ def parse_spec(raw: dict, source: str | Path | None = None) -> AblationSpec:
     return spec
 
 
+def cell_stages(cfg: RunConfig) -> list[str]:
+    """The training stages a cell with config ``cfg`` uses, in pipeline order: the autoencoder only
+    with snippet codes, text2length only when the cell samples lengths, the VAE always."""
+    return ((["autoencoder"] if cfg.vae.snippets else []) + (["length"] if cfg.generate.length_estimator else [])
+            + ["vae"])
+
+
 def _what_a_cell_computes(cfg: RunConfig) -> tuple:
     """What a cell's numbers depend on besides the shared data and evaluator: the hashes of the
     training stages it uses (``train.runner.stage_hashes``) and its generation settings. Settings
@@ -349,9 +356,7 @@ def _what_a_cell_computes(cfg: RunConfig) -> tuple:
     from t2mlab.train.runner import stage_hashes
 
     hashes = stage_hashes(cfg, "the grid's data")
-    stages = ["vae"] + (["autoencoder"] if cfg.vae.snippets else []) + (
-        ["length"] if cfg.generate.length_estimator else [])
-    return tuple(sorted((s, hashes[s]) for s in stages)) + (json.dumps(to_dict(cfg)["generate"], sort_keys=True),)
+    return tuple((s, hashes[s]) for s in cell_stages(cfg)) + (json.dumps(to_dict(cfg)["generate"], sort_keys=True),)
 
 
 def _check_bayes(where: str, bayes: dict) -> None:
@@ -440,4 +445,4 @@ def cell_name(variant: str, seed: int) -> str:
     return f"{variant}-seed{int(seed)}"
 
 
-__all__ = ["AblationSpec", "SpecVariant", "load_spec", "parse_spec", "cell_name"]
+__all__ = ["AblationSpec", "SpecVariant", "load_spec", "parse_spec", "cell_name", "cell_stages"]
