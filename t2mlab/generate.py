@@ -462,15 +462,16 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
 
 def _provenance(r: Run, **request) -> dict:
     """What a generation came from: the run (folder, config and its hash, each stage's hash and how
-    it was trained, the data it was trained on: ``train.runner.run_record``), the request, the
-    tagger, this code revision and machine."""
-    from t2mlab.config import config_hash, to_dict
+    it was trained, the data it was trained on: ``train.runner.run_record``, read when the run was
+    loaded), the request, the tagger, this code revision and machine."""
+    from t2mlab.config import to_dict
     from t2mlab.provenance import code_revision, machine_info
-    from t2mlab.train.runner import run_record
 
-    return {"run": str(Path(r.path).resolve()), "config_hash": config_hash(r.cfg), "config": to_dict(r.cfg),
-            **run_record(r.path), "request": request, "tagger": getattr(r.tagger, "name", type(r.tagger).__name__),
-            "code_revision": code_revision(), "machine": machine_info()}
+    info = r.generator.info
+    return {"run": str(Path(r.path).resolve()), "config_hash": info["config_hash"], "config": to_dict(r.cfg),
+            "stages": info["stages"], "trained_on": info["trained_on"], "request": request,
+            "tagger": getattr(r.tagger, "name", type(r.tagger).__name__), "code_revision": code_revision(),
+            "machine": machine_info()}
 
 
 # ------------------------------------------------------------------------------ the CLI
@@ -564,6 +565,6 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
     return 0
 
 
-__all__ = ["Generation", "GeneratedBatch", "MotionGenerator", "Run", "load_run", "check_length", "check_device", "check_seed", "generate",
-           "check_generation_out", "save_generation", "cli_generate",
-           "MIN_LENGTH", "MAX_LENGTH"]
+__all__ = ["Generation", "GeneratedBatch", "MotionGenerator", "Run", "load_run", "check_length", "check_device",
+           "check_seed", "generate", "check_generation_out", "save_generation", "cli_generate", "MIN_LENGTH",
+           "MAX_LENGTH"]

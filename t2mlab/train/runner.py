@@ -273,17 +273,24 @@ def _set_up_run(cfg: RunConfig, folder, run_dir: Path, fp: str, signature, hashe
     return ctx
 
 
+def _stored_provenance(run_dir) -> dict:
+    """The run folder's provenance.json as it stands, or {} when there is none or it is damaged
+    (it is then rewritten whole)."""
+    path = Path(run_dir) / "provenance.json"
+    if not path.is_file():
+        return {}
+    try:
+        prov = read_json(path, "provenance")
+    except T2MLabError:
+        return {}
+    return prov if isinstance(prov, dict) else {}
+
+
 def _first_opening(run_dir: Path) -> dict | None:
     """The ``created`` record (code revision, time) of a run folder's existing provenance.json, or None.
 
     Older folders lack ``created``: their recorded opening stands in for it."""
-    path = run_dir / "provenance.json"
-    if not path.is_file():
-        return None
-    try:
-        prov = read_json(path, "provenance")
-    except T2MLabError:
-        return None  # damaged: rewritten whole, as before
+    prov = _stored_provenance(run_dir)
     first = prov.get("created")
     if isinstance(first, dict) and "code_revision" in first:
         return {"code_revision": first["code_revision"], "written": first.get("written")}
@@ -333,13 +340,7 @@ def _stat_signature(root: Path) -> str:
 def _cached_fingerprint(run_dir: Path, signature: str) -> str | None:
     # the content fingerprint reads every byte of the data (seconds for the default corpus,
     # minutes for HumanML3D); reuse the run's recorded one while no file changed on disk
-    path = Path(run_dir) / "provenance.json"
-    if not path.is_file():
-        return None
-    try:
-        prov = read_json(path, "provenance")
-    except T2MLabError:
-        return None
+    prov = _stored_provenance(run_dir)
     return prov.get("data_fingerprint") if prov.get("data_stat_signature") == signature else None
 
 
