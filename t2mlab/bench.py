@@ -620,7 +620,6 @@ def full_plan() -> BenchPlan:
 def _read_journal(path: Path | None, identity: dict, say: Callable[[str], None]) -> tuple[list[dict], dict | None]:
     """The records (and first matmul peak) a killed bench left in ``path``, if it measured the same
     plan with the same code on the same machine setup; else none (the file is then overwritten)."""
-
     if path is None or not path.is_file():
         return [], None
     try:

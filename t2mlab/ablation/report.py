@@ -372,4 +372,5 @@ def write_report(plan, *, progress: bool = False) -> dict:
             "paper": paper_rows, "figures": [n for n, _ in figures], "records": len(records)}
 
 
-__all__ = ["write_report", "retract_report", "collect_records", "bayes_comparisons", "length_distributions", "text2length_entries"]
+__all__ = ["write_report", "retract_report", "collect_records", "bayes_comparisons", "length_distributions",
+           "text2length_entries"]

@@ -439,7 +439,8 @@ def _run_cell(p: dict, progress: bool) -> dict:
     write_json(p["file"], result)  # atomic: the cell is done exactly when this file exists
     keep_journal(journal, kept)
     resumed = res.provenance.get("replications_resumed") or []
-    note = f"{len(resumed)} of {len(res.replications)} replications kept from an earlier evaluation of it" if resumed else ""
+    note = (f"{len(resumed)} of {len(res.replications)} replications kept from an earlier evaluation of it"
+            if resumed else "")
     return {"file": p["file"], "note": note}
 
 

@@ -268,7 +268,8 @@ def paper_comparison(summary: Sequence[Mapping], variants: Sequence[str], labels
     for r in rows:
         ci = "-" if r["ours_ci"] is None else f"[{r['ours_ci'][0]:+.1f}, {r['ours_ci'][1]:+.1f}]"
         paper = "-" if r["paper"] is None else f"{r['paper']:.3f}"
-        lines.append(f"| {md_escape(r['label'])} | {r['ours']:.3f} | {f(r['ours_delta'])} | {ci} | {f(r['ours_relative'], '%')} "
+        lines.append(f"| {md_escape(r['label'])} | {r['ours']:.3f} | {f(r['ours_delta'])} | {ci} "
+                     f"| {f(r['ours_relative'], '%')} "
                      f"| {paper} | {f(r['paper_delta'])} | {f(r['paper_relative'], '%')} |")
     return rows, "\n".join(lines) + "\n"
 

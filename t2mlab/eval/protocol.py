@@ -66,7 +66,7 @@ from t2mlab.eval import journal as J
 from t2mlab.eval import metrics as M
 from t2mlab.eval.evaluator import EvaluatorHandle, load_evaluator, train_evaluator, vectors_sha256
 from t2mlab.eval.stats import summarize
-from t2mlab.generate import MotionGenerator, no_estimator_message
+from t2mlab.generate import MotionGenerator, check_device, no_estimator_message
 from t2mlab.io import write_json
 from t2mlab.provenance import code_revision, data_fingerprint, machine_info
 from t2mlab.train.loop import mix_seed
@@ -543,8 +543,6 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     ``train.device``, so a run trained on a GPU is evaluated on one unless told otherwise).
     """
     if device is not None:
-        from t2mlab.generate import check_device
-
         device = check_device(device)
     gens = [] if run_or_generator is None else _as_generators(run_or_generator, device)
     if not gens and run_or_generator is not None:
@@ -618,8 +616,9 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
                    diversity_times, data_seed)
     fingerprint = data_fingerprint(folder.root)
     weights = {g.name: J.weights_sha256(g.vae, g.decoder, g.length_estimator) for g in gens}  # what is scored
-    key = None if journal is None and not reuse else _journal_key(setup, folder, fingerprint, weights, ev_vectors, ev_mean, ev_std,
-                                                    seed)
+    key = None  # what a replication depends on: only needed to read or write a journal
+    if journal is not None or reuse:
+        key = _journal_key(setup, folder, fingerprint, weights, ev_vectors, ev_mean, ev_std, seed)
     done = {r: v for r, v in J.read_journal(journal, key).items() if r < R}
     for earlier in reuse or ():
         done.update({r: v for r, v in J.read_journal(earlier, key, quiet=True).items() if r < R and r not in done})

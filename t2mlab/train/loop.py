@@ -424,7 +424,6 @@ class StepTimer:
 Hook = Callable[[str, int, dict], None]
 
 
-
 # ----------------------------------------------------------------- the epoch-stage driver
 def train_batches(loader, train_step: Callable, prog: dict, *, stage: str, run_dir: Path, log: LossLog, bar,
                   timer: StepTimer, save: Callable, checkpoint_every: int, hook: Hook | None, spent: Callable,
@@ -615,6 +614,6 @@ __all__ = [
     "rng_state", "set_rng_state", "check_finite_loss", "budget_left", "clip_per_network", "optimisation_step",
     "LossLog", "read_losses", "stage_checkpoint", "save_stage", "load_stage", "load_finished_stage",
     "load_stage_weights", "retrain_hint", "restore", "mark_done", "done_hash", "progress_bar", "StepTimer",
-    "Hook", "train_batches", "stage_summary", "run_epoch_stage", "reused_summary", "stage_text_datasets", "ValidationCheck", "threads_so_far",
-    "resume_stage",
+    "Hook", "train_batches", "stage_summary", "run_epoch_stage", "reused_summary", "stage_text_datasets",
+    "ValidationCheck", "threads_so_far", "resume_stage",
 ]

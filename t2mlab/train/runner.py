@@ -431,4 +431,5 @@ def cli_train(data, out, preset_name: str = "lab", stage: str | None = None, ove
     return 0
 
 
-__all__ = ["RunContext", "stage_hashes", "prepare_run", "run_record", "load_meta_stats", "open_data", "train_run", "cli_train"]
+__all__ = ["RunContext", "stage_hashes", "prepare_run", "run_record", "load_meta_stats", "open_data", "train_run",
+           "cli_train"]
