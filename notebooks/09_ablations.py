@@ -19,13 +19,16 @@ from pathlib import Path
 
 import numpy as np
 from IPython.core.pylabtools import select_figure_formats
-from IPython.display import Image, Markdown, display
+from IPython.display import Markdown, display
+from scipy.stats import t as student_t
 
-from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES
 from t2mlab.ablation import VARIANTS, load_spec, make_plan, parse_spec, run_ablation
 from t2mlab.ablation.registry import PAPER_TABLE4
+from t2mlab.ablation.report import load_posteriors
 from t2mlab.ablation.tables import covers_sentence, markdown_table, paper_comparison, paper_table, table_rows
-from t2mlab.eval.stats import ci95, summarize
+from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES
+from t2mlab.eval.metrics import LABELS
+from t2mlab.eval.stats import ci95, summarize, t_interval
 from t2mlab.paths import cache_dir
 from t2mlab.viz.plots import plot_metric_bars, plot_posterior_differences
 
@@ -122,22 +125,34 @@ else:
 #
 # `records.jsonl` has one tidy record per (variant, training seed, replication, metric).
 # The paper's "±" is `1.96 · std / sqrt(R)` with the **population** std (the official
-# `final_evaluations.py`). By hand, for the full model: with one training seed the values
-# are its replications; with several, one mean per seed (the interval then covers
-# retraining, which is what a reader of an ablation table wants to know).
+# `final_evaluations.py`), over the R = 20 replications of one trained model. By hand, for
+# the full model: with one training seed the values are its replications, and t2mlab uses
+# exactly that formula. With several seeds the values are one mean per seed (the interval
+# then covers retraining, which is what a reader of an ablation table wants to know), and
+# a handful of seeds is too few for 1.96 and the population std: t2mlab uses the Student-t
+# interval `t(0.975, n−1) · s / sqrt(n)` with the sample std s (`stats.t_interval`). The
+# paper has no interval over retrainings, so this is our choice, not a departure from it.
 
 # %%
 full = [r for r in records if r["variant"] == "full" and r["metric"] == "top1"]
 seeds = sorted({r["seed"] for r in full})
 per_seed = {s: np.array([r["value"] for r in full if r["seed"] == s]) for s in seeds}
 values = per_seed[seeds[0]] if len(seeds) == 1 else np.array([v.mean() for v in per_seed.values()])
-mean = values.mean()
-half = 1.96 * np.sqrt(((values - mean) ** 2).mean()) / np.sqrt(len(values))   # ddof = 0
+n, mean = len(values), values.mean()
+official = 1.96 * np.sqrt(((values - mean) ** 2).mean()) / np.sqrt(n)            # ddof = 0
+np.testing.assert_allclose(ci95(values), (mean, official))
+if len(seeds) == 1:
+    half = official
+else:
+    s = np.sqrt(((values - mean) ** 2).sum() / (n - 1))                            # ddof = 1
+    half = student_t.ppf(0.975, n - 1) * s / np.sqrt(n)
+    np.testing.assert_allclose(t_interval(values), (mean, half))
 row = next(r for r in summary if r["variant"] == "full" and r["metric"] == "top1")
 np.testing.assert_allclose([mean, half], [row["mean"], row["ci95"]], rtol=1e-9)
-np.testing.assert_allclose(ci95(values), (mean, half))
-what = f"{len(values)} replications" if len(seeds) == 1 else f"{len(seeds)} training seeds"
-print(f"Ours, top-1 R-precision over {what}: {mean:.3f} ± {half:.3f} ({row['covers']})")
+what = f"{n} replications" if len(seeds) == 1 else f"{len(seeds)} training seeds"
+print(f"Ours, top-1 R-precision over {what}: {mean:.3f} ± {half:.3f} ({row['covers']}, {row['interval']})")
+if len(seeds) > 1:
+    print(f"  the official formula across the seeds would say ± {official:.3f} ({half / official:.2f}x narrower)")
 for s, v in per_seed.items():
     m, h = ci95(v)
     print(f"  seed {s}: {m:.3f} ± {h:.3f} over {len(v)} replications")
@@ -211,10 +226,9 @@ for c in ok:
 # %%
 with_samples = [dict(c, variant=labels.get(c["variant"], c["variant"]), reference="Ours")
                 for c in ok if c.get("delta_samples") and c["metric"] == "top1"]
-if with_samples:
-    display(plot_posterior_differences(with_samples, metric="top1", reference="Ours"))
-elif (OUT / "posteriors.png").is_file():  # the committed reference results keep the figure, not the samples
-    display(Image(filename=str(OUT / "posteriors.png"), width=900))
+if not with_samples:  # bayes.json keeps the summaries; the draws are in the folder's posterior-samples.npz
+    with_samples = [p for p in load_posteriors(OUT) if p["metric"] == LABELS["top1"]]
+display(plot_posterior_differences(with_samples, metric="top1", reference="Ours"))
 
 # %% [markdown]
 # ## 5. The paper's Table 4
@@ -249,7 +263,8 @@ assert all(r["paper_delta"] is None or r["paper_delta"] < 0 for r in paper_rows 
 # * A variant is a label plus config overrides; a grid spec (TOML or dict) names variants,
 #   seeds and replications; `run_ablation` trains shared stages once, evaluates every cell
 #   and writes `table.md`, `summary.json`, `bayes.json`, `report.md` and figures.
-# * The "±" of Table 4 is 1.96 · population std / sqrt(R), rebuilt here from `records.jsonl`.
+# * The "±" of Table 4 is 1.96 · population std / sqrt(R) over one model's replications (the
+#   paper's) and a Student-t interval over training seeds, both rebuilt here from `records.jsonl`.
 # * The Bayesian comparison gives a credible interval and P(worse) for each difference; a
 #   closed-form t posterior overlaps it.
 # * The paper comparison sets our drops in top-1 beside the paper's.
@@ -259,7 +274,8 @@ assert all(r["paper_delta"] is None or r["paper_delta"] < 0 for r in paper_rows 
 # 1. Add `"wo_snc"` and `"wo_pos"` to the smoke spec's variants: which stages does the plan
 #    add, and which are shared?
 # 2. Set `"training_seeds": [0, 1]`: how do the intervals change, and which Bayesian model
-#    does the report use now?
+#    does the report use now? (Two seeds leave the Student-t interval one degree of freedom,
+#    t = 12.7: how much wider is it than the official formula's, and why is that honest?)
 # 3. Add a variant of your own: `{"name": "z2", "label": "z = 2", "overrides": ["vae.z_dim=2"]}`.
 # 4. Raise `replications` to 10: how much narrower do the intervals get (expect about
 #    sqrt(10/3))? Only the 7 new replications of each cell run: each cell's run folder keeps

@@ -24,8 +24,9 @@ from t2mlab.eval.protocol import GT_NAME, METRICS
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "ablations" / "smoke.toml"
-OUTPUTS = ("records.jsonl", "summary.json", "table.md", "table.csv", "table.tex", "bayes.json", "paper.json",
-           "provenance.json", "report.md", "metrics.png", "posteriors.png", "length_all.png")
+OUTPUTS = ("records.jsonl", "summary.json", "table.md", "table.csv", "table.tex", "bayes.json",
+           "posterior-samples.npz", "paper.json", "provenance.json", "report.md", "metrics.png", "posteriors.png",
+           "length_all.png")
 
 
 @pytest.fixture(scope="module")
@@ -195,6 +196,7 @@ def test_a_report_stopped_midway_is_never_taken_for_a_whole_one(clean, tmp_path,
     only_full = dataclasses.replace(clean["spec"], variants=tuple(v for v in clean["spec"].variants if v.name == "full"))
     result = write_report(make_plan(only_full, out=out, work=clean["work"]))
     assert "posteriors.png" not in result["figures"] and not (out / "posteriors.png").exists()
+    assert not (out / "posterior-samples.npz").exists()  # nothing was compared: no draws of the bigger grid
     prov = json.loads((out / "provenance.json").read_text())
     # and the cells it leaves out are named, not silently kept
     assert prov["cells_not_reported"] == sorted(f"{v}-seed0" for v in VARIANTS if v != "full")
@@ -260,6 +262,51 @@ def test_the_library_replots_a_grids_metrics_from_its_table_or_summary(clean):
         assert len(labels) == len(VARIANTS) + 1  # every variant and the real motions
         assert any(line.get_linestyle() == "--" for line in fig.axes[0].lines)  # the reference ("full") drawn
         plt.close(fig)
+
+
+def test_the_library_redraws_the_posteriors_from_a_results_folder(clean, tmp_path):
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from t2mlab.ablation.report import load_posteriors
+    from t2mlab.eval.metrics import LABELS
+    from t2mlab.viz.plots import plot_posterior_differences
+
+    out = clean["out"]
+    bayes = json.loads((out / "bayes.json").read_text())
+    assert bayes["labels"] == {v.name: v.label for v in clean["spec"].variants}
+    fitted = [c for c in bayes["comparisons"] if "error" not in c]
+    posteriors = load_posteriors(out)
+    assert [(p["variant"], p["metric"]) for p in posteriors] == [(bayes["labels"][c["variant"]], LABELS[c["metric"]])
+                                                                 for c in fitted]
+    with np.load(out / "posterior-samples.npz", allow_pickle=False) as npz:
+        assert sorted(npz.files) == sorted(f"{c['variant']}/{c['metric']}" for c in fitted)
+    for p, c in zip(posteriors, fitted):
+        assert p["reference"] == "Ours" and 100 <= len(p["delta_samples"]) <= 1000
+        lo, hi = c["delta_ci95"]  # from the whole chain; the kept draws are a thinned subset of it
+        assert lo <= float(np.median(p["delta_samples"])) <= hi
+    fig = plot_posterior_differences(out)
+    assert [ax.get_title() for ax in fig.axes if ax.get_title()] == list(dict.fromkeys(p["metric"] for p in posteriors))
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert all(any(text.startswith(f"{p['variant']}: 95% [") for text in legend)
+               for p in posteriors if p["metric"] == posteriors[0]["metric"])
+    plt.close(fig)
+
+    # a folder without the draws (a report written before they were kept), or with damaged or foreign ones
+    old = tmp_path / "old"
+    shutil.copytree(out, old)
+    (old / "posterior-samples.npz").unlink()
+    with pytest.raises(T2MLabError, match="has no posterior-samples.npz.*python -m t2mlab ablate SPEC --out"):
+        load_posteriors(old)
+    (old / "posterior-samples.npz").write_bytes(b"PK\x03\x04 not a zip")
+    with pytest.raises(T2MLabError, match="is not a readable npz of posterior draws"):
+        plot_posterior_differences(old)
+    first = fitted[0]
+    np.savez(old / "posterior-samples.npz", other=np.zeros(3))
+    with pytest.raises(T2MLabError, match=f"lacks finite draws for {first['variant']}/{first['metric']}"):
+        load_posteriors(old)
+    with pytest.raises(T2MLabError, match="is not a folder"):
+        load_posteriors(old / "bayes.json")
 
 
 def test_length_plots_come_from_the_stored_cells_not_the_cache(clean, tmp_path):

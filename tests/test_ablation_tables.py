@@ -72,10 +72,22 @@ def test_covers_sentence_distinguishes_replications_seeds_and_both():
     both = covers_sentence(summarize(_records(seeds=(0, 1), reps=4)), ["full"])
     assert "training seeds and their replications" in both and "2 per-seed means of 4 replications" in both
     # the real-motions row comes from one cell, so its interval covers replications only: said apart
-    assert both.endswith("The real-motions row's ± is over the 4 evaluation replications of one cell "
-                         "(real motions do not depend on a training seed).")
+    # over seeds the interval is Student-t, and the sentence says so and why
+    assert both.startswith("± is the 95% interval t·s/√n (Student-t with n−1 degrees of freedom, sample std s) "
+                           "over the training seeds")
+    assert "1.96·std/√n (population std) is for the replications of one trained model" in both
+    # the real-motions row comes from one cell, so its interval covers replications only: said apart
+    assert both.endswith("The real-motions row's ± is 1.96·std/√n (population std, as the official code) over "
+                         "the 4 evaluation replications of one cell (real motions do not depend on a training "
+                         "seed).")
     one = covers_sentence(summarize(_records(seeds=(0,), reps=4)), ["full"])
-    assert "real-motions row" not in one  # the same kind of interval as the variants': nothing to add
+    assert one.startswith("± is the 95% interval 1.96·std/√n (population std, as the official code) over the "
+                          "evaluation replications")
+    assert "real-motions row" not in one and "Student-t" not in one  # the paper's setting: nothing to add
+    # one replication of several seeds: the real motions have one value and no ±
+    single = covers_sentence(summarize(_records(seeds=(0, 1, 2), reps=1)), ["full"])
+    assert single.endswith("The real-motions row comes from one evaluation replication of one cell, so it has no ± "
+                           "(real motions do not depend on a training seed).")
 
 
 def test_csv_round_trips_the_numbers_and_latex_uses_the_papers_notation(summary):
@@ -153,3 +165,18 @@ def test_a_degenerate_metric_is_reported_not_fatal():
                        "bayes": {"n_walkers": 16, "n_steps": 60, "burn_in": 20}})
     comps = {c["metric"]: c for c in bayes_comparisons(recs, spec)}
     assert "identical" in comps["top1"]["error"] and "delta_ci95" in comps["top2"]
+
+
+def test_tables_and_the_report_module_import_without_torch():
+    """Redrawing a table from summary rows needs numpy, not torch: the metric names, directions and the
+    real-motions key live in ``eval.metrics``, which the protocol re-exports."""
+    import subprocess
+    import sys
+
+    code = "import sys, t2mlab.ablation.tables, t2mlab.ablation.report; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+    from t2mlab.eval import metrics, protocol
+
+    assert (protocol.METRICS, protocol.DIRECTION, protocol.GT_NAME) == (metrics.METRICS, metrics.DIRECTION,
+                                                                       metrics.GT_NAME)

@@ -1,4 +1,4 @@
-"""The replication summary (official 95% interval) and the emcee comparisons of variants."""
+"""The replication summary (official 95% interval, Student-t over seeds) and the emcee comparisons of variants."""
 
 import json
 import math
@@ -35,6 +35,30 @@ def test_ci95_rejects_empty_and_non_finite_values():
         S.ci95([1.0, float("nan")])
 
 
+# t(0.975, df) from a printed table (df 1, 2, 5): the quantiles t_interval must use
+T_975 = {1: 12.7062047, 2: 4.3026527, 5: 2.5705818}
+
+
+def test_t_interval_is_mean_and_student_t_quantile_times_sample_std_over_sqrt_n():
+    # values 1, 2, 3: mean 2, sample variance (1 + 0 + 1) / 2 = 1
+    mean, half = S.t_interval([1.0, 2.0, 3.0])
+    assert mean == 2.0
+    assert half == pytest.approx(T_975[2] * 1.0 / math.sqrt(3), rel=1e-7)
+    six = [0.27, 0.25, 0.29, 0.28, 0.26, 0.30]
+    assert S.t_interval(six)[1] == pytest.approx(T_975[5] * np.std(six, ddof=1) / math.sqrt(6), rel=1e-7)
+    # six seeds: 1.44x the official formula's width (t quantile and sample std together)
+    assert S.t_interval(six)[1] / S.ci95(six)[1] == pytest.approx(T_975[5] / 1.96 * math.sqrt(6 / 5), rel=1e-7)
+
+
+def test_t_interval_needs_two_finite_values():
+    with pytest.raises(T2MLabError, match="at least two values.*ci95"):
+        S.t_interval([0.3])
+    with pytest.raises(T2MLabError, match="t_interval got NaN"):
+        S.t_interval([0.3, float("inf")])
+    with pytest.raises(T2MLabError, match="t_interval needs numbers"):
+        S.t_interval(["a", "b"])
+
+
 def _records(variant, metric, values_by_seed):
     return [
         {"variant": variant, "seed": s, "replication": r, "metric": metric, "value": float(v)}
@@ -52,15 +76,30 @@ def test_summarize_says_which_variation_each_interval_covers():
     rows = {r["variant"]: r for r in S.summarize(records)}
     assert [r["variant"] for r in S.summarize(records)] == ["full", "w/o SnC", "w/o Att"]  # first-seen order
 
-    assert rows["full"]["covers"] == "evaluation replications"
+    # one seed: the paper's interval over its replications
+    assert (rows["full"]["covers"], rows["full"]["interval"]) == ("evaluation replications", "official")
     assert (rows["full"]["mean"], rows["full"]["ci95"]) == pytest.approx(S.ci95([0.40, 0.42, 0.44]))
-    assert rows["w/o SnC"]["covers"] == "training seeds"
-    assert (rows["w/o SnC"]["mean"], rows["w/o SnC"]["ci95"]) == pytest.approx(S.ci95([0.30, 0.34]))
+    # several seeds: Student-t over the seeds (one degree of freedom here: a very wide interval)
+    assert (rows["w/o SnC"]["covers"], rows["w/o SnC"]["interval"]) == ("training seeds", "student-t")
+    assert rows["w/o SnC"]["mean"] == pytest.approx(0.32)
+    assert rows["w/o SnC"]["ci95"] == pytest.approx(T_975[1] * np.std([0.30, 0.34], ddof=1) / math.sqrt(2))
     # both: the interval is over the per-seed means 0.31 and 0.37
     assert rows["w/o Att"]["covers"] == "both"
-    assert (rows["w/o Att"]["mean"], rows["w/o Att"]["ci95"]) == pytest.approx(S.ci95([0.31, 0.37]))
+    assert (rows["w/o Att"]["mean"], rows["w/o Att"]["ci95"]) == pytest.approx(S.t_interval([0.31, 0.37]))
     assert (rows["w/o Att"]["n"], rows["w/o Att"]["n_seeds"], rows["w/o Att"]["n_records"]) == (2, 2, 4)
     json.dumps(S.summarize(records))  # plain JSON
+
+    # the official formula across seeds on request (t2mlab's tables before the Student-t change)
+    old = {r["variant"]: r for r in S.summarize(records, seeds_interval="official")}
+    assert (old["w/o Att"]["mean"], old["w/o Att"]["ci95"]) == pytest.approx(S.ci95([0.31, 0.37]))
+    assert old["w/o Att"]["interval"] == "official" and old["full"] == rows["full"]
+    with pytest.raises(T2MLabError, match="seeds_interval must be one of 'student-t', 'official'"):
+        S.summarize(records, seeds_interval="z")
+
+
+def test_summarize_gives_no_interval_for_a_single_value():
+    (row,) = S.summarize(_records("full", "fid", [[1.5]]))
+    assert (row["mean"], row["ci95"], row["n"]) == (1.5, None, 1)
 
 
 @pytest.mark.parametrize(

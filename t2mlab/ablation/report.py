@@ -9,11 +9,14 @@ atomically into RESULTS:
     records.jsonl     one tidy record per line: variant, label, seed (training), replication,
                       eval_seed, metric, value + config_hash, data_fingerprint,
                       evaluator_checksum, code_revision, cell
-    summary.json      stats.summarize rows (mean, ci95, n, n_seeds, covers) per variant and metric
+    summary.json      stats.summarize rows (mean, ci95, interval, n, n_seeds, covers) per variant and metric
     table.md/.csv/.tex  the paper's layout (ablation.tables)
     bayes.json        for every variant and metric: posterior of (variant - reference), 95% credible
                       interval, P(worse), sampler diagnostics (emcee; model P, paired, for a
-                      grid's matching cells; A or B only for cells that do not pair)
+                      grid's matching cells; A or B only for cells that do not pair), and the
+                      variants' labels
+    posterior-samples.npz  the posterior draws of each difference (``<variant>/<metric>``, float64),
+                      so ``plot_posterior_differences(RESULTS)`` redraws posteriors.png
     paper.json        the paper comparison rows (drop in top-1 R-precision, ours vs the paper)
     provenance.json   spec, data, evaluator, code revision, each cell's config hash and file
     metrics.png, posteriors.png, length_*.png   figures
@@ -37,7 +40,7 @@ from t2mlab.ablation.tables import (
     covers_sentence, csv_table, latex_table, markdown_table, md_escape, paper_comparison, paper_table, table_rows,
 )
 from t2mlab.errors import T2MLabError
-from t2mlab.eval.protocol import DIRECTION, GT_NAME, LABELS, METRICS
+from t2mlab.eval.metrics import DIRECTION, GT_NAME, LABELS, METRICS
 from t2mlab.io import atomic_path, read_json, write_json, write_text
 
 def _save_figure(fig, path: Path, dpi: int = 110) -> None:
@@ -81,6 +84,65 @@ def collect_records(plan) -> tuple[list[dict], dict]:
 
 
 # ----------------------------------------------------------------------------- statistics
+POSTERIOR_SAMPLES = "posterior-samples.npz"
+
+
+def _write_posterior_samples(path: Path, comps: list[dict]) -> bool:
+    """Save every comparison's ``delta_samples`` as ``<variant>/<metric>`` in one npz; False if none has any."""
+    arrays = {f"{c['variant']}/{c['metric']}": np.asarray(c["delta_samples"], dtype=np.float64)
+              for c in comps if "error" not in c and c.get("delta_samples")}
+    if not arrays:
+        Path(path).unlink(missing_ok=True)
+        return False
+    with atomic_path(path, suffix=".npz") as tmp:
+        np.savez_compressed(tmp, **arrays)
+    return True
+
+
+def load_posteriors(results) -> list[dict]:
+    """The posterior draws of (variant - reference) of a results folder, labelled as its ``posteriors.png``.
+
+    Reads ``bayes.json`` and ``posterior-samples.npz`` (no pickles); returns one dict per compared
+    (variant, metric) with ``variant`` and ``reference`` as the spec's labels, ``metric`` as the
+    metric's name, ``delta_samples`` and ``delta_ci95``: what ``plot_posterior_differences`` takes.
+    """
+    import zipfile
+
+    out = Path(results)
+    if not out.is_dir():
+        raise T2MLabError(f"{out} is not a folder; pass an ablation results folder (the spec's out).")
+    bayes = read_json(out / "bayes.json", "ablation Bayesian comparisons")
+    path = out / POSTERIOR_SAMPLES
+    if not path.is_file():
+        raise T2MLabError(f"{out} has no {POSTERIOR_SAMPLES} (reports before 2026-12-17 kept only the summaries "
+                          f"in bayes.json); rewrite the report from the stored cells with `python -m t2mlab "
+                          f"ablate SPEC --out {out}`.")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {k: np.asarray(npz[k], dtype=np.float64) for k in npz.files}
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:
+        raise T2MLabError(f"{path} is not a readable npz of posterior draws ({err}); rewrite the report with "
+                          f"`python -m t2mlab ablate SPEC --out {out}`.") from None
+    labels = bayes.get("labels") or {}
+    reference = bayes.get("reference", "full")
+    posteriors = []
+    for c in bayes.get("comparisons", []):
+        if "error" in c:
+            continue
+        key = f"{c['variant']}/{c['metric']}"
+        if key not in arrays or arrays[key].ndim != 1 or not np.isfinite(arrays[key]).all():
+            raise T2MLabError(f"{path} lacks finite draws for {key}, which bayes.json compares; the two files "
+                              f"are from different reports: rewrite it with `python -m t2mlab ablate SPEC --out "
+                              f"{out}`.")
+        posteriors.append({"variant": labels.get(c["variant"], c["variant"]), "metric": LABELS.get(c["metric"],
+                           c["metric"]), "reference": labels.get(reference, reference),
+                           "delta_samples": arrays[key], "delta_ci95": c.get("delta_ci95")})
+    if not posteriors:
+        raise T2MLabError(f"{out / 'bayes.json'} has no comparison with posterior draws; a grid needs two "
+                          "variants with two or more replications or seeds to compare.")
+    return posteriors
+
+
 def bayes_comparisons(records: list[dict], spec) -> list[dict]:
     """Each variant against the reference on each metric (``stats.compare_to_reference``).
 
@@ -259,9 +321,10 @@ def write_report(plan, *, progress: bool = False) -> dict:
     write_text(out / "table.tex", latex_table(rows, caption, label=f"tab:{spec.name}"))
 
     comps = bayes_comparisons(records, spec)
-    write_json(out / "bayes.json", {"reference": spec.reference, "settings": spec.bayes,
+    write_json(out / "bayes.json", {"reference": spec.reference, "settings": spec.bayes, "labels": labels,
                                     "comparisons": [{k: v for k, v in c.items() if k != "delta_samples"}
                                                     for c in comps]})
+    has_samples = _write_posterior_samples(out / POSTERIOR_SAMPLES, comps)
     by_pair = {(c["variant"], c["metric"]): c for c in comps if "error" not in c}
     paper_rows, paper_md = paper_comparison(summary, spec.variant_names, labels, spec.reference, by_pair)
     write_json(out / "paper.json", {"rows": paper_rows, "note": "top-1 R-precision differences in points (x100)"})
@@ -273,10 +336,8 @@ def write_report(plan, *, progress: bool = False) -> dict:
     _save_figure(fig, out / "metrics.png", dpi)
     ref_label = labels[spec.reference]  # "Ours" for the paper's reference, the spec's label otherwise
     figures.append(("metrics.png", f"mean and 95% interval of every metric per variant (dashed: {ref_label})"))
-    ok = [dict(c, variant=labels.get(c["variant"], c["variant"]), metric=LABELS[c["metric"]],
-               reference=labels[spec.reference]) for c in comps if "error" not in c and c.get("delta_samples")]
-    if ok:
-        _save_figure(plot_posterior_differences(ok), out / "posteriors.png", dpi)
+    if has_samples:  # drawn from the saved files, so plot_posterior_differences(out) redraws this very figure
+        _save_figure(plot_posterior_differences(load_posteriors(out)), out / "posteriors.png", dpi)
         figures.append(("posteriors.png", f"posterior densities of (variant − {ref_label}), 95% credible intervals "
                                           "shaded"))
     lengths, lengths_from = length_distributions(plan, spec.plots["length_captions"])
@@ -322,7 +383,8 @@ def write_report(plan, *, progress: bool = False) -> dict:
             stale.unlink(missing_ok=True)
     provenance["outputs_sha256"] = {name: file_sha256(out / name) for name in
                                     ["records.jsonl", "summary.json", "table.md", "table.csv", "table.tex",
-                                     "bayes.json", "paper.json", *sorted(drawn)]}
+                                     "bayes.json", *([POSTERIOR_SAMPLES] if has_samples else []), "paper.json",
+                                     *sorted(drawn)]}
     write_json(out / "provenance.json", provenance)
 
     n_cells = len(plan.cells)
@@ -373,4 +435,4 @@ def write_report(plan, *, progress: bool = False) -> dict:
 
 
 __all__ = ["write_report", "retract_report", "collect_records", "bayes_comparisons", "length_distributions",
-           "text2length_entries"]
+           "text2length_entries", "load_posteriors", "POSTERIOR_SAMPLES"]

@@ -20,7 +20,7 @@ from collections.abc import Mapping, Sequence
 
 from t2mlab.ablation.registry import PAPER_TABLE2, PAPER_TABLE4, paper_value
 from t2mlab.errors import T2MLabError
-from t2mlab.eval.protocol import DIRECTION, GT_NAME, METRICS
+from t2mlab.eval.metrics import DIRECTION, GT_NAME, METRICS
 
 COLUMNS = {"top1": "Top 1", "top2": "Top 2", "top3": "Top 3", "fid": "FID", "mm_dist": "MultiModal Dist",
            "diversity": "Diversity", "multimodality": "MultiModality"}
@@ -62,28 +62,45 @@ def _fmt(x: float, digits: int = 3) -> str:
     return f"{x:.{digits}f}"
 
 
+_FORMULAS = {"official": "1.96·std/√n (population std, as the official code)",
+             "student-t": "t·s/√n (Student-t with n−1 degrees of freedom, sample std s)"}
+
+
 def covers_sentence(summary: Sequence[Mapping], variants: Sequence[str]) -> str:
-    """One sentence saying what the intervals cover, from ``summarize``'s rows."""
+    """One sentence saying what the intervals cover and how they are computed, from ``summarize``'s rows."""
     rows = [r for r in summary if r["variant"] in variants]
     if not rows:
         raise T2MLabError("the summary has no rows for the table's variants; run the grid first.")
-    kinds = sorted({r["covers"] for r in rows})
-    seeds = sorted({r["n_seeds"] for r in rows})
-    reps = sorted({r["n_records"] // max(1, r["n_seeds"]) for r in rows})
-    what = {"evaluation replications": f"the evaluation replications of one trained model per variant "
-                                       f"({', '.join(map(str, reps))} replications)",
-            "training seeds": f"the training seeds ({', '.join(map(str, seeds))} seeds, one replication each)",
-            "both": f"the training seeds and their replications (the spread of {', '.join(map(str, seeds))} "
-                    f"per-seed means of {', '.join(map(str, reps))} replications each)"}
-    parts = [what.get(k, k) for k in kinds]
-    sentence = ("± is the 95% interval 1.96·std/√n (population std, as the official code) over "
-                + " and ".join(parts) + ".")
+
+    def what(kind: str, rows: list) -> str:
+        seeds = ", ".join(map(str, sorted({r["n_seeds"] for r in rows})))
+        reps = ", ".join(map(str, sorted({r["n_records"] // max(1, r["n_seeds"]) for r in rows})))
+        return {"evaluation replications": f"the evaluation replications of one trained model per variant "
+                                           f"({reps} replications)",
+                "training seeds": f"the training seeds ({seeds} seeds, one replication each)",
+                "both": f"the training seeds and their replications (the spread of {seeds} per-seed means of "
+                        f"{reps} replications each)"}.get(kind, kind)
+
+    groups: dict = {}  # (interval, covers) -> rows, in first-seen order
+    for r in rows:
+        groups.setdefault((r.get("interval", "official"), r["covers"]), []).append(r)
+    parts = [f"{_FORMULAS.get(interval, interval)} over {what(kind, group)}"
+             for (interval, kind), group in groups.items()]
+    sentence = "± is the 95% interval " + "; and ".join(parts) + "."
+    if any(interval == "student-t" for interval, _ in groups):
+        sentence += (" The paper's 1.96·std/√n (population std) is for the replications of one trained model; "
+                     "across a few training seeds it would be too narrow.")
     real = [r for r in summary if r["variant"] == GT_NAME]
-    if real and {r["covers"] for r in real} != set(kinds):
+    if real and {r["covers"] for r in real} != {kind for _, kind in groups}:
         # real motions need no training: their row comes from one cell's evaluation replications
         n = sorted({r["n_records"] for r in real})
-        sentence += (f" The real-motions row's ± is over the {', '.join(map(str, n))} evaluation replications of "
-                     "one cell (real motions do not depend on a training seed).")
+        if n == [1]:
+            sentence += (" The real-motions row comes from one evaluation replication of one cell, so it has "
+                         "no ± (real motions do not depend on a training seed).")
+        else:
+            sentence += (f" The real-motions row's ± is {_FORMULAS['official']} over the "
+                         f"{', '.join(map(str, n))} evaluation replications of one cell (real motions do not "
+                         "depend on a training seed).")
     return sentence
 
 

@@ -39,6 +39,14 @@ import scipy.linalg
 
 from t2mlab.errors import T2MLabError
 
+GT_NAME = "real motions"
+#: metric keys in the order of the paper's Tables 2-4, and their column names
+METRICS = ("top1", "top2", "top3", "fid", "mm_dist", "diversity", "multimodality")
+LABELS = {"top1": "R-precision top-1", "top2": "top-2", "top3": "top-3", "fid": "FID",
+          "mm_dist": "MultiModal dist", "diversity": "Diversity", "multimodality": "MultiModality"}
+#: better direction per metric: +1 higher, -1 lower, 0 closer to the real motions
+DIRECTION = {"top1": 1, "top2": 1, "top3": 1, "fid": -1, "mm_dist": -1, "diversity": 0, "multimodality": 1}
+
 #: protocol constants of the official ``final_evaluations.py`` (official-t2m-code.md 11.2)
 POOL_SIZE = 32
 TOP_K = 3

@@ -64,6 +64,7 @@ from t2mlab.data.items import items_for
 from t2mlab.errors import T2MLabError
 from t2mlab.eval import journal as J
 from t2mlab.eval import metrics as M
+from t2mlab.eval.metrics import DIRECTION, GT_NAME, LABELS, METRICS
 from t2mlab.eval.evaluator import EvaluatorHandle, load_evaluator, train_evaluator, vectors_sha256
 from t2mlab.eval.stats import summarize
 from t2mlab.generate import MotionGenerator, check_device, no_estimator_message
@@ -71,13 +72,6 @@ from t2mlab.io import write_json
 from t2mlab.provenance import code_revision, data_fingerprint, machine_info
 from t2mlab.train.loop import mix_seed
 
-GT_NAME = "real motions"
-#: metric keys in the order of the paper's Tables 2-4, and their column names
-METRICS = ("top1", "top2", "top3", "fid", "mm_dist", "diversity", "multimodality")
-LABELS = {"top1": "R-precision top-1", "top2": "top-2", "top3": "top-3", "fid": "FID",
-          "mm_dist": "MultiModal dist", "diversity": "Diversity", "multimodality": "MultiModality"}
-#: better direction per metric: +1 higher, -1 lower, 0 closer to the real motions
-DIRECTION = {"top1": 1, "top2": 1, "top3": 1, "fid": -1, "mm_dist": -1, "diversity": 0, "multimodality": 1}
 GEN_BATCH = 256  # items per generation batch (speed only)
 LENGTH_PROTOCOLS = ("estimated", "real")
 

@@ -2,8 +2,14 @@
 
 - ``ci95`` is the official summary (``final_evaluations.py``, official-t2m-code.md 11.3):
   ``mean +- 1.96 * np.std(values) / sqrt(R)`` with the POPULATION std (ddof = 0), the way
-  the paper's "+-" columns (20 replications) were computed. ``summarize`` applies it to tidy
-  records and says which variation each interval covers.
+  the paper's "+-" columns (20 replications of one trained model) were computed.
+  ``t_interval`` is the Student-t interval ``mean +- t(0.975, n-1) * s / sqrt(n)`` with the
+  sample std s. ``summarize`` applies them to tidy records and says which variation each
+  interval covers: the official formula over the replications of one trained model (parity
+  with the paper), the t interval over training seeds. The paper has no interval over
+  retrainings; for the handful of seeds a grid affords, 1.96 and the population std would
+  make it too narrow (1.44x with 6 seeds, 2.7x with 3), so here t2mlab deliberately differs
+  from applying the official formula across seeds.
 - ``compare_means`` (model A, one training seed) and ``compare_hierarchical`` (model B,
   several training seeds) give, for an ablation variant against the reference ``full``, the
   posterior of the difference of means, a 95% credible interval and P(variant is worse),
@@ -62,10 +68,26 @@ RECORD_KEYS = ("variant", "seed", "replication", "metric", "value")
 COVERS_REPLICATIONS = "evaluation replications"
 COVERS_SEEDS = "training seeds"
 COVERS_BOTH = "both"
+INTERVAL_OFFICIAL = "official"  # 1.96 * population std / sqrt(n): the paper's, over replications
+INTERVAL_T = "student-t"  # t(0.975, n - 1) * sample std / sqrt(n): over training seeds
+INTERVALS = (INTERVAL_T, INTERVAL_OFFICIAL)
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
 # ----------------------------------------------------------------------------- intervals
+
+
+def _interval_values(values, name: str) -> np.ndarray:
+    """``values`` as a flat float64 array of at least one finite number (``name`` is the caller, for errors)."""
+    try:
+        arr = np.asarray(values, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise T2MLabError(f"{name} needs numbers, got {values!r:.80}; pass the values of one metric") from None
+    if arr.size == 0:
+        raise T2MLabError(f"{name} needs at least one value; pass the values of one metric")
+    if not np.isfinite(arr).all():
+        raise T2MLabError(f"{name} got NaN or inf among its values; drop or fix the failed replications first")
+    return arr
 
 
 def ci95(values, ddof: int = 0) -> tuple[float, float]:
@@ -74,18 +96,26 @@ def ci95(values, ddof: int = 0) -> tuple[float, float]:
     ``ddof=0`` (population std) is the official choice, kept for parity; ``ddof=1`` gives
     the textbook sample std (an interval about sqrt(R / (R - 1)) wider; 2.6% at R = 20).
     """
-    try:
-        arr = np.asarray(values, dtype=np.float64).ravel()
-    except (TypeError, ValueError):
-        raise T2MLabError(f"ci95 needs numbers, got {values!r:.80}; pass the per-replication values of one "
-                          "metric") from None
-    if arr.size == 0:
-        raise T2MLabError("ci95 needs at least one value; pass the per-replication values of one metric")
-    if not np.isfinite(arr).all():
-        raise T2MLabError("ci95 got NaN or inf among its values; drop or fix the failed replications first")
+    arr = _interval_values(values, "ci95")
     if arr.size <= ddof:
         raise T2MLabError(f"ci95 with ddof={ddof} needs more than {ddof} values, got {arr.size}")
     return float(np.mean(arr)), float(1.96 * np.std(arr, ddof=ddof) / math.sqrt(arr.size))
+
+
+def t_interval(values) -> tuple[float, float]:
+    """(mean, half-width) of the Student-t 95% interval ``mean +- t(0.975, n - 1) * s / sqrt(n)``.
+
+    ``s`` is the sample std (ddof = 1): the textbook interval for the mean of a few independent
+    values, such as the per-seed means of an ablation cell. Needs at least two values.
+    """
+    from scipy.stats import t as student_t
+
+    arr = _interval_values(values, "t_interval")
+    if arr.size < 2:
+        raise T2MLabError(f"t_interval needs at least two values, got {arr.size}; with one training seed use "
+                          "ci95 over its replications")
+    quantile = float(student_t.ppf(0.975, arr.size - 1))
+    return float(np.mean(arr)), float(quantile * np.std(arr, ddof=1) / math.sqrt(arr.size))
 
 
 def _check_records(records: Iterable[Mapping]) -> list[Mapping]:
@@ -130,18 +160,24 @@ def _by_seed_and_replication(records: list[Mapping], variant) -> dict:
     return cells
 
 
-def summarize(records: Iterable[Mapping], ddof: int = 0) -> list[dict]:
+def summarize(records: Iterable[Mapping], seeds_interval: str = INTERVAL_T) -> list[dict]:
     """Per (variant, metric) mean +- 95% half-width from tidy records, saying what it covers.
 
     - one training seed: the interval is over its replications ("evaluation replications"),
-      exactly the paper's "+-";
+      exactly the paper's "+-" (``ci95``: 1.96 and the population std);
     - several seeds with one replication each: over the seeds ("training seeds");
     - several seeds with several replications: over the per-seed means of the replications
       ("both": the spread of seed means holds the seed variance plus evaluation noise / R).
 
-    Returns dicts (variant, metric, mean, ci95, n, n_seeds, n_records, covers) in the order
-    in which variants and metrics first appear in ``records``.
+    Over seeds the interval is ``seeds_interval``: ``"student-t"`` (the default,
+    ``t_interval``) or ``"official"`` (``ci95`` applied across seeds, as t2mlab's tables did
+    before 2026-12-17; too narrow for a few seeds). Returns dicts (variant, metric, mean,
+    ci95, interval, n, n_seeds, n_records, covers) in the order in which variants and metrics
+    first appear in ``records``; ``interval`` is ``"official"`` or ``"student-t"``.
     """
+    if seeds_interval not in INTERVALS:
+        raise T2MLabError(f"seeds_interval must be one of {', '.join(map(repr, INTERVALS))}, got "
+                          f"{seeds_interval!r}; pick one of them.")
     recs = _check_records(records)
     if not recs:
         raise T2MLabError("summarize got no records; run the evaluation first")
@@ -154,17 +190,24 @@ def summarize(records: Iterable[Mapping], ddof: int = 0) -> list[dict]:
             if not cells:
                 continue
             if len(cells) == 1:
-                values, covers = next(iter(cells.values())), COVERS_REPLICATIONS
+                values, covers, interval = next(iter(cells.values())), COVERS_REPLICATIONS, INTERVAL_OFFICIAL
             else:
                 values = [float(np.mean(v)) for v in cells.values()]
                 covers = COVERS_BOTH if max(len(v) for v in cells.values()) > 1 else COVERS_SEEDS
-            mean, half = ci95(values, ddof=ddof) if len(values) > ddof else (float(np.mean(values)), None)
+                interval = seeds_interval
+            if len(values) < 2:  # one replication of one seed: a mean without an interval
+                mean, half = float(np.mean(values)), None
+            elif interval == INTERVAL_T:
+                mean, half = t_interval(values)
+            else:
+                mean, half = ci95(values)
             rows.append(
                 {
                     "variant": variant,
                     "metric": metric,
                     "mean": mean,
                     "ci95": half,
+                    "interval": interval,
                     "n": len(values),
                     "n_seeds": len(cells),
                     "n_records": sum(len(v) for v in cells.values()),

@@ -330,8 +330,9 @@ def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, re
     """Posterior densities of (variant - reference) for each ablation variant.
 
     ``posteriors`` is ``{variant: samples}`` (1-d arrays of posterior draws of the
-    difference) or a list of ``t2mlab.eval.stats.Comparison`` objects / their ``to_dict()``
-    (using ``delta_samples``; one panel per metric). Each curve is a Gaussian KDE with its
+    difference), a list of ``t2mlab.eval.stats.Comparison`` objects / their ``to_dict()``
+    (using ``delta_samples``; one panel per metric), or an ablation results folder (its
+    ``bayes.json`` and ``posterior-samples.npz``: the report's ``posteriors.png`` again). Each curve is a Gaussian KDE with its
     central ``mass`` credible interval shaded; zero (no difference) is a vertical line. In a panel
     whose curves' peaks differ more than ``PEAK_RATIO`` times (one sharp posterior beside wide
     ones), each curve is scaled to its own peak, and the axis label says so.
@@ -339,6 +340,10 @@ def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, re
     from scipy.stats import gaussian_kde
 
     panels: dict[str, dict[str, np.ndarray]] = {}
+    if isinstance(posteriors, (str, os.PathLike)):
+        from t2mlab.ablation.report import load_posteriors
+
+        posteriors = load_posteriors(posteriors)
     if isinstance(posteriors, Mapping):
         panels[metric or "difference"] = {str(k): _array(v, f"posteriors[{k!r}]", ndim=1) for k, v in posteriors.items()}
     elif isinstance(posteriors, Iterable) and not isinstance(posteriors, (str, bytes)):
