@@ -212,3 +212,17 @@ def test_feature_files_of_another_dtype_or_byte_order_are_read_as_float32(corpus
         ds = TextMotionDataset(other, mine, vectors, mean, std, seed=3, in_memory=in_memory)
         for i in range(len(ds)):
             assert ds[i]["motion"].dtype == np.float32 and np.isfinite(ds[i]["motion"]).all()
+
+
+def test_split_seeds_are_distinct_streams_and_the_known_ones_unchanged():
+    import numpy as np
+
+    from t2mlab.train.dataset import split_seed
+
+    # the dataset's own splits keep their codes (committed numbers depend on them)
+    for code, split in enumerate(("train", "val", "test", "train_val", "all"), start=1):
+        assert split_seed(7, split) == int(np.random.SeedSequence([7, code]).generate_state(1)[0])
+    # custom split files: one stream per name, apart from the known ones, the same on every call
+    seeds = {split: split_seed(7, split) for split in ("train", "val", "test", "train_val", "all", "hard", "easy")}
+    assert len(set(seeds.values())) == len(seeds)
+    assert split_seed(7, "hard") == seeds["hard"] and split_seed(8, "hard") != seeds["hard"]

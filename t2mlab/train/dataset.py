@@ -27,6 +27,7 @@ Batches are dicts (``collate``) sorted by ``cap_len``, longest first, as the off
 
 from __future__ import annotations
 
+import hashlib
 import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -439,8 +440,14 @@ def text_datasets(folder: HumanML3DFolder, items_by_split: dict, vectors: WordVe
 
 
 def split_seed(seed: int, split: str) -> int:
-    """A per-split seed, so train and val draws are independent streams of one run seed."""
-    code = {"train": 1, "val": 2, "test": 3, "train_val": 4, "all": 5}.get(split, 6)
+    """A per-split seed, so train and val draws are independent streams of one run seed.
+
+    The dataset's own splits have fixed codes; any other split file (``mysplit.txt``) gets a
+    code from the sha256 of its name, so two custom splits never share a stream.
+    """
+    code = {"train": 1, "val": 2, "test": 3, "train_val": 4, "all": 5}.get(split)
+    if code is None:
+        code = int.from_bytes(hashlib.sha256(str(split).encode()).digest()[:4], "little") | 1 << 32
     return int(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, code]).generate_state(1)[0])
 
 
