@@ -494,17 +494,14 @@ def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, models: dict,
         prog["timer"] = timer.state()
         save_stage(run_dir, stage, stage_hash, models, optimizers, prog, log)
 
-    def step(batch, i):
-        for m in models.values():
-            m.train()
-        return train_step(batch, i)
-
     try:
         # prog["batch"] > 0 with the budget spent: resumed from a checkpoint taken on the budget's
         # last step, before that epoch's validation, which still has to run (and train nothing)
         while prog["epoch"] < epochs and (budget_left(prog["step"], max_steps) or prog["batch"] > 0):
             loader = make_loader(prog["epoch"], prog["batch"]) if budget_left(prog["step"], max_steps) else ()
-            train_batches(loader, step, prog, stage=stage, run_dir=run_dir, log=log, bar=bar, timer=timer, save=save,
+            for m in models.values():  # validate() leaves them in eval mode; nothing else changes it
+                m.train()
+            train_batches(loader, train_step, prog, stage=stage, run_dir=run_dir, log=log, bar=bar, timer=timer, save=save,
                           checkpoint_every=checkpoint_every, hook=hook, length=length,
                           spent=lambda: not budget_left(prog["step"], max_steps))
             if validate is not None:
