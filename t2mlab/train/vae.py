@@ -210,10 +210,6 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
         return losses, tf
 
     def train_step(batch, step):
-        vae.train()
-        if decoder is not None:
-            decoder.train()
-            encoder.eval()
         losses, tf = forward(batch, step, "train")
         optimisation_step(losses["loss"], optimizers, nets, v.clip)
         return {**{k: float(x.detach()) for k, x in losses.items()}, "teacher_force": float(tf)}
@@ -283,6 +279,12 @@ def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoi
             bar.set_description(f"{STAGE} L={L}")
             stop = None
             while stop is None:
+                # modes are set here, outside the timed steps; validation keeps them (the official
+                # networks stay in train mode there, and have no dropout)
+                vae.train()
+                if decoder is not None:
+                    decoder.train()
+                    encoder.eval()
                 loader = ()  # spent already: resumed from a checkpoint on a budget's last step
                 if not spent():
                     loader = make_loader(train_ds, v.batch_size, seed=mix_seed(seed, STAGE, "data", L),
