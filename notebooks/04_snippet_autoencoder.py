@@ -181,8 +181,8 @@ print({k: round(float(v), 4) for k, v in lib_terms.items()})
 # every training motion, two Adam optimisers (encoder and decoder), dropout active, validation
 # on the val split after each epoch. It writes `RUN/autoencoder/{checkpoint.pt, losses.csv,
 # DONE}`; a second call with the same config reuses the finished stage. In smoke mode it
-# takes a few seconds; with the `lab` preset about 1 minute on the Xeon (62-73 s in the Table 4
-# runs, one thread).
+# takes a few seconds; with the `lab` preset about 1 minute (51-78 s in the six seeds' runs of
+# Table 4, one thread; seed 2's shared the cores with other work).
 
 # %%
 RUN = cache_dir() / "notebook_runs" / f"04_{PRESET}_{config_hash(cfg)[:10]}"

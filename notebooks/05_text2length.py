@@ -128,7 +128,7 @@ print("same logits as MotionLenEstimatorBiGRU;", sum(p.numel() for p in model.pa
 #
 # `train_length_estimator`: cross entropy on `m_len // 4`, Adam, gradient norm clipped at 0.5
 # (official). It writes `RUN/length/{checkpoint.pt, losses.csv, DONE}` and reuses a finished
-# stage. Smoke mode: seconds; `lab` preset: about 40 s on the Xeon (38-56 s in the Table 4 runs,
+# stage. Smoke mode: seconds; `lab` preset: about 40 s (30-47 s in the six seeds' runs of Table 4,
 # one thread).
 
 # %%

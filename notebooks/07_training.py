@@ -279,7 +279,9 @@ fig
 # 1. Set `vae.tf_ratio=1.0` (always teacher forcing) in `OVERRIDES`, retrain, and redo the plot of
 #    section 5. Then `vae.tf_ratio=0.0`. Which gives the lowest *generation* error?
 # 2. Start the curriculum at the end (`vae.curriculum_start` equal to `vae.curriculum_end`): how do
-#    the loss curves change, and how many items does the first length keep?
+#    the loss curves change, and how many items does the first length keep? (With the `lab`
+#    preset use 48, not its end of 49: the embedded corpus has no 196-frame clip, so at 49 no
+#    item is kept and the stage refuses to train; read that error too.)
 # 3. Make `lambda_kld` 10x larger (`vae.lambda_kld=0.1`): watch the kl and rec columns of the CSV.
 # 4. The validation loss is divided by `len(val_loader) + 1` (an official quirk). How does that
 #    change the meaning of the 0.1 threshold in `early_stopping` for a small validation set?

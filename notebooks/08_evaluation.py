@@ -21,7 +21,8 @@ from t2mlab.data import HumanML3DFolder
 from t2mlab.data.items import build_items
 from t2mlab.eval import metrics as M
 from t2mlab.eval.evaluator import train_evaluator, vectors_sha256
-from t2mlab.eval.protocol import MotionGenerator, embed_generated, evaluate
+from t2mlab.eval.protocol import embed_generated, evaluate
+from t2mlab.generate import MotionGenerator
 from t2mlab.paths import cache_dir, embedded_corpus
 from t2mlab.train import collate, read_losses, text_datasets, train_run
 

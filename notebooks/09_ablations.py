@@ -27,7 +27,6 @@ from t2mlab.ablation.registry import PAPER_TABLE4
 from t2mlab.ablation.report import load_posteriors
 from t2mlab.ablation.tables import covers_sentence, markdown_table, paper_comparison, paper_table, table_rows
 from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES
-from t2mlab.eval.metrics import LABELS
 from t2mlab.eval.stats import ci95, summarize, t_interval
 from t2mlab.paths import cache_dir
 from t2mlab.viz.plots import plot_metric_bars, plot_posterior_differences
@@ -203,6 +202,9 @@ def paired_t_difference(variant, metric, reference="full", n=40000, seed=0):
 
 
 ok = [c for c in comparisons if "error" not in c]
+for c in comparisons:
+    if "error" in c and c["metric"] in ("top1", "fid"):
+        print(f"{c['variant']} {c['metric']}: not compared ({c['error']})")
 print(f"{'variant':12s} {'metric':9s} {'emcee 95% CrI':>22s}  {'P(worse)':>8s}  {'paired t 95%':>22s}")
 for c in ok:
     if c["metric"] not in ("top1", "fid"):
@@ -213,9 +215,12 @@ for c in ok:
     assert c["delta_ci95"][0] <= hi and lo <= c["delta_ci95"][1]      # the two intervals overlap
 
 # %% [markdown]
-# With 3 replications (smoke mode) the flat-prior t interval is very wide (t with 2 degrees
-# of freedom has heavy tails); the weakly informative priors of the emcee model keep it
-# finite. With six training seeds (the reference run) the t cross-check works on the six
+# With 3 replications (smoke mode) both intervals are rough, and either can be the wider:
+# the flat-prior t has 2 degrees of freedom (heavy tails), while emcee must also estimate the
+# two rows' noise and their correlation from three pairs, and its weakly informative priors
+# can leave that wide (in the smoke grid its FID intervals are several times the t ones). A
+# pair whose values are identical (a variant that changes nothing the metric sees) cannot
+# be fitted and is listed above with the reason. With six training seeds (the reference run) the t cross-check works on the six
 # per-seed differences; it is a little narrower than the emcee interval, which must also
 # estimate the two rows' seed spreads and their correlation from six pairs (w/o PoS, top-1:
 # t [−0.072, −0.001], emcee [−0.076, +0.003]). An unpaired t that pooled every replication
@@ -227,7 +232,7 @@ for c in ok:
 with_samples = [dict(c, variant=labels.get(c["variant"], c["variant"]), reference="Ours")
                 for c in ok if c.get("delta_samples") and c["metric"] == "top1"]
 if not with_samples:  # bayes.json keeps the summaries; the draws are in the folder's posterior-samples.npz
-    with_samples = [p for p in load_posteriors(OUT) if p["metric"] == LABELS["top1"]]
+    with_samples = [p for p in load_posteriors(OUT) if p["metric_key"] == "top1"]
 display(plot_posterior_differences(with_samples, metric="top1", reference="Ours"))
 
 # %% [markdown]

@@ -495,7 +495,7 @@ def _untrained_generator_and_evaluator(cfg, folder):
     Timing does not depend on the weights, so the bench needs no trained run.
     """
     from t2mlab.eval.evaluator import EvaluatorHandle, evaluator_vectors
-    from t2mlab.eval.protocol import MotionGenerator
+    from t2mlab.generate import MotionGenerator
     from t2mlab.models import (build_evaluator, build_length_estimator, build_movement_autoencoder,
                                build_temporal_vae, start_code)
     from t2mlab.train.dataset import run_mean_std

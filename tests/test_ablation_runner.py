@@ -282,6 +282,7 @@ def test_the_library_redraws_the_posteriors_from_a_results_folder(clean, tmp_pat
     with np.load(out / "posterior-samples.npz", allow_pickle=False) as npz:
         assert sorted(npz.files) == sorted(f"{c['variant']}/{c['metric']}" for c in fitted)
     for p, c in zip(posteriors, fitted):
+        assert (p["variant_name"], p["metric_key"]) == (c["variant"], c["metric"])  # to select panels by
         assert p["reference"] == "Ours" and 100 <= len(p["delta_samples"]) <= 1000
         lo, hi = c["delta_ci95"]  # from the whole chain; the kept draws are a thinned subset of it
         assert lo <= float(np.median(p["delta_samples"])) <= hi

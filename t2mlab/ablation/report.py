@@ -103,8 +103,10 @@ def load_posteriors(results) -> list[dict]:
     """The posterior draws of (variant - reference) of a results folder, labelled as its ``posteriors.png``.
 
     Reads ``bayes.json`` and ``posterior-samples.npz`` (no pickles); returns one dict per compared
-    (variant, metric) with ``variant`` and ``reference`` as the spec's labels, ``metric`` as the
-    metric's name, ``delta_samples`` and ``delta_ci95``: what ``plot_posterior_differences`` takes.
+    (variant, metric), as ``plot_posterior_differences`` takes them: ``variant`` and ``reference``
+    are the spec's labels ("w/o Att", "Ours") and ``metric`` the display name
+    (``eval.metrics.LABELS``: "R-precision top-1"), with ``delta_samples`` and ``delta_ci95``;
+    ``variant_name`` and ``metric_key`` ("wo_att", "top1") are there to select panels by.
     """
     import zipfile
 
@@ -136,7 +138,8 @@ def load_posteriors(results) -> list[dict]:
                               f"{out}`.")
         posteriors.append({"variant": labels.get(c["variant"], c["variant"]), "metric": LABELS.get(c["metric"],
                            c["metric"]), "reference": labels.get(reference, reference),
-                           "delta_samples": arrays[key], "delta_ci95": c.get("delta_ci95")})
+                           "delta_samples": arrays[key], "delta_ci95": c.get("delta_ci95"),
+                           "variant_name": c["variant"], "metric_key": c["metric"]})
     if not posteriors:
         raise T2MLabError(f"{out / 'bayes.json'} has no comparison with posterior draws; a grid needs two "
                           "variants with two or more replications or seeds to compare.")
