@@ -197,6 +197,10 @@ def test_a_report_stopped_midway_is_never_taken_for_a_whole_one(clean, tmp_path,
     result = write_report(make_plan(only_full, out=out, work=clean["work"]))
     assert "posteriors.png" not in result["figures"] and not (out / "posteriors.png").exists()
     assert not (out / "posterior-samples.npz").exists()  # nothing was compared: no draws of the bigger grid
+    from t2mlab.ablation.report import load_posteriors
+
+    with pytest.raises(T2MLabError, match="no comparison with posterior draws; a grid needs two variants"):
+        load_posteriors(out)  # not "rewrite the report", which would give the same folder again
     prov = json.loads((out / "provenance.json").read_text())
     # and the cells it leaves out are named, not silently kept
     assert prov["cells_not_reported"] == sorted(f"{v}-seed0" for v in VARIANTS if v != "full")
@@ -308,6 +312,60 @@ def test_the_library_redraws_the_posteriors_from_a_results_folder(clean, tmp_pat
         load_posteriors(old)
     with pytest.raises(T2MLabError, match="is not a folder"):
         load_posteriors(old / "bayes.json")
+
+
+def test_a_report_stopped_before_its_draws_are_saved_never_pairs_old_draws_with_new_labels(clean, tmp_path,
+                                                                                           monkeypatch):
+    import t2mlab.ablation.report as R
+
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"], out)
+    relabelled = dataclasses.replace(clean["spec"], variants=tuple(
+        dataclasses.replace(v, label=f"{v.label} (new)") if v.name == "wo_att" else v for v in clean["spec"].variants))
+
+    def stopped(*args, **kwargs):
+        raise KeyboardInterrupt  # Ctrl-C after bayes.json, before posterior-samples.npz
+
+    monkeypatch.setattr(R, "_write_posterior_samples", stopped)
+    with pytest.raises(KeyboardInterrupt):
+        write_report(make_plan(relabelled, out=out, work=clean["work"]))
+    assert "w/o Att (new)" in (out / "bayes.json").read_text()
+    assert not (out / "posterior-samples.npz").exists()  # the old draws went before the new labels came
+    with pytest.raises(T2MLabError, match="no provenance.json: its report was stopped midway.*python -m t2mlab "
+                                          "ablate SPEC --out"):
+        R.load_posteriors(out)
+
+
+def test_a_comparison_without_finite_draws_is_reported_as_such_and_the_others_drawn(clean, tmp_path, monkeypatch):
+    import numpy as np
+
+    import t2mlab.eval.stats as stats
+    from t2mlab.ablation.report import load_posteriors
+
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"], out)
+    fit = stats.compare_to_reference
+    broken = {("wo_att", "top1"): [], ("wo_poe", "fid"): [float("nan")] * 10}
+
+    def sometimes_no_draws(pair, metric, **kwargs):
+        comps = fit(pair, metric, **kwargs)
+        for c in comps:
+            if (c.variant, metric) in broken:
+                c.delta_samples = broken[(c.variant, metric)]
+        return comps
+
+    monkeypatch.setattr(stats, "compare_to_reference", sometimes_no_draws)
+    result = write_report(make_plan(clean["spec"], out=out, work=clean["work"]))  # not stopped halfway
+    assert "posteriors.png" in result["figures"] and (out / "provenance.json").is_file()
+    comps = {(c["variant"], c["metric"]): c for c in json.loads((out / "bayes.json").read_text())["comparisons"]}
+    assert comps[("wo_att", "top1")]["error"] == ("no posterior to report: the fit kept 0 draws of the "
+                                                  "difference, 0 of them not finite")
+    assert comps[("wo_poe", "fid")]["error"].endswith("kept 10 draws of the difference, 10 of them not finite")
+    fitted = [k for k, c in comps.items() if "error" not in c]
+    assert [(p["variant_name"], p["metric_key"]) for p in load_posteriors(out)] == fitted
+    with np.load(out / "posterior-samples.npz", allow_pickle=False) as npz:
+        assert sorted(npz.files) == sorted(f"{v}/{m}" for v, m in fitted)
+    assert "no posterior to report" in (out / "report.md").read_text()
 
 
 def test_length_plots_come_from_the_stored_cells_not_the_cache(clean, tmp_path):

@@ -87,10 +87,23 @@ def collect_records(plan) -> tuple[list[dict], dict]:
 POSTERIOR_SAMPLES = "posterior-samples.npz"
 
 
+def _usable_draws(samples) -> bool:
+    """Whether ``samples`` are posterior draws a figure can be drawn from: one non-empty row of finite numbers.
+
+    The one test of the writer and the reader: a comparison whose draws fail it becomes an
+    ``error`` entry (``bayes_comparisons``), so bayes.json compares exactly the pairs whose
+    draws ``posterior-samples.npz`` holds.
+    """
+    if samples is None:
+        return False
+    x = np.asarray(samples, dtype=np.float64)
+    return x.ndim == 1 and x.size > 0 and bool(np.isfinite(x).all())
+
+
 def _write_posterior_samples(path: Path, comps: list[dict]) -> bool:
     """Save every comparison's ``delta_samples`` as ``<variant>/<metric>`` in one npz; False if none has any."""
     arrays = {f"{c['variant']}/{c['metric']}": np.asarray(c["delta_samples"], dtype=np.float64)
-              for c in comps if "error" not in c and c.get("delta_samples")}
+              for c in comps if "error" not in c and _usable_draws(c.get("delta_samples"))}
     if not arrays:
         Path(path).unlink(missing_ok=True)
         return False
@@ -99,10 +112,29 @@ def _write_posterior_samples(path: Path, comps: list[dict]) -> bool:
     return True
 
 
+def _check_against_provenance(out: Path, names: tuple[str, ...]) -> None:
+    """Raise if ``provenance.json`` records a sha256 for one of ``names`` that the file no longer has.
+
+    Without provenance.json (a report being written, or one stopped midway) there is nothing to check.
+    """
+    from t2mlab.provenance import file_sha256
+
+    prov_path = out / "provenance.json"
+    if not prov_path.is_file():
+        return
+    recorded = read_json(prov_path, "ablation provenance").get("outputs_sha256") or {}
+    for name in names:
+        if name in recorded and file_sha256(out / name) != recorded[name]:
+            raise T2MLabError(f"{out / name} is not the file {prov_path} records (its sha256 differs), so the "
+                              f"posterior draws and their labels may come from different reports; rerun the "
+                              f"report with `python -m t2mlab ablate SPEC --out {out}`.")
+
+
 def load_posteriors(results) -> list[dict]:
     """The posterior draws of (variant - reference) of a results folder, labelled as its ``posteriors.png``.
 
-    Reads ``bayes.json`` and ``posterior-samples.npz`` (no pickles); returns one dict per compared
+    Reads ``bayes.json`` and ``posterior-samples.npz`` (no pickles), checked against the sha256
+    that ``provenance.json`` records for them when it is there; returns one dict per compared
     (variant, metric), as ``plot_posterior_differences`` takes them: ``variant`` and ``reference``
     are the spec's labels ("w/o Att", "Ours") and ``metric`` the display name
     (``eval.metrics.LABELS``: "R-precision top-1"), with ``delta_samples`` and ``delta_ci95``;
@@ -114,8 +146,16 @@ def load_posteriors(results) -> list[dict]:
     if not out.is_dir():
         raise T2MLabError(f"{out} is not a folder; pass an ablation results folder (the spec's out).")
     bayes = read_json(out / "bayes.json", "ablation Bayesian comparisons")
+    compared = [c for c in bayes.get("comparisons", []) if "error" not in c]
+    if not compared:  # write_report keeps no npz then: its absence says nothing about the report's age
+        raise T2MLabError(f"{out / 'bayes.json'} has no comparison with posterior draws; a grid needs two "
+                          "variants with two or more replications or seeds to compare.")
     path = out / POSTERIOR_SAMPLES
     if not path.is_file():
+        if not (out / "provenance.json").is_file():
+            raise T2MLabError(f"{out} has no {POSTERIOR_SAMPLES} and no provenance.json: its report was stopped "
+                              f"midway (or its cells changed since); rerun the report with `python -m t2mlab "
+                              f"ablate SPEC --out {out}`.")
         raise T2MLabError(f"{out} has no {POSTERIOR_SAMPLES} (reports before 2026-12-17 kept only the summaries "
                           f"in bayes.json); rewrite the report from the stored cells with `python -m t2mlab "
                           f"ablate SPEC --out {out}`.")
@@ -128,11 +168,9 @@ def load_posteriors(results) -> list[dict]:
     labels = bayes.get("labels") or {}
     reference = bayes.get("reference", "full")
     posteriors = []
-    for c in bayes.get("comparisons", []):
-        if "error" in c:
-            continue
+    for c in compared:
         key = f"{c['variant']}/{c['metric']}"
-        if key not in arrays or arrays[key].ndim != 1 or not np.isfinite(arrays[key]).all():
+        if not _usable_draws(arrays.get(key)):
             raise T2MLabError(f"{path} lacks finite draws for {key}, which bayes.json compares; the two files "
                               f"are from different reports: rewrite it with `python -m t2mlab ablate SPEC --out "
                               f"{out}`.")
@@ -140,9 +178,7 @@ def load_posteriors(results) -> list[dict]:
                            c["metric"]), "reference": labels.get(reference, reference),
                            "delta_samples": arrays[key], "delta_ci95": c.get("delta_ci95"),
                            "variant_name": c["variant"], "metric_key": c["metric"]})
-    if not posteriors:
-        raise T2MLabError(f"{out / 'bayes.json'} has no comparison with posterior draws; a grid needs two "
-                          "variants with two or more replications or seeds to compare.")
+    _check_against_provenance(out, ("bayes.json", POSTERIOR_SAMPLES))
     return posteriors
 
 
@@ -150,8 +186,9 @@ def bayes_comparisons(records: list[dict], spec) -> list[dict]:
     """Each variant against the reference on each metric (``stats.compare_to_reference``).
 
     A pair that cannot be compared (identical values, one replication) gets an ``error``
-    entry instead, so one degenerate metric never hides the others. Every pair draws from its
-    own generator ``default_rng([bayes.seed, variant index, metric index])``, so a result does
+    entry instead, so one degenerate metric never hides the others; so does a fit that kept no
+    finite posterior draws (``_usable_draws``), which posterior-samples.npz could not hold.
+    Every pair draws from its own generator ``default_rng([bayes.seed, variant index, metric index])``, so a result does
     not depend on which other pairs were fitted.
     """
     from t2mlab.eval.stats import SamplerSettings, compare_to_reference
@@ -175,6 +212,13 @@ def bayes_comparisons(records: list[dict], spec) -> list[dict]:
                                             rng=np.random.default_rng([b["seed"], vi, mi]), **kw)[0].to_dict()
             except T2MLabError as err:
                 comp = {"variant": v, "reference": spec.reference, "metric": m, "error": str(err)}
+            if "error" not in comp and not _usable_draws(comp.get("delta_samples")):
+                # never in bayes.json without its draws in posterior-samples.npz (load_posteriors)
+                kept = comp.get("delta_samples")
+                draws = np.asarray([] if kept is None else kept, dtype=np.float64).ravel()
+                comp = {"variant": v, "reference": spec.reference, "metric": m,
+                        "error": f"no posterior to report: the fit kept {draws.size} draws of the difference, "
+                                 f"{int((~np.isfinite(draws)).sum())} of them not finite"}
             out.append(comp)
     return out
 
@@ -324,6 +368,8 @@ def write_report(plan, *, progress: bool = False) -> dict:
     write_text(out / "table.tex", latex_table(rows, caption, label=f"tab:{spec.name}"))
 
     comps = bayes_comparisons(records, spec)
+    # the old draws go first: a report stopped before the new ones are saved never pairs them with new labels
+    (out / POSTERIOR_SAMPLES).unlink(missing_ok=True)
     write_json(out / "bayes.json", {"reference": spec.reference, "settings": spec.bayes, "labels": labels,
                                     "comparisons": [{k: v for k, v in c.items() if k != "delta_samples"}
                                                     for c in comps]})
