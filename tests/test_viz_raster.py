@@ -8,8 +8,9 @@ import pytest
 
 from t2mlab.errors import T2MLabError
 from t2mlab.skeleton import forward_kinematics, get_skeleton
-from t2mlab.viz.raster import RasterCamera, filmstrip, fit_camera, keyframe_indices, render_frame_raster, render_frames_raster
-from t2mlab.viz.style import PART_COLOURS, joint_colours
+from t2mlab.viz.raster import (RasterCamera, caption_band, filmstrip, fit_camera, keyframe_indices, render_frame_raster, render_frames_raster,
+                               render_panels_raster, split_width, wrap_caption)
+from t2mlab.viz.style import PART_COLOURS, TRAJECTORY_COLOUR, joint_colours
 
 WHITE = np.array([255, 255, 255], np.uint8)
 
@@ -24,6 +25,15 @@ def rest_pose(root=(0.0, 0.95, 0.0)) -> np.ndarray:
 def walking(T=40) -> np.ndarray:
     """The rest pose translated 3 m along +X over T frames. Shapes: -> (T, 22, 3)"""
     return rest_pose()[None] + np.linspace(0, 3.0, T)[:, None, None] * np.array([1.0, 0.0, 0.0])
+
+
+def one_arm_out(T=12) -> np.ndarray:
+    """The rest pose with the right arm held straight out sideways (the body's extent is far
+    off the root, on one side), walking 1 m along +Z. Shapes: -> (T, 22, 3)"""
+    pose = rest_pose()
+    pose[19] = (-0.45, 1.16, 0.0)  # right elbow
+    pose[21] = (-0.75, 1.16, 0.0)  # right wrist
+    return pose[None] + np.linspace(0, 1.0, T)[:, None, None] * np.array([0.0, 0.0, 1.0])
 
 
 def test_tiny_two_joint_figure_is_exactly_the_hand_computed_pixels():
@@ -117,3 +127,104 @@ def test_bad_inputs_raise_one_clear_error():
         filmstrip([walking(5)], 2, captions=["a", "b"])
     with pytest.raises(T2MLabError, match="projection"):
         RasterCamera(projection="fisheye")
+
+
+LONG_CAPTION = "a person walks forward and waves the left hand, then turns around and walks back to where they started"
+
+
+@pytest.mark.parametrize("width, n", [(640, 3), (641, 3), (640, 7), (100, 1)])
+def test_side_by_side_panels_fill_exactly_the_requested_size(width, n):
+    assert sum(split_width(width, n)) == width and max(split_width(width, n)) - min(split_width(width, n)) <= 1
+    frames = render_panels_raster([walking(6)] * n, [LONG_CAPTION] + [""] * (n - 1), size=(96, width), frames=[0, 5])
+    assert frames.shape == (2, 96, width, 3) and frames.dtype == np.uint8  # 640 / 3 used to give 639
+
+
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+@pytest.mark.parametrize("follow", [True, False])
+def test_an_arm_held_out_to_one_side_stays_inside_every_panel(projection, follow):
+    # The camera follows the root, but the body's extent is mostly on one side of it: framing the
+    # body's bounding box and then centring on the root used to cut the hand off at the panel edge.
+    def skeleton_on_border(img):  # (F, h, w, 3); no ground and no caption: what is not white or the root path is the body
+        border = np.concatenate([img[:, 0], img[:, -1], img[:, :, 0], img[:, :, -1]], axis=1)  # (F, 2h + 2w, 3)
+        return ((border != 255).any(-1) & (border != TRAJECTORY_COLOUR).any(-1)).any()
+
+    H, W, n = 120, 240, 3
+    frames = render_panels_raster([one_arm_out()] * n, size=(H, W), ground=False, follow=follow, projection=projection)
+    edges = np.cumsum([0] + split_width(W, n))
+    for a, b in zip(edges[:-1], edges[1:]):
+        assert not skeleton_on_border(frames[:, :, a:b]), f"skeleton pixels on the edge of panel {a}:{b}"
+        assert (frames[:, :, a:b] != 255).any(-1).mean() > 0.01  # and the figure is drawn, not zoomed away
+    # the same holds for one motion and for render_frames_raster's following camera
+    assert not skeleton_on_border(render_frames_raster(one_arm_out(), size=(H, 80), ground=False, projection=projection))
+
+
+def test_panels_share_one_zoom_so_equal_motions_are_drawn_the_same_size():
+    frames = render_panels_raster([one_arm_out(), walking(12)], size=(100, 200), frames=[0], ground=False)
+    heights = [np.ptp(np.nonzero((frames[0, :, a : a + 100] != 255).any(-1))[0]) for a in (0, 100)]
+    assert heights[0] == pytest.approx(heights[1], abs=2)  # same body height in both panels
+
+
+def test_a_long_caption_is_wrapped_whole_within_the_width():
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.font_manager import FontProperties
+
+    lines = wrap_caption(LONG_CAPTION, 213, fontsize=10)
+    assert len(lines) >= 3 and " ".join(lines) == LONG_CAPTION  # every word, in order, none cut
+    renderer = RendererAgg(1, 1, 100)
+    assert all(renderer.get_text_width_height_descent(s, FontProperties(size=10), ismath=False)[0] <= 213 - 8 for s in lines)
+    assert wrap_caption(LONG_CAPTION, 10_000) == [LONG_CAPTION]
+    word = "supercalifragilisticexpialidocious"
+    pieces = wrap_caption(word, 60)
+    assert len(pieces) > 1 and "".join(pieces) == word  # a word wider than a line is split, not dropped
+    cut = wrap_caption(LONG_CAPTION, 213, max_lines=2)
+    assert len(cut) == 2 and cut[0] == lines[0] and cut[1].endswith("\u2026")
+
+
+def test_one_caption_spans_all_panels_and_pushes_the_figures_down():
+    H, W = 200, 600
+    frames = render_panels_raster([walking(4)] * 3, [LONG_CAPTION, "", ""], size=(H, W), frames=[0], ground=False)
+    lines = wrap_caption(LONG_CAPTION, W, fontsize=10)
+    band = caption_band(lines, W, fontsize=10)
+    np.testing.assert_array_equal(frames[0, : band.shape[0]], band)  # the caption across the whole width
+    ink = np.nonzero((band < 128).any(-1))[1]
+    assert ink.max() > W // 3 and ink.max() < W - 4  # it runs past the first panel and is not cut at the edge
+    # below the band: the same figures as with no caption, in a drawing area shorter by the band
+    below = render_panels_raster([walking(4)] * 3, size=(H - band.shape[0], W), frames=[0], ground=False)
+    np.testing.assert_array_equal(frames[0, band.shape[0] :], below[0])
+
+
+def test_different_captions_each_wrap_over_their_own_panel():
+    W = 600
+    captions = ["walks", LONG_CAPTION, "jumps"]
+    frames = render_panels_raster([walking(4)] * 3, captions, size=(300, W), frames=[0], ground=False)
+    widths = split_width(W, 3)
+    n_lines = max(len(wrap_caption(c, w)) for c, w in zip(captions, widths))
+    bands = np.concatenate([caption_band(wrap_caption(c, w), w, n_lines=n_lines) for c, w in zip(captions, widths)], axis=1)
+    np.testing.assert_array_equal(frames[0, : bands.shape[0]], bands)
+    assert n_lines >= 3
+
+
+def test_side_by_side_rendering_is_deterministic():
+    args = ([one_arm_out(), walking(8)], ["one arm out", "walks"])
+    a = render_panels_raster(*args, size=(90, 161), frames=[0, 7])
+    np.testing.assert_array_equal(a, render_panels_raster(*args, size=(90, 161), frames=[0, 7]))
+
+
+def test_render_motion_raster_writes_the_window_size_for_several_motions(tmp_path):
+    from PIL import Image
+
+    from t2mlab.viz.render3d import render_motion
+
+    render_motion([walking(6), one_arm_out(6), walking(6)], tmp_path / "three.png", caption=LONG_CAPTION, renderer="raster",
+                  window_size=(640, 480))
+    with Image.open(tmp_path / "three.png") as img:
+        assert img.size == (640, 480)
+
+
+def test_panels_refuse_pictures_too_small_to_hold_them():
+    with pytest.raises(T2MLabError, match="cannot hold 4 panels"):
+        split_width(7, 4)
+    with pytest.raises(T2MLabError, match="one caption per motion"):
+        render_panels_raster([walking(3)] * 2, ["a", "b", "c"], size=(60, 80))
+    with pytest.raises(T2MLabError, match="frames must be indices"):
+        render_panels_raster([walking(3)], size=(60, 80), frames=[3])

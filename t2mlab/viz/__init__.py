@@ -22,6 +22,8 @@ _EXPORTS = {
     "follow_cameras": "raster",
     "render_frame_raster": "raster",
     "render_frames_raster": "raster",
+    "render_panels_raster": "raster",
+    "wrap_caption": "raster",
     "filmstrip": "raster",
     "keyframe_indices": "raster",
     "SkeletonScene": "render3d",

@@ -5,7 +5,10 @@ one). It projects joints with an orthographic or a pinhole camera, draws the gro
 bones (filled quads) and joints (discs) far-to-near, with no anti-aliasing, so the output is
 deterministic pixel for pixel for a given numpy. ``filmstrip`` lays keyframes of one or more
 motions out with ``skimage.util.montage``, one motion per row, like the keyframe strips of
-the paper's Figures 4 and 6 (Sec. 5.1, 5.3).
+the paper's Figures 4 and 6 (Sec. 5.1, 5.3). ``render_panels_raster`` puts several motions
+side by side in a picture of exactly the size asked for (what ``render_motion`` and
+``generate -n K`` draw), each panel framed so every joint of every frame stays inside it,
+under captions wrapped over as many lines as they need.
 
 Camera convention (HumanML3D is Y up, metres, and a clip's first frame faces +Z with its
 left side at +X): ``azimuth`` turns the camera about +Y, 0 puts it on the +Z axis looking
@@ -72,6 +75,40 @@ class RasterCamera:
         return H / 2.0 - v, W / 2.0 + u, depth
 
 
+def _zoom_to_fit(
+    rel: np.ndarray,
+    camera: RasterCamera,
+    size: tuple[int, int],
+    margin: float = 0.1,
+    pad_px: float = 0.0,
+) -> float:
+    """The zoom at which points ``rel`` (world offsets from the target) all land inside the image.
+
+    Orthographic: the largest ``scale`` (pixels per metre); perspective: the smallest
+    ``distance`` (metres) at ``camera.fov``. ``margin`` is a fraction of each half-image kept
+    free on every side, ``pad_px`` a further border in pixels (for joint discs and bone widths).
+
+    Shapes: rel (N, 3)
+    """
+    H, W = size
+    right, up, forward = camera.basis()
+    u, v, z = np.abs(rel @ right), np.abs(rel @ up), rel @ forward  # (N,) each, metres
+    half_w = max((1.0 - margin) * W / 2.0 - pad_px, 0.5)  # pixels the body may reach from the centre
+    half_h = max((1.0 - margin) * H / 2.0 - pad_px, 0.5)
+    if camera.projection == "orthographic":
+        return float(min(half_w / max(u.max(), 1e-3), half_h / max(v.max(), 1e-3)))
+    # Perspective: a point at depth (z + d) lands focal * u / (z + d) px from the centre, so it is
+    # inside when d >= focal * u / half_w - z; the nearest point must also stay in front of the camera.
+    focal = (H / 2.0) / np.tan(np.radians(camera.fov) / 2.0)
+    need = np.maximum(np.maximum(focal * u / half_w, focal * v / half_h), 2 * _NEAR) - z  # (N,)
+    return float(max(need.max(), 2 * _NEAR))
+
+
+def _with_zoom(camera: RasterCamera, zoom: float) -> RasterCamera:
+    """``camera`` with ``zoom`` as its scale (orthographic) or distance (perspective)."""
+    return replace(camera, scale=zoom) if camera.projection == "orthographic" else replace(camera, distance=zoom)
+
+
 def fit_camera(
     joints: np.ndarray,
     size: tuple[int, int] = (240, 320),
@@ -81,26 +118,20 @@ def fit_camera(
     elevation: float = 15.0,
     margin: float = 0.1,
     fov: float = 40.0,
+    pad_px: float = 0.0,
 ) -> RasterCamera:
     """A camera that frames every point of ``joints`` with a ``margin`` (fraction of the image).
+
+    The target is the centre of the points' bounding box; the zoom is the closest at which
+    every point is inside the image, ``margin`` (and ``pad_px`` pixels) away from its edges.
 
     Shapes: joints (..., 3)
     """
     pts = np.asarray(joints, dtype=np.float64).reshape(-1, 3)  # (N, 3)
     lo, hi = pts.min(0), pts.max(0)
     target = tuple(float(x) for x in (lo + hi) / 2.0)
-    H, W = size
-    cam = RasterCamera(projection="orthographic", azimuth=azimuth, elevation=elevation, target=target, scale=1.0)
-    rows, cols, _ = cam.project(pts, size)
-    half_u = max(float(np.abs(cols - W / 2.0).max()), 1e-3)  # metres, at scale 1
-    half_v = max(float(np.abs(rows - H / 2.0).max()), 1e-3)
-    scale = (1.0 - margin) * min((W / 2.0) / half_u, (H / 2.0) / half_v)
-    if projection == "orthographic":
-        return replace(cam, scale=scale)
-    # Perspective: back off until the orthographic frame's half-height fills the field of view.
-    half_height_m = (H / 2.0) / scale
-    distance = half_height_m / np.tan(np.radians(fov) / 2.0) + float(np.linalg.norm(hi - lo)) / 2.0
-    return replace(cam, projection="perspective", distance=float(distance), fov=fov)
+    cam = RasterCamera(projection=projection, azimuth=azimuth, elevation=elevation, target=target, fov=fov)
+    return _with_zoom(cam, _zoom_to_fit(pts - np.asarray(target), cam, size, margin, pad_px))
 
 
 def follow_cameras(
@@ -113,25 +144,28 @@ def follow_cameras(
 ) -> list[RasterCamera]:
     """One camera per frame, all with the same zoom, each centred on that frame's root (x, z).
 
-    The zoom (``scale``) defaults to the largest that fits the body in every listed frame.
+    Every camera looks at (root x, middle height of the motion, root z). The zoom (``scale``
+    for orthographic, ``distance`` for perspective) defaults to the closest that keeps every
+    joint of every listed frame inside the image, measured from that frame's own target, so
+    an arm held out to one side of the root is not cut off. ``camera_kwargs``: ``projection``,
+    ``azimuth``, ``elevation``, ``margin``, ``fov``, ``pad_px`` (as ``fit_camera``).
 
     Shapes: motion (T, J, 3)
     """
     motion = np.asarray(motion, dtype=np.float64)
     frames = list(range(len(motion))) if frames is None else [int(f) for f in frames]
-    y_mid = float(motion[frames, :, 1].min() + motion[frames, :, 1].max()) / 2.0
-    cams = []
-    for f in frames:
-        centred = motion[f] - np.array([motion[f, 0, 0], 0.0, motion[f, 0, 2]])  # (J, 3) root at x=z=0
-        # Fit the body together with a vertical extent shared by all frames (stable floor line).
-        extent = np.concatenate([centred, [[0.0, motion[frames, :, 1].min(), 0.0], [0.0, motion[frames, :, 1].max(), 0.0]]])
-        cams.append(fit_camera(extent, size, **camera_kwargs))
-    zoom = min(c.scale for c in cams) if scale is None else float(scale)
-    out = []
-    for f, c in zip(frames, cams):
-        target = (float(motion[f, 0, 0]), y_mid, float(motion[f, 0, 2]))
-        out.append(replace(c, target=target, scale=zoom, distance=max(x.distance for x in cams)))
-    return out
+    fit_keys = ("margin", "pad_px")
+    fit_kwargs = {k: camera_kwargs.pop(k) for k in fit_keys if k in camera_kwargs}
+    shown = motion[frames]  # (F, J, 3)
+    y_mid = float(shown[:, :, 1].min() + shown[:, :, 1].max()) / 2.0  # one height for all: a stable floor line
+    targets = np.column_stack([shown[:, 0, 0], np.full(len(frames), y_mid), shown[:, 0, 2]])  # (F, 3)
+    base = RasterCamera(**camera_kwargs)
+    if scale is None or base.projection == "perspective":
+        rel = (shown - targets[:, None, :]).reshape(-1, 3)  # (F * J, 3) every joint from its frame's target
+        base = _with_zoom(base, _zoom_to_fit(rel, base, size, **fit_kwargs))
+    if scale is not None:
+        base = replace(base, scale=float(scale))
+    return [replace(base, target=tuple(float(x) for x in t)) for t in targets]
 
 
 def _thick_segment(img, r0, c0, r1, c1, width, colour):
@@ -244,7 +278,8 @@ def render_frames_raster(
 
     ``follow=False`` uses one fixed camera framing the whole motion. Extra keyword arguments
     go to ``render_frame_raster`` (``bone_width``, ``ground``...) and camera options
-    (``projection``, ``azimuth``, ``elevation``) to the camera.
+    (``projection``, ``azimuth``, ``elevation``, ``margin``, ``pad_px``) to the camera.
+    Several motions side by side: ``render_panels_raster``.
 
     Shapes: motion (T, J, 3) or (T, D) -> (F, H, W, 3) uint8
     """
@@ -252,7 +287,7 @@ def render_frames_raster(
     frames = list(range(len(motion))) if frames is None else [int(f) for f in frames]
     if not frames or min(frames) < 0 or max(frames) >= len(motion):
         raise T2MLabError(f"frames must be indices in 0..{len(motion) - 1}; got {frames[:5]}...")
-    cam_keys = ("projection", "azimuth", "elevation", "margin", "fov")
+    cam_keys = ("projection", "azimuth", "elevation", "margin", "fov", "pad_px")
     cam_kwargs = {k: kwargs.pop(k) for k in cam_keys if k in kwargs}
     if follow:
         cams = follow_cameras(motion, size, frames=frames, **cam_kwargs)
@@ -286,6 +321,195 @@ def text_band(text: str, width: int, height: int = 22, fontsize: float = 10.0) -
     canvas.draw()
     band = np.asarray(canvas.buffer_rgba())[..., :3]  # (h, w, 3)
     return np.ascontiguousarray(band[:height, :width])
+
+
+_CAPTION_PAD = 4  # pixels of white around a caption's text
+_LINE_SPACING = 1.3  # line height as a multiple of the font size
+
+
+def _text_width(renderer, text: str, fontsize: float) -> float:
+    from matplotlib.font_manager import FontProperties
+
+    return renderer.get_text_width_height_descent(text, FontProperties(size=fontsize), ismath=False)[0]
+
+
+def wrap_caption(text: str, width: int, fontsize: float = 10.0, max_lines: int | None = None) -> list[str]:
+    """``text`` broken into lines that each fit ``width`` pixels at ``fontsize`` points (100 dpi).
+
+    Lines break between words (runs of whitespace count as one space); a word wider than a
+    whole line is split between characters. ``" ".join(lines)`` gives back the words, unless
+    there are more than ``max_lines`` lines: then the last one kept ends in an ellipsis.
+    """
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    renderer = RendererAgg(1, 1, 100)
+    room = max(float(width) - 2 * _CAPTION_PAD, 1.0)
+    fits = lambda s: _text_width(renderer, s, fontsize) <= room  # noqa: E731
+    lines: list[str] = []
+    line = ""
+    for word in str(text).split():
+        if fits(f"{line} {word}" if line else word):
+            line = f"{line} {word}" if line else word
+            continue
+        if line:
+            lines.append(line)
+        while not fits(word) and len(word) > 1:  # too wide on its own: the longest piece that fits
+            k = max((i for i in range(1, len(word)) if fits(word[:i])), default=1)
+            lines.append(word[:k])
+            word = word[k:]
+        line = word
+    lines = lines + [line] if line else lines
+    if max_lines is not None and len(lines) > max(int(max_lines), 1):
+        lines = lines[: max(int(max_lines), 1)]
+        last = lines[-1]
+        while " " in last and not fits(last + " \u2026"):  # drop whole words first
+            last = last.rsplit(" ", 1)[0]
+        while last and not fits(last + " \u2026"):
+            last = last[:-1]
+        lines[-1] = last.rstrip() + " \u2026"  # more text than room: say so
+    return lines
+
+
+def _line_height(fontsize: float) -> int:
+    return int(np.ceil(fontsize * 100.0 / 72.0 * _LINE_SPACING))  # points -> pixels at 100 dpi
+
+
+def caption_band(lines: Sequence[str], width: int, fontsize: float = 10.0, n_lines: int | None = None) -> np.ndarray:
+    """A white band with ``lines`` written one under another, left-aligned (matplotlib's Agg).
+
+    ``n_lines`` (at least ``len(lines)``) sets the band's height so that bands of captions
+    with different line counts line up. Shapes: -> (n_lines * line height + 2 * pad, width, 3) uint8
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    n_lines = max(len(lines), 1) if n_lines is None else max(int(n_lines), len(lines))
+    line_h = _line_height(fontsize)
+    height, width = n_lines * line_h + 2 * _CAPTION_PAD, int(width)
+    # Half a pixel more than needed so that inches * dpi never rounds down, then crop.
+    fig = Figure(figsize=((width + 0.5) / 100.0, (height + 0.5) / 100.0), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    fig.patch.set_facecolor("white")
+    fig_w, fig_h = canvas.get_width_height()
+    for i, text in enumerate(lines):
+        y = _CAPTION_PAD + (i + 0.5) * line_h  # pixels from the top
+        fig.text(_CAPTION_PAD / fig_w, 1.0 - y / fig_h, text, ha="left", va="center", fontsize=fontsize, parse_math=False)
+    canvas.draw()
+    band = np.asarray(canvas.buffer_rgba())[..., :3]  # (h, w, 3)
+    return np.ascontiguousarray(band[:height, :width])
+
+
+def split_width(width: int, n: int) -> list[int]:
+    """``width`` pixels cut into ``n`` panel widths that add up to it exactly (the first
+    ``width % n`` panels are one pixel wider)."""
+    width, n = int(width), int(n)
+    if n < 1 or width < 2 * n:
+        raise T2MLabError(f"a picture {width} px wide cannot hold {n} panels of at least 2 px; make it wider or show fewer motions.")
+    return [width // n + (1 if i < width % n else 0) for i in range(n)]
+
+
+def _caption_layout(captions: Sequence[str | None] | str | None, n: int) -> list[str] | None:
+    """One caption across the whole picture (``[text]``), one per panel (n texts), or None.
+
+    A single caption, or one given for the first panel only (how ``render_motion`` passes
+    a caption shared by several samples), or the same one for every panel, spans the whole
+    width; captions that differ go over their own panels.
+    """
+    if captions is None:
+        return None
+    if isinstance(captions, str):
+        return [captions] if captions.strip() else None
+    texts = [" ".join(str(c).split()) if c is not None else "" for c in captions]
+    if len(texts) != n:
+        raise T2MLabError(f"got {len(texts)} captions for {n} motions; pass one caption per motion (or one string for all).")
+    given = [t for t in texts if t]
+    if not given:
+        return None
+    if (texts[0] and len(given) == 1) or (len(given) == n and len(set(given)) == 1):
+        return [given[0]]
+    return texts
+
+
+def render_panels_raster(
+    motions: Any,
+    captions: Sequence[str | None] | str | None = None,
+    *,
+    skeleton: Any = None,
+    size: tuple[int, int] = (480, 640),
+    frames: Sequence[int] | None = None,
+    follow: bool = True,
+    shared_zoom: bool = True,
+    fontsize: float | None = None,
+    **kwargs: Any,
+) -> np.ndarray:
+    """Several motions side by side, exactly ``size`` pixels, with their captions wrapped above.
+
+    The width is split into panels whose widths add up to ``size[1]`` (``split_width``). A
+    caption is wrapped over as many lines as it needs (at most half the picture's height; a
+    longer one ends in an ellipsis) on a band across the whole width, or, when the panels
+    have different captions, one band per panel; the drawing area is what is left below.
+    Each panel's camera follows its root (``follow=False``: one fixed camera on the whole
+    motion) and is zoomed so that every joint of every frame shown stays inside the panel,
+    with one zoom for all panels (``shared_zoom``) so sizes compare. ``frames`` index the
+    longest motion (default: all its frames); a shorter one holds its last pose. Extra keyword
+    arguments go to ``render_frame_raster`` and the camera (``azimuth``, ``margin``...).
+
+    Shapes: motions [(T, J, 3) | (T, D)] * M -> (F, H, W, 3) uint8, (H, W) = size
+    """
+    if isinstance(motions, np.ndarray) or hasattr(motions, "detach"):
+        motions = [motions]
+    if not isinstance(motions, (list, tuple)) or not motions:
+        raise T2MLabError("motions must be one motion array or a non-empty list of them; pass joints (T, J, 3) or features (T, D).")
+    motions = [as_joints(m, skeleton, what=f"motions[{i}]") for i, m in enumerate(motions)]
+    H, W = int(size[0]), int(size[1])
+    widths = split_width(W, len(motions))
+    if H < 2:
+        raise T2MLabError(f"size must be at least 2 pixels high (H, W); got {size}.")
+    longest = max(len(m) for m in motions)
+    frames = list(range(longest)) if frames is None else [int(f) for f in frames]
+    if not frames or min(frames) < 0 or max(frames) >= longest:
+        raise T2MLabError(f"frames must be indices in 0..{longest - 1}; got {frames[:5]}...")
+
+    # Captions first: the drawing area is what they leave.
+    fontsize = max(10.0, H / 48.0) if fontsize is None else float(fontsize)
+    layout = _caption_layout(captions, len(motions))
+    bands: list[np.ndarray] = []
+    if layout is not None:
+        band_widths = [W] if len(layout) == 1 else widths
+        max_lines = max(1, (H // 2 - 2 * _CAPTION_PAD) // _line_height(fontsize))  # at most half the height
+        wrapped = [wrap_caption(t, w, fontsize, max_lines) for t, w in zip(layout, band_widths)]
+        n_lines = max(len(lines) for lines in wrapped)
+        bands = [caption_band(lines, w, fontsize, n_lines) for lines, w in zip(wrapped, band_widths)]
+    band_h = bands[0].shape[0] if bands else 0
+    Hd = H - band_h  # (H - band) x W_i panels
+    if Hd < 2:
+        raise T2MLabError(f"a picture {H} px high has no room below its caption; make it taller or drop the caption.")
+
+    cam_keys = ("projection", "azimuth", "elevation", "margin", "fov", "pad_px")
+    cam_kwargs = {k: kwargs.pop(k) for k in cam_keys if k in kwargs}
+    cam_kwargs.setdefault("pad_px", kwargs.get("joint_radius", 2.5) + kwargs.get("bone_width", 3.0) / 2.0 + 1.0)  # discs too
+    shown = [[min(f, len(m) - 1) for f in frames] for m in motions]
+    cams = []
+    for m, k, w in zip(motions, shown, widths):
+        if follow:
+            cams.append(follow_cameras(m, (Hd, w), frames=k, **cam_kwargs))
+        else:
+            cams.append([fit_camera(m, (Hd, w), **cam_kwargs)] * len(k))
+    if shared_zoom:
+        zoom = min(c.scale for row in cams for c in row)
+        dist = max(c.distance for row in cams for c in row)
+        cams = [[replace(c, scale=zoom, distance=dist) for c in row] for row in cams]
+
+    out = np.empty((len(frames), H, W, 3), dtype=np.uint8)  # (F, H, W, 3)
+    if bands:
+        out[:, :band_h] = np.concatenate(bands, axis=1)[None]  # (band_h, W, 3) on every frame
+    left = 0
+    for m, k, row_cams, w in zip(motions, shown, cams, widths):
+        traj = m[:, 0, :]  # (T, 3) root path
+        for i, (f, c) in enumerate(zip(k, row_cams)):
+            out[i, band_h:, left : left + w] = render_frame_raster(m[f], skeleton=skeleton, camera=c, size=(Hd, w), trajectory=traj, **kwargs)
+        left += w
+    return out
 
 
 def filmstrip(

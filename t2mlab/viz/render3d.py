@@ -378,20 +378,12 @@ def render_motion(
         indices = list(range(num_frames))
     start = time.perf_counter()
     if renderer == "raster":
-        from t2mlab.viz.raster import render_frames_raster
+        from t2mlab.viz.raster import render_panels_raster
 
         H, W = int(window_size[1]), int(window_size[0])
-        from t2mlab.viz.raster import text_band
-
-        tiles = []
-        for m, cap in zip(motions, captions):
-            tile = render_frames_raster(m, skeleton=skeleton, size=(H, W // len(motions)), frames=[min(t, len(m) - 1) for t in indices], follow=follow,
-                                        bone_width=max(3.0, H / 96), joint_radius=max(2.5, H / 120))
-            if cap:  # the caption over the top rows (sky), so the size stays window_size
-                band = text_band(str(cap), tile.shape[2])
-                tile[:, : band.shape[0]] = band
-            tiles.append(tile)  # (F, H, W / M, 3)
-        frames = iter(np.concatenate(tiles, axis=2))  # (F, H, W, 3) side by side
+        # Exactly window_size: panels that add up to W, the caption wrapped on a band above them.
+        frames = iter(render_panels_raster(motions, captions, skeleton=skeleton, size=(H, W), frames=indices, follow=follow,
+                                           bone_width=max(3.0, H / 96), joint_radius=max(2.5, H / 120)))
         n = _write_frames(out, frames, fps)
     elif renderer == "pyvista":
         with SkeletonScene(motions, captions, skeleton=skeleton, window_size=window_size, follow=follow, **scene_kwargs) as scene:
