@@ -11,3 +11,13 @@ Dimension letters used in every ``Shapes:`` docstring and ``# (...)`` comment:
 """
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """``t2mlab.generate(run, text, n=3, length=None)`` without importing torch at ``import t2mlab``:
+    the ``t2mlab.generate`` module is loaded on first use, and it is callable (``generate.generate``)."""
+    if name == "generate":
+        import importlib
+
+        return importlib.import_module("t2mlab.generate")
+    raise AttributeError(f"module 't2mlab' has no attribute {name!r}")

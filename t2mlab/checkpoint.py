@@ -9,14 +9,16 @@ save never leaves a half-written checkpoint), and writes the run's ``config.json
 
 from __future__ import annotations
 
+import json
 import os
 import pickle
+import shlex
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from t2mlab.config import RunConfig, from_json, to_json
+from t2mlab.config import RunConfig, from_dict, from_json, to_json
 from t2mlab.errors import T2MLabError
 from t2mlab.io import atomic_path
 
@@ -89,6 +91,32 @@ def load_state_strict(module: torch.nn.Module, state, entry: str, path, fix: str
     module.load_state_dict(state, strict=True)
 
 
+def train_command(run_dir, stage: str | None = None) -> str:
+    """The `train` command line that continues or repairs a run folder, as exactly as the folder
+    tells: the data folder and preset from its config.json (else its provenance.json), read
+    without validating them (this names the fix for a damaged folder); ``--data DIR`` where
+    neither says. --set flags cannot be recovered, hence "with the same --set flags"."""
+    run_dir = Path(run_dir)
+    data, preset = None, None
+    for name in ("config.json", "provenance.json"):
+        try:
+            raw = json.loads((run_dir / name).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError):
+            continue
+        if not isinstance(raw, dict):
+            continue
+        section = raw.get("data")
+        found = section.get("path") if isinstance(section, dict) else section
+        data = data or (found if isinstance(found, str) and found else None)
+        preset = preset or (raw.get("preset") if isinstance(raw.get("preset"), str) else None)
+    cmd = f"python -m t2mlab train --data {shlex.quote(data) if data else 'DIR'} --out {shlex.quote(str(run_dir))}"
+    if preset:
+        cmd += f" --preset {preset}"
+    if stage:
+        cmd += f" --stage {stage}"
+    return f"`{cmd}` with the same {'--set' if preset else '--preset/--set'} flags as before"
+
+
 def load_config(folder: str | os.PathLike) -> RunConfig:
     """Read ``folder/config.json`` (or a path to the JSON file itself)."""
     path = Path(folder)
@@ -96,11 +124,20 @@ def load_config(folder: str | os.PathLike) -> RunConfig:
         path = path / "config.json"
     if not path.is_file():
         raise T2MLabError(f"no config.json at {path}; point at a run folder written by t2mlab.")
+    # a damaged config.json is rewritten by the `train` command with the flags the run was trained
+    # with (its stages are kept when those flags give the same stage hashes)
+    rewrite = (f"restore the config.json the run was trained with, or rewrite it by rerunning "
+               f"{train_command(path.parent)}")
     try:
-        return from_json(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
-        raise T2MLabError(f"{path} is not a text config (not UTF-8); restore the config.json the run was trained "
-                          "with") from None
+        raise T2MLabError(f"{path} is not a text config (not UTF-8); {rewrite}") from None
+    try:
+        raw = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise T2MLabError(f"{path} is not valid JSON ({exc.msg} at line {exc.lineno}); {rewrite}") from None
+    try:
+        return from_dict(raw)
     except T2MLabError as err:
         raise T2MLabError(f"{path}: {err}") from None
 
@@ -150,4 +187,4 @@ def load_checkpoint(path: str | os.PathLike, fix: str = "re-save or re-download 
     return state
 
 
-__all__ = ["save_checkpoint", "load_checkpoint", "save_config", "load_config"]
+__all__ = ["save_checkpoint", "load_checkpoint", "save_config", "load_config", "train_command"]

@@ -102,7 +102,8 @@ def _cmd_train(args) -> int:
 
     args.out = check_output_folder(args.out, "--out")
     _set_threads(args.threads)
-    return cli_train(args.data, args.out, args.preset, args.stage, args.set, progress=not args.no_progress)
+    return cli_train(args.data, args.out, args.preset, args.stage, args.set,
+                     progress="log" if args.no_progress else True)
 
 
 def _cmd_generate(args) -> int:
@@ -165,8 +166,16 @@ def _cmd_render(args) -> int:
 
 
 # --------------------------------------------------------------------------- the parser
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line, like t2mlab's own (``-n 2.5``, a missing
+    ``--out``): the problem and where the options are listed, not the usage block."""
+
+    def error(self, message: str):
+        self.exit(2, f"error: {self.prog}: {message}; see `{self.prog} --help`\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="python -m t2mlab",
         description="t2mlab: a teaching and ablation workbench for T2M (Guo et al., CVPR 2022).",
     )
@@ -220,7 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="dotted config override, e.g. --set vae.attention=false (repeatable)")
     train.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's; 1 on a busy machine; another count changes the rounding, "
                        "so the numbers, and stages already trained are reused whatever it is)")
-    train.add_argument("--no-progress", action="store_true", help="log lines instead of progress bars")
+    train.add_argument("--no-progress", action="store_true",
+                       help="log lines on stderr (every 30 s, at each curriculum length and stage end) instead of "
+                       "progress bars")
     train.set_defaults(handler=_cmd_train)
 
     gen = sub.add_parser("generate", help="generate motions from free text with a trained run")
@@ -230,7 +241,9 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--length", default=None, help="frames (40-196, KIT-ML 24-196; rounded down to a multiple of 4); default: sampled by text2length")
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--out", required=True, help="OUT.npy, or OUT.png/.gif/.mp4 (arrays saved beside it)")
-    gen.add_argument("--renderer", default="raster", choices=["pyvista", "raster"])
+    gen.add_argument("--renderer", default="raster", choices=["pyvista", "raster"],
+                     help="for a picture: raster (default: scikit-image, no OpenGL, starts at once) or pyvista "
+                     "(shaded 3D through off-screen OpenGL, a few seconds to start)")
     gen.add_argument("--device", default="cpu",
                      help="cpu (default: the same numbers on every machine with the same CPU vendor and --seed), cuda, "
                      "cuda:N or auto")
@@ -262,7 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     ablate.set_defaults(handler=_cmd_ablate)
 
     bench = sub.add_parser("bench", help="measure the speed of every stage against same-run baselines")
-    bench.add_argument("--quick", action="store_true", help="fewer sizes and repeats (about three minutes)")
+    bench.add_argument("--quick", action="store_true", help="fewer sizes and repeats (1-3 minutes on a 2-core machine)")
     bench.add_argument("--out", required=True, help="BENCH.json")
     bench.add_argument("--compare", type=Path, default=None, help="an earlier BENCH.json: print ratios against it")
     bench.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
@@ -292,7 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", required=True, help="OUT.png, OUT.gif, OUT.mp4 or OUT.bvh")
     render.add_argument("--caption", default=None, help="title drawn above the motion (not for .bvh)")
     render.add_argument("--renderer", default="pyvista", choices=["pyvista", "raster"],
-                        help="pyvista (OpenGL, off-screen) or raster (scikit-image, no OpenGL)")
+                        help="pyvista (default: shaded 3D through off-screen OpenGL) or raster (scikit-image, no "
+                        "OpenGL)")
     render.add_argument("--fps", type=float, default=None, help="output frame rate, 0.1-500 (a .gif: at most 100; default: the data's rate, 20 fps, KIT-ML 12.5)")
     render.add_argument("--frame", type=int, default=None, help="only for .png: which frame to draw (default: the middle one)")
     render.add_argument("--index", type=int, default=None, help="for a batch: render only motion K (required for .bvh)")

@@ -22,6 +22,10 @@ decoder runs under bf16 autocast, as in training). The official ``gen_motion_scr
 also smooths the joints with a Gaussian filter (sigma 1) before saving; that is display-only
 and not done here.
 
+The module itself is callable: ``import t2mlab; t2mlab.generate(run, "a person walks", n=3)``
+is ``t2mlab.generate.generate(...)`` (the API of the model issue), while ``from t2mlab.generate
+import generate, load_run, ...`` keeps working as for any module.
+
 Shapes: features (T, D), joints (T, J, 3), attention (L, S) with L = the caption's tokens
 (sos ... eos) and S = steps (snippets; frames with ``vae.snippets=false``); each column sums
 to 1 over the words.
@@ -32,6 +36,8 @@ from __future__ import annotations
 import json
 import numbers
 import os
+import sys
+import types
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,8 +56,8 @@ class Generation:
     ``features[k]`` (T_k, D) de-normalised, ``joints[k]`` (T_k, J, 3), ``lengths`` (n,) frames,
     ``attention[k]`` (L, S_k) or None (w/o attention), ``tokens`` the caption's word/POS tokens
     the model saw (the first ``text.max_text_len``, 20), ``cut_tokens`` those cut off after them
-    (empty unless the caption was longer), ``dropped_words`` words with letters that the
-    HumanML3D token filter dropped ("walks_forward"), ``length_probs`` (n_bins,) the
+    (empty unless the caption was longer), ``dropped_words`` words and numbers that the
+    HumanML3D token filter dropped ("walks_forward", "3"), ``length_probs`` (n_bins,) the
     estimator's distribution (None for a given length).
     """
 
@@ -71,6 +77,24 @@ class Generation:
 
     def __len__(self) -> int:
         return len(self.features)
+
+    def __repr__(self) -> str:
+        """A few lines a notebook can show (the dataclass default prints every array and the provenance)."""
+        att = "none (vae.attention=false)" if not self.attention or self.attention[0] is None else \
+            f"{len(self.attention)} x (L={self.attention[0].shape[0]}, S)"
+        lines = [f"Generation({len(self)} motion{'s' if len(self) != 1 else ''} of {self.text!r}, seed {self.seed}",
+                 f"  lengths (frames): {', '.join(str(int(x)) for x in self.lengths)}",
+                 f"  features: {len(self.features)} x (T, {self.features[0].shape[1] if self.features else '?'}), "
+                 f"joints: {len(self.joints)} x (T, {self.joints[0].shape[1] if self.joints else '?'}, 3), "
+                 f"attention: {att}",
+                 f"  tokens: {' '.join(self.tokens)}"]
+        for name in ("unknown_words", "cut_tokens", "dropped_words"):
+            if getattr(self, name):
+                lines.append(f"  {name}: {', '.join(getattr(self, name))}")
+        run = self.provenance.get("run") if isinstance(self.provenance, dict) else None
+        if run:
+            lines.append(f"  run: {run}")
+        return "\n".join(lines) + ")"
 
     def padded(self, what: str = "joints") -> np.ndarray:
         """All motions in one array padded to the longest: joints (n, T, J, 3) hold their last
@@ -139,18 +163,20 @@ class MotionGenerator:
         from t2mlab.config import concrete_device, config_hash
         from t2mlab.text.vectors import WordVectors
         from t2mlab.train.length import load_length_estimator
-        from t2mlab.train.runner import load_meta_stats, run_record
+        from t2mlab.train.runner import assets_fix, load_meta_stats, run_record
         from t2mlab.train.vae import load_vae
 
         run_dir = Path(run_dir)
+        if run_dir.is_file():
+            raise T2MLabError(f"{run_dir} is a file, not a run folder; pass the folder made by "
+                              "`python -m t2mlab train --data DIR --out RUN` (the RUN)")
         if not run_dir.is_dir() or not (run_dir / "config.json").is_file():
             raise T2MLabError(f"{run_dir} is not a t2mlab run folder (no config.json); train one with "
                               "`python -m t2mlab train --data DIR --out RUN` or point at an existing run")
         cfg = load_config(run_dir)
         for part in ("tagger.json", "vectors.npy", "meta/mean.npy"):
             if not (run_dir / part).is_file():
-                raise T2MLabError(f"run folder {run_dir} lacks {part}; rerun `python -m t2mlab train` on it to "
-                                  "complete it")
+                raise T2MLabError(f"run folder {run_dir} lacks {part}; {assets_fix(run_dir)}")
         if device is None:  # the run's own train.device, which may name a GPU this machine lacks
             device = concrete_device(cfg.train.device, f"the run's train.device ({run_dir / 'config.json'})",
                                      "load it on the CPU: device='cpu' (evaluate --device cpu)")
@@ -159,7 +185,8 @@ class MotionGenerator:
         est = load_length_estimator(cfg, run_dir, device) if "length" in record["stages"] else None
         info = {"config_hash": config_hash(cfg),
                 "stages_done": {s: s in record["stages"] for s in ("autoencoder", "length", "vae")}, **record}
-        return cls(name or run_dir.name, cfg, vae, decoder, est, WordVectors.load(run_dir, "vectors"),
+        vectors = WordVectors.load(run_dir, "vectors", fix=assets_fix(run_dir))
+        return cls(name or run_dir.name, cfg, vae, decoder, est, vectors,
                    *load_meta_stats(run_dir, cfg), run_dir, info)
 
     @property
@@ -312,6 +339,7 @@ def load_run(run, device: str = "cpu") -> Run:
         raise T2MLabError(f"run must be a run folder path (or a Run from load_run), got {type(run).__name__}; "
                           "pass the folder made by `python -m t2mlab train`")
     from t2mlab.text.tokenize import run_tagger
+    from t2mlab.train.runner import assets_fix
 
     path = Path(run)
     key = (str(path.resolve()), device)
@@ -320,7 +348,7 @@ def load_run(run, device: str = "cpu") -> Run:
     if hit is not None and hit[0] == stamp:
         return hit[1]
     gen = MotionGenerator.from_run(path, device=device)  # checks the folder first
-    loaded = Run(path, gen, run_tagger(path), device)
+    loaded = Run(path, gen, run_tagger(path, fix=assets_fix(path)), device)
     _CACHE[key] = (stamp, loaded)
     return loaded
 
@@ -380,7 +408,7 @@ def check_seed(seed) -> int:
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
         raise T2MLabError(f"seed must be a whole number from 0 to 2**63 - 1, got {seed!r}")
     if not 0 <= int(seed) <= MAX_SEED:
-        raise T2MLabError(f"seed {int(seed)} is outside 0 to 2**63 - 1; pick a smaller non-negative whole number")
+        raise T2MLabError(f"seed {int(seed)} is outside 0 to 2**63 - 1; pick a whole number in that range")
     return int(seed)
 
 
@@ -545,15 +573,18 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
     gen = generate(run, text, n=n, length=length, seed=seed, device=device)  # checks device before any work
     image = out.suffix.lower() in IMAGE_SUFFIXES
     paths = save_generation(gen, out.with_suffix(".npy") if image else out)
-    print(f"generated {len(gen)} motions of {', '.join(str(x) for x in gen.lengths)} frames for {text!r}")
+    print(f"generated {len(gen)} motion{'s' if len(gen) != 1 else ''} of {', '.join(str(x) for x in gen.lengths)} "
+          f"frames for {text!r}")
     if gen.cut_tokens:
         print(f"the caption was cut to its first {len(gen.tokens)} words (the model's text length, as in the official "
               f"code); the other {len(gen.cut_tokens)} were not used (cut_tokens in the .json)")
     if gen.unknown_words:
         print(f"words not in the run's vocabulary (encoded as unk): {', '.join(sorted(set(gen.unknown_words)))}")
     if gen.dropped_words:
+        from t2mlab.text.caption import DROPPED_FIX
+
         print(f"words dropped because they are not purely alphabetic (as in HumanML3D): {', '.join(gen.dropped_words)}; "
-              "write them as separate plain words")
+              f"{DROPPED_FIX}")
     for k, p in paths.items():
         print(f"  {k}: {p}")
     if image:
@@ -564,6 +595,15 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
         print(f"  picture: {info['path']}")
     return 0
 
+
+class _CallableModule(types.ModuleType):
+    """This module's type: calling the module calls ``generate`` (``t2mlab.generate(run, text, n=3)``)."""
+
+    def __call__(self, run, text: str, n: int = 3, length=None, seed: int = 0, *, device: str = "cpu") -> Generation:
+        return generate(run, text, n=n, length=length, seed=seed, device=device)
+
+
+sys.modules[__name__].__class__ = _CallableModule
 
 __all__ = ["Generation", "GeneratedBatch", "MotionGenerator", "Run", "load_run", "check_length", "check_device",
            "check_seed", "generate", "check_generation_out", "save_generation", "cli_generate", "MIN_LENGTH",

@@ -180,11 +180,13 @@ def save_npy(path: str | os.PathLike, array: np.ndarray) -> None:
             np.save(f, np.asarray(array), allow_pickle=False)
 
 
-def load_npy(path: str | os.PathLike, what: str = "array", *, mmap: bool = False, missing_hint: str = "check the path") -> np.ndarray:
+def load_npy(path: str | os.PathLike, what: str = "array", *, mmap: bool = False, missing_hint: str = "check the path",
+             damaged_hint: str | None = None) -> np.ndarray:
     """Read a ``.npy`` file without unpickling; a missing or corrupt file is a ``T2MLabError``.
 
     ``mmap=True`` maps the file read-only instead of reading it; ``missing_hint`` is the fix the
-    error for a missing file suggests.
+    error for a missing file suggests, ``damaged_hint`` the fix for an unreadable one (default:
+    write it again with numpy.save).
     """
     path = Path(path)
     if path.is_dir():
@@ -194,15 +196,16 @@ def load_npy(path: str | os.PathLike, what: str = "array", *, mmap: bool = False
     with open(path, "rb") as f:
         magic = f.read(6)
     if magic != b"\x93NUMPY":
-        raise T2MLabError(f"{path} is not a readable .npy file (no NUMPY header); regenerate it with numpy.save.")
+        raise T2MLabError(f"{path} is not a readable .npy file (no NUMPY header); "
+                          f"{damaged_hint or 'regenerate it with numpy.save'}.")
     try:
         return np.load(path, mmap_mode="r" if mmap else None, allow_pickle=False)
     except ValueError as err:
         if "pickle" in str(err).lower():
             raise T2MLabError(f"{path} holds pickled objects, which t2mlab never loads; save it with numpy.save of a plain array.") from None
-        raise T2MLabError(f"{path} is not a readable .npy file ({err}); regenerate it.") from None
+        raise T2MLabError(f"{path} is not a readable .npy file ({err}); {damaged_hint or 'regenerate it'}.") from None
     except (OSError, EOFError) as err:
-        raise T2MLabError(f"{path} is not a readable .npy file ({err}); regenerate it.") from None
+        raise T2MLabError(f"{path} is not a readable .npy file ({err}); {damaged_hint or 'regenerate it'}.") from None
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> None:

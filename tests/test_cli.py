@@ -19,6 +19,19 @@ def test_features_then_joints_round_trip_through_the_cli(tmp_path, hml3d_fixture
     assert "wrote" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["generate", "RUN", "a person walks", "-n", "2.5", "--out", "x.npy"], "argument -n: invalid int value: '2.5'"),
+    (["train"], "the following arguments are required: --data, --out"),
+    (["frobnicate"], "invalid choice: 'frobnicate'"),
+])
+def test_command_line_syntax_errors_are_one_line_too(capsys, argv, message):
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: python -m t2mlab") and message in err and "\n" not in err and "--help" in err
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [

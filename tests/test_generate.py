@@ -109,6 +109,9 @@ def test_a_caption_of_unknown_words_only_is_refused_not_generated_from_unk(run, 
 def test_a_folder_that_is_not_a_run_is_a_clear_error(run, tmp_path):
     with pytest.raises(T2MLabError, match="not a t2mlab run folder"):
         generate(tmp_path, TEXT)
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(T2MLabError, match="afile is a file, not a run folder"):
+        generate(tmp_path / "afile", TEXT)
     half = tmp_path / "half"
     shutil.copytree(run, half, ignore=shutil.ignore_patterns("vae"))
     with pytest.raises(T2MLabError, match="--stage vae"):
@@ -134,6 +137,32 @@ def test_cli_generate_writes_the_documented_arrays(run, tmp_path, capsys):
     if lengths[k] < T:  # past its end a shorter motion holds its last pose; features are zero
         assert np.array_equal(joints[k, -1], joints[k, lengths[k] - 1]) and not feats[k, lengths[k]:].any()
     assert "generated 3 motions" in capsys.readouterr().out
+    assert cli_generate(run, TEXT, n=1, length=48, out=tmp_path / "one.npy") == 0
+    assert "generated 1 motion of 48 frames" in capsys.readouterr().out
+
+
+def test_the_package_is_callable_as_t2mlab_generate(run):
+    # the model issue's API: t2mlab.generate(run, text, n=3, length=None), torch loaded only on use
+    import subprocess
+    import sys
+
+    import t2mlab
+    import t2mlab.generate as module
+
+    g = t2mlab.generate(run, TEXT, n=2, length=48, seed=5)
+    ref = module.generate(run, TEXT, n=2, length=48, seed=5)
+    assert np.array_equal(g.features[0], ref.features[0]) and g.lengths.tolist() == [48, 48]
+    assert t2mlab.generate is module and module.load_run is not None  # still a module for its other names
+    code = "import sys, t2mlab; assert 'torch' not in sys.modules; t2mlab.generate; assert 'torch' in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_a_generation_shows_a_summary_not_its_arrays(run):
+    g = generate(run, "a person walks 3 times forward", n=3, length=48)
+    shown = repr(g)
+    assert shown.startswith("Generation(3 motions of 'a person walks 3 times forward', seed 0")
+    assert "lengths (frames): 48, 48, 48" in shown and "dropped_words: 3" in shown
+    assert len(shown) < 1000 and "array(" not in shown and str(run.resolve()) in shown
 
 
 def test_cli_generate_renders_a_picture_beside_the_arrays(run, tmp_path):

@@ -115,7 +115,8 @@ def test_encode_text_tokenises_and_reports_unknown_words(tagger, vectors):
 
 def test_encode_text_reports_words_the_alphabetic_filter_drops(tagger, vectors):
     enc = encode_text("a person walks_forward 3 times, then x2 again", tagger, vectors)
-    assert enc.dropped_words == ["walks_forward", "x2"]  # "3" and "," are not words
+    # "3" is dropped too (it changes the meaning, so it is listed: write "three"); "," is not a word
+    assert enc.dropped_words == ["walks_forward", "3", "x2"]
     assert not any("walks" in t for t in enc.tokens)
     assert encode_text("a man's T-pose", tagger, vectors).dropped_words == []  # "'s" is a clitic
     assert encode_text("he doesn't walk", tagger, vectors).dropped_words == []  # and so is "n't"

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import re
 import shutil
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -141,6 +143,21 @@ def test_a_done_marker_without_its_checkpoint_retrains_the_stage(corpus, tmp_pat
     assert not resumed["vae"].get("reused") and resumed["vae"]["steps"] == preset("smoke").train.vae_max_steps
 
 
+def test_generate_reads_a_run_without_changing_it(trained, tmp_path):
+    # audit: with vae/checkpoint.pt gone, generate deleted vae/DONE and warned "(it trains again)"
+    from t2mlab.generate import generate
+
+    run = shutil.copytree(trained, tmp_path / "run")
+    (run / "vae" / "checkpoint.pt").unlink()
+    before = sorted(p.relative_to(run) for p in run.rglob("*"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "stale marker removed" warning either
+        with pytest.raises(T2MLabError, match=r"marks its temporal VAE finished \(vae/DONE\) but .*checkpoint.pt is "
+                           r"missing .*put the checkpoint back, or retrain the stage"):
+            generate(run, "a person walks forward", n=1, length=48)
+    assert sorted(p.relative_to(run) for p in run.rglob("*")) == before
+
+
 @pytest.fixture(scope="module")
 def trained(corpus, tmp_path_factory):
     run = tmp_path_factory.mktemp("runs") / "smoke"
@@ -153,6 +170,9 @@ def trained(corpus, tmp_path_factory):
     (lambda run: np.save(run / "meta" / "mean.npy", np.full(263, np.nan, np.float32)), "non-finite"),
     (lambda run: np.save(run / "meta" / "std.npy", np.zeros(263, np.float32)), "non-positive"),
     (lambda run: (run / "vectors.json").write_text("[]"), "word vectors .* damaged"),
+    (lambda run: (run / "meta" / "mean.npy").write_bytes(b"garbage"), "not a readable .npy file"),
+    (lambda run: (run / "tagger.json").write_text("{ cut sho"), "tagger file .* is not valid JSON"),
+    (lambda run: (run / "vectors.json").unlink(), "no saved word vectors"),  # train rebuilds a missing one
 ])
 def test_damaged_run_files_are_one_sentence_errors_for_generate_and_train(trained, corpus, tmp_path, damage, match):
     from t2mlab.generate import load_run
@@ -162,6 +182,14 @@ def test_damaged_run_files_are_one_sentence_errors_for_generate_and_train(traine
     with pytest.raises(T2MLabError, match=match) as err:
         load_run(run)
     assert "\n" not in str(err.value)
+    # the fix a user can follow: the exact train command (this run's data folder and preset), not an API call
+    assert f"delete {run / 'assets.json'} and rerun `python -m t2mlab train --data {Path(corpus).resolve()} " \
+           f"--out {run} --preset smoke`" in str(err.value), str(err.value)
+    assert ".save" not in str(err.value) and "numpy" not in str(err.value)
+    if match == "no saved word vectors":  # a missing asset: `train` rebuilds it (and keeps the stages)
+        again = train_run(preset("smoke"), corpus, run, progress=False)
+        assert all(s.get("reused") for s in again.values()) and load_run(run) is not None
+        return
     with pytest.raises(T2MLabError, match=match):
         train_run(preset("smoke"), corpus, run, progress=False)
 
@@ -211,8 +239,23 @@ def test_a_damaged_config_json_is_named(tmp_path):
     from t2mlab.checkpoint import load_config
 
     (tmp_path / "config.json").write_text("{ not json")
-    with pytest.raises(T2MLabError, match=r"config.json: config JSON is not valid JSON"):
+    with pytest.raises(T2MLabError, match=r"config.json is not valid JSON .*rerunning `python -m t2mlab train "
+                       r"--data DIR --out \S+` with the same --preset/--set flags"):
         load_config(tmp_path)
     (tmp_path / "config.json").write_bytes(b"\xff\xfe\x00")
     with pytest.raises(T2MLabError, match=r"config.json is not a text config"):
         load_config(tmp_path)
+    # the run's provenance.json still names the data folder: the fix is the exact command
+    (tmp_path / "provenance.json").write_text('{"data": "/data/my corpus"}')
+    with pytest.raises(T2MLabError, match=r"--data '/data/my corpus' --out "):
+        load_config(tmp_path)
+
+
+def test_train_command_reads_the_data_folder_and_preset_of_a_run(tmp_path):
+    from t2mlab.checkpoint import train_command
+
+    assert train_command(tmp_path / "nothing") == (f"`python -m t2mlab train --data DIR --out {tmp_path / 'nothing'}` "
+                                                   "with the same --preset/--set flags as before")
+    (tmp_path / "config.json").write_text('{"preset": "lab", "data": {"path": "/d/synth"}}')
+    assert train_command(tmp_path, "vae") == (f"`python -m t2mlab train --data /d/synth --out {tmp_path} --preset lab "
+                                              "--stage vae` with the same --set flags as before")

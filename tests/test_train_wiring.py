@@ -14,12 +14,15 @@ against the batch it came from and against the official facts (official-t2m-code
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 import torch
 
 from t2mlab.config import preset
 from t2mlab.models.temporal_vae import TemporalVAE
+from t2mlab.train import autoencoder as ae_stage
 from t2mlab.train import length as length_stage
 from t2mlab.train import read_losses, train_run
 from t2mlab.train import vae as vae_stage
@@ -150,3 +153,67 @@ def test_the_length_label_is_m_len_over_the_unit(recorded):
         # the lengths are multiples of the unit (double coin), so the bin times the unit is the length
         np.testing.assert_array_equal(c["target"].numpy() * unit, c["m_len"].numpy())
     assert any(int(c["target"].max()) > 10 for c in calls)  # real lengths, not the 20-frame max_length
+
+
+def test_the_autoencoder_trains_in_train_mode_in_every_epoch_after_validation(tmp_path):
+    # run_epoch_stage sets train mode once per epoch, outside the timed steps; validate() leaves the
+    # networks in eval mode, so from the second epoch on the 0.2 dropout depends on that reset
+    from t2mlab.data.synthetic import generate_corpus
+    from t2mlab.models.snippet_autoencoder import MovementConvEncoder
+
+    corpus = generate_corpus(tmp_path / "corpus", motions=40, seed=0, progress=False)
+    cfg = preset("smoke", ["train.device=cpu", "autoencoder.epochs=3", "train.autoencoder_max_steps=0"])
+    calls = []
+    real, real_loader = MovementConvEncoder.forward, ae_stage.make_loader
+
+    def forward(self, x):
+        calls.append((torch.is_grad_enabled(), self.training))
+        return real(self, x)
+
+    def two_batches(*args, **kwargs):  # short epochs (and validations): the modes are what is tested
+        return itertools.islice(real_loader(*args, **kwargs), 2)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(MovementConvEncoder, "forward", forward)
+        mp.setattr(ae_stage, "make_loader", two_batches)
+        summary = train_run(cfg, corpus, tmp_path / "run", stages=("autoencoder",), progress=False)["autoencoder"]
+    assert summary["epochs"] == 3 and summary["val"] is not None, summary
+    train = [mode for grad, mode in calls if grad]
+    val = [mode for grad, mode in calls if not grad]
+    assert len(train) == summary["steps"] == 6 and len(val) == 6  # 2 + 2 batches in each of the 3 epochs
+    assert all(train), "a training step ran in eval mode (dropout off) after a validation"
+    assert not any(val)  # the autoencoder validates in eval mode (official)
+
+
+def test_no_progress_writes_log_lines_a_batch_queue_can_show(capsys):
+    # `train --no-progress` (progress="log"): plain lines instead of bars, at most every `every`
+    # seconds, whenever the description changes (the curriculum length) and at the stage's end
+    from t2mlab.train.loop import LogLines, progress_bar
+
+    assert isinstance(progress_bar(10, "vae", "log"), LogLines)
+    bar = LogLines(None, "vae L=2", every=3600.0)
+    for _ in range(3):
+        bar.update()
+        bar.set_postfix(loss="0.5000", epoch=0)
+    assert capsys.readouterr().err == ""  # nothing yet: the interval has not passed
+    bar.set_description("vae L=3")  # a new curriculum length: the old one's line first
+    bar.update()
+    bar.close()
+    lines = capsys.readouterr().err.splitlines()
+    assert [line.split(" (")[0] for line in lines] == ["vae L=2: step 3, loss=0.5000, epoch=0",
+                                                        "vae L=3: step 4, loss=0.5000, epoch=0"]
+    assert all(line.endswith("steps/s)") for line in lines)
+    every = LogLines(5, "autoencoder", every=0.0)  # an interval of 0: a line per step, with the total
+    every.update()
+    assert capsys.readouterr().err.startswith("autoencoder: step 1/5")
+
+
+def test_the_train_command_without_progress_bars_logs_each_stage(tmp_path, capsys):
+    from t2mlab.data.synthetic import generate_corpus
+    from t2mlab.train.runner import cli_train
+
+    corpus = generate_corpus(tmp_path / "corpus", motions=40, seed=0, progress=False)
+    assert cli_train(corpus, tmp_path / "run", "smoke", progress="log") == 0
+    err = capsys.readouterr().err
+    for stage in ("autoencoder: step 3/3", "length: step 3/3", "vae L=2: step", "vae L=4: step 6/6"):
+        assert stage in err, err

@@ -113,13 +113,17 @@ class EncodedText:
     tokens: list[str]
     unknown_words: list[str] = field(default_factory=list)
     cropped: bool = False
-    # words with letters that the HumanML3D token filter drops because they are not purely
-    # alphabetic ("walks_forward", "3rd", "x2"); digits and punctuation alone are not listed
+    # words and numbers that the HumanML3D token filter drops because they are not purely
+    # alphabetic ("walks_forward", "3rd", "x2", "3"); punctuation alone is not listed
     dropped_words: list[str] = field(default_factory=list)
 
     def __iter__(self):
         # so that ``word_emb, pos_onehot, cap_len = encode_text(...)`` works like encode_caption
         return iter((self.word_emb, self.pos_onehot, self.cap_len))
+
+
+#: what to do about ``EncodedText.dropped_words``
+DROPPED_FIX = "write numbers in words ('three') and joined words as separate plain words"
 
 
 def encode_text(
@@ -135,13 +139,15 @@ def encode_text(
 
     Raises ``T2MLabError`` for an empty or whitespace-only caption, or one with no
     alphabetic word. Words missing from ``vectors`` map to ``unk`` (official) and are listed
-    in ``unknown_words``; words the token filter drops although they hold letters are listed
-    in ``dropped_words`` (both warned about with ``warn_unknown=True``).
+    in ``unknown_words``; words and numbers the token filter drops are listed in
+    ``dropped_words`` (both warned about with ``warn_unknown=True``).
     """
     check_caption(text)
     tokens = tagger.tokenize(text)
-    dropped = [t for t in surface_tokens(text) if not t.isalpha() and any(c.isalpha() for c in t)
-               and "'" not in t]  # "'s", "n't"-style clitics are the filter's own business
+    # words and numbers the filter drops ("walks_forward", "x2", "3"): listed, since they change the
+    # meaning; punctuation is not, nor are "'s", "n't"-style clitics (the filter's own business)
+    dropped = [t for t in surface_tokens(text) if not t.isalpha() and any(c.isalnum() for c in t)
+               and "'" not in t]
     if not tokens:
         raise T2MLabError(
             f"the caption {text!r} has no usable word (digits, punctuation and words joined by '_' or "
@@ -152,7 +158,7 @@ def encode_text(
         warnings.warn(f"words not in the vocabulary, encoded as 'unk': {', '.join(sorted(set(unknown)))}", stacklevel=2)
     if dropped and warn_unknown:
         warnings.warn(f"words dropped because they are not purely alphabetic (as in HumanML3D): {', '.join(dropped)}; "
-                      "write them as separate plain words", stacklevel=2)
+                      f"{DROPPED_FIX}", stacklevel=2)
     word_emb, pos_onehot, cap_len = encode_caption(tokens, vectors, max_text_len=max_text_len, pos_tags=pos_tags)
     return EncodedText(word_emb, pos_onehot, cap_len, tokens, unknown, cropped=len(tokens) > max_text_len,
                        dropped_words=dropped)

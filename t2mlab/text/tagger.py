@@ -409,19 +409,22 @@ class Tagger:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "Tagger":
-        """Read a tagger written by ``save``."""
+    def load(cls, path: str | Path, *, fix: str | None = None) -> "Tagger":
+        """Read a tagger written by ``save``; ``fix`` replaces the remedy the errors name (a run
+        folder's: rebuild its assets with `train`)."""
         path = Path(path)
         if not path.is_file():
-            raise T2MLabError(f"tagger file {path} does not exist; fit one with Tagger.fit(captions).save(path)")
+            raise T2MLabError(f"tagger file {path} does not exist; {fix or 'fit one with Tagger.fit(captions).save(path)'}")
+        fix = fix or "re-create it with Tagger.save"
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
         except (json.JSONDecodeError, UnicodeDecodeError):
-            raise T2MLabError(f"tagger file {path} is not valid JSON; re-create it with Tagger.save") from None
+            raise T2MLabError(f"tagger file {path} is not valid JSON; {fix}") from None
         if not isinstance(data, dict) or data.get("format") != FORMAT:
-            raise T2MLabError(f"{path} is not a t2mlab tagger file; re-create it with Tagger.save")
+            raise T2MLabError(f"{path} is not a t2mlab tagger file; {fix}")
         if data.get("version") != VERSION:
-            raise T2MLabError(f"tagger file {path} has version {data.get('version')}, expected {VERSION}; refit it")
+            raise T2MLabError(f"tagger file {path} has version {data.get('version')}, expected {VERSION}; "
+                              f"{fix if fix != 're-create it with Tagger.save' else 'refit it'}")
         try:
             return cls(
                 {f: {t: float(w) for t, w in r.items()} for f, r in data["weights"].items()},
@@ -434,4 +437,4 @@ class Tagger:
                 int(data["rare_count"]),
             )
         except (KeyError, AttributeError, TypeError, ValueError):
-            raise T2MLabError(f"tagger file {path} is incomplete or damaged; re-create it with Tagger.save") from None
+            raise T2MLabError(f"tagger file {path} is incomplete or damaged; {fix}") from None

@@ -164,13 +164,15 @@ def _load_spacy():
 SPACY_MARKER = {"format": "t2mlab-tagger-choice", "backend": "spacy"}  # a run's tagger.json when spaCy tags
 
 
-def run_tagger(run_dir: str | Path, captions: Iterable | None = None, *, seed: int = 0) -> CaptionTagger:
+def run_tagger(run_dir: str | Path, captions: Iterable | None = None, *, seed: int = 0,
+               fix: str | None = None) -> CaptionTagger:
     """The caption tagger of a run folder (``RUN/tagger.json``), made on first use.
 
     Made: spaCy where the ``spacy`` extra and its English model are installed (as the paper
     tagged its captions), else the learned tagger fitted on ``captions`` (the training
     captions); the choice is written to ``tagger.json``, so the run keeps it. Loaded: the
-    learned tagger from that file, or spaCy again (a clear error if it is gone here).
+    learned tagger from that file, or spaCy again (a clear error if it is gone here); ``fix`` is
+    the remedy a damaged file's error names (``train.runner.assets_fix``).
     """
     from t2mlab.io import write_json
     from t2mlab.text.tagger import Tagger
@@ -184,12 +186,13 @@ def run_tagger(run_dir: str | Path, captions: Iterable | None = None, *, seed: i
                 data = None
             if isinstance(data, dict) and data.get("format") == SPACY_MARKER["format"]:
                 if data.get("backend") != "spacy":
-                    raise T2MLabError(f"{path} names tagger backend {data.get('backend')!r}; re-create the run's assets")
+                    raise T2MLabError(f"{path} names tagger backend {data.get('backend')!r}; "
+                                      f"{fix or 're-create the run assets'}")
                 try:
                     return SpacyTagger(_load_spacy())
                 except T2MLabError as err:
                     raise T2MLabError(f"run {run_dir} tags captions with spaCy, but {err}") from None
-        return Tagger.load(path)
+        return Tagger.load(path, fix=fix)
     try:
         nlp = _load_spacy()  # loaded once: the model takes a while
     except T2MLabError:

@@ -150,14 +150,17 @@ class WordVectors:
         return folder / f"{name}.json"
 
     @classmethod
-    def load(cls, folder: str | Path, name: str = "word_vectors") -> "WordVectors":
-        """Read a table written by ``save``."""
+    def load(cls, folder: str | Path, name: str = "word_vectors", *, fix: str | None = None) -> "WordVectors":
+        """Read a table written by ``save``; ``fix`` replaces the remedy the errors name (a run
+        folder's: rebuild its assets with `train`)."""
         folder = Path(folder)
         npy, js = folder / f"{name}.npy", folder / f"{name}.json"
         if not npy.is_file() or not js.is_file():
-            raise T2MLabError(f"no saved word vectors {name}.npy/.json in {folder}; save them with WordVectors.save")
-        damaged = T2MLabError(f"the saved word vectors {name}.npy/.json in {folder} are damaged; delete both files "
-                              "and recompute them (a run folder's are rebuilt by rerunning `python -m t2mlab train`)")
+            raise T2MLabError(f"no saved word vectors {name}.npy/.json in {folder}; "
+                              f"{fix or 'save them with WordVectors.save'}")
+        fix = fix or ("delete both files and recompute them (a run folder's are rebuilt by rerunning "
+                      "`python -m t2mlab train`)")
+        damaged = T2MLabError(f"the saved word vectors {name}.npy/.json in {folder} are damaged; {fix}")
         try:
             info = json.loads(js.read_text(encoding="utf-8"))
             raw = npy.read_bytes()
@@ -166,8 +169,7 @@ class WordVectors:
             raise damaged from None
         if isinstance(info, dict) and "npy_sha256" in info and info["npy_sha256"] != hashlib.sha256(raw).hexdigest():
             raise T2MLabError(f"the saved word vectors {name}.npy in {folder} are not the ones {name}.json describes "
-                              "(another save replaced one of the pair); delete both files and recompute them (a run "
-                              "folder's are rebuilt by rerunning `python -m t2mlab train`)")
+                              f"(another save replaced one of the pair); {fix}")
         # the JSON must be save's object: a list of words, its source and meta (e.g. not `[]`)
         if (not isinstance(info, dict) or not isinstance(info.get("words"), list)
                 or not isinstance(info.get("source", ""), str) or not isinstance(info.get("meta", {}), dict)
@@ -177,8 +179,7 @@ class WordVectors:
         try:
             return cls(info["words"], matrix, source=info.get("source", ""), meta=info.get("meta", {}))
         except T2MLabError as err:
-            raise T2MLabError(f"the saved word vectors {name}.npy/.json in {folder} are damaged ({err}); delete "
-                              "both files and recompute them") from None
+            raise T2MLabError(f"the saved word vectors {name}.npy/.json in {folder} are damaged ({err}); {fix}") from None
 
 
 def _with_specials(words: list[str], rows: list[np.ndarray], seed: int) -> tuple[list[str], np.ndarray, list[str]]:

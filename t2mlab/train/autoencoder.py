@@ -32,7 +32,7 @@ STAGE = "autoencoder"
 VAL_BATCHES = 50  # validation is a monitor only; a fixed subset keeps its cost bounded
 
 
-def train_autoencoder(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoint_every: int = 200,
+def train_autoencoder(cfg, folder, run_dir, *, progress: bool | str = True, ctx=None, checkpoint_every: int = 200,
                       hook=None) -> dict:
     """Train (or resume, or reuse) the snippet autoencoder of the run in ``run_dir``.
 

@@ -35,7 +35,7 @@ def length_datasets(cfg, ctx) -> dict:
     return stage_text_datasets(cfg, ctx, STAGE)
 
 
-def train_length_estimator(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoint_every: int = 200,
+def train_length_estimator(cfg, folder, run_dir, *, progress: bool | str = True, ctx=None, checkpoint_every: int = 200,
                            hook=None) -> dict:
     """Train (or resume, or reuse) the length estimator; writes ``RUN/length/*``.
 

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from t2mlab.checkpoint import load_checkpoint, save_checkpoint
+from t2mlab.checkpoint import load_checkpoint, save_checkpoint, train_command
 from t2mlab.errors import T2MLabError
 from t2mlab.io import write_text
 
@@ -282,9 +282,12 @@ def load_finished_stage(run_dir: Path, stage: str, what: str) -> dict:
     generating from it, or evaluating it, would silently use half-trained weights, so it is a
     ``T2MLabError`` naming the command that finishes it.
     """
-    finish = (f"run `python -m t2mlab train --data DIR --out {run_dir} --stage {stage}` (same flags as before) "
-              "to finish it")
-    if done_hash(run_dir, stage) is None:
+    finish = f"run {train_command(run_dir, stage)} to finish it"
+    if (Path(run_dir) / stage / "DONE").is_file() and not stage_checkpoint(run_dir, stage).is_file():
+        raise T2MLabError(f"run folder {run_dir} marks its {what} finished ({stage}/DONE) but "
+                          f"{stage_checkpoint(run_dir, stage)} is missing (deleted or lost); put the checkpoint back, "
+                          f"or {retrain_hint(run_dir, stage)}")
+    if done_hash(run_dir, stage, remove_stale=False) is None:
         started = stage_checkpoint(run_dir, stage).is_file()
         raise T2MLabError(f"run folder {run_dir} has no finished {what} ({stage}/DONE"
                           f"{'; its training stopped before the end' if started else ''}); {finish}")
@@ -309,8 +312,7 @@ def retrain_hint(run_dir: Path, stage: str) -> str:
     work = Path(run_dir).parent  # the evaluator trains its own autoencoder in <work>/autoencoder
     if work.name.startswith(".evaluator-") and work.name.endswith(".partial"):
         return f"delete {work} (an unfinished evaluator's work folder) and rerun to retrain that evaluator"
-    return (f"retrain the stage: delete {Path(run_dir) / stage} and rerun `python -m t2mlab train --data DIR "
-            f"--out {run_dir} --stage {stage}` with the same --preset/--set flags as before")
+    return f"retrain the stage: delete {Path(run_dir) / stage} and rerun {train_command(run_dir, stage)}"
 
 
 def restore(state: dict, models: dict, optimizers: dict) -> None:
@@ -333,15 +335,16 @@ def mark_done(run_dir: Path, stage: str, stage_hash: str, summary: dict) -> None
     write_json(Path(run_dir) / stage / "DONE", {"hash": stage_hash, **summary, "trained": trained})
 
 
-def done_hash(run_dir: Path, stage: str) -> str | None:
+def done_hash(run_dir: Path, stage: str, *, remove_stale: bool = True) -> str | None:
     """The stage hash in ``RUN/<stage>/DONE``, or None when the stage is not done.
 
     A DONE marker beside a damaged checkpoint (not a complete zip archive: garbage or cut short)
     is a ``T2MLabError`` with the retrain fix. A DONE marker without its ``checkpoint.pt``
-    (deleted or lost) does not count: it is removed
-    (with one warning) and the stage is trained again instead of being "reused" with no weights
-    to load; removing it means a retrain interrupted after its first checkpoint resumes rather
-    than passing for finished.
+    (deleted or lost) does not count. Training (``remove_stale=True``) removes it, with one
+    warning, and trains the stage again instead of "reusing" it with no weights to load;
+    removing it means a retrain interrupted after its first checkpoint resumes rather than
+    passing for finished. Reading a run for generation or evaluation (``remove_stale=False``)
+    changes nothing in the folder.
     """
     from t2mlab.io import read_json
 
@@ -356,6 +359,8 @@ def done_hash(run_dir: Path, stage: str) -> str | None:
         raise T2MLabError(f"{ckpt} is damaged (not a complete torch archive), so the finished {stage} stage cannot be "
                           f"reused; {retrain_hint(run_dir, stage)}")
     if not ckpt.is_file():
+        if not remove_stale:
+            return None
         path.unlink()
         warnings.warn(f"{path} was there but {ckpt} is missing, so the stale marker was "
                       f"removed and the {stage} stage counts as not trained (it trains again)", stacklevel=2)
@@ -364,8 +369,11 @@ def done_hash(run_dir: Path, stage: str) -> str | None:
 
 
 # ------------------------------------------------------------------------------ progress
-def progress_bar(total: int | None, desc: str, enabled: bool, initial: int = 0):
-    """A tqdm bar (or a no-op stand-in when ``enabled`` is False)."""
+def progress_bar(total: int | None, desc: str, enabled, initial: int = 0):
+    """A tqdm bar (``enabled`` True), plain log lines (``enabled="log"``: `train --no-progress`,
+    for nohup or a batch queue) or nothing (False)."""
+    if enabled == "log":
+        return LogLines(total, desc, initial=initial)
     if enabled:
         from tqdm.auto import tqdm
 
@@ -385,6 +393,50 @@ class _NoBar:
 
     def close(self):
         pass
+
+
+class LogLines(_NoBar):
+    """The progress bar's interface, written as one line on stderr at most every ``every`` seconds,
+    whenever the description changes (the VAE's curriculum length) and when the stage ends:
+    ``vae L=12: step 340/1000, loss=0.1234, epoch=3 (5.2 steps/s)``."""
+
+    def __init__(self, total: int | None, desc: str, initial: int = 0, every: float = 30.0, file=None):
+        self.total, self.desc, self.n, self.every = total, desc, int(initial), float(every)
+        self.file = file
+        self.postfix: dict = {}
+        self._t0 = self._last = time.perf_counter()
+        self._n0 = self.n
+        self._written = None
+
+    def update(self, n=1):
+        self.n += n
+        if time.perf_counter() - self._last >= self.every:
+            self.write()
+
+    def set_postfix(self, *a, **k):
+        self.postfix = dict(k)
+
+    def set_description(self, desc, *a, **k):
+        if desc != self.desc:
+            if self.n != self._n0:
+                self.write()  # the end of the previous description's steps
+            self.desc = desc
+
+    def write(self):
+        import sys
+
+        now = time.perf_counter()
+        done = f"{self.n}/{self.total}" if self.total else str(self.n)
+        extra = "".join(f", {k}={v}" for k, v in self.postfix.items())
+        rate = (self.n - self._n0) / (now - self._t0) if now > self._t0 and self.n > self._n0 else None
+        line = f"{self.desc}: step {done}{extra}" + (f" ({rate:.2f} steps/s)" if rate else "")
+        if line != self._written:
+            print(line, file=self.file or sys.stderr, flush=True)
+            self._written = line
+        self._last = now
+
+    def close(self):
+        self.write()
 
 
 class StepTimer:
@@ -421,6 +473,9 @@ class StepTimer:
         return self.cpu / self.steps if self.steps else math.nan
 
 
+#: ``hook(stage, step, losses)`` runs after every training step (tests use it to stop a stage as a
+#: kill would). The networks' train/eval modes are set once per epoch (VAE: once per training pass),
+#: outside the timed steps, so a hook that switches a network to eval mode must switch it back.
 Hook = Callable[[str, int, dict], None]
 
 
@@ -466,7 +521,7 @@ def stage_summary(prog: dict, timer: StepTimer) -> dict:
 
 def run_epoch_stage(*, stage: str, run_dir: Path, stage_hash: str, models: dict, optimizers: dict,
                     make_loader: Callable, train_step: Callable, validate: Callable | None, epochs: int,
-                    max_steps: int, log: LossLog, progress: bool, checkpoint_every: int,
+                    max_steps: int, log: LossLog, progress: bool | str, checkpoint_every: int,
                     hook: Hook | None = None, length=None) -> dict:
     """Epochs of ``train_step`` over ``make_loader(epoch, start_batch)``, resumable, with budgets.
 
@@ -610,7 +665,7 @@ __all__ = [
     "CHECKPOINT_FORMAT", "STAGES", "StageStopped", "mix_seed", "step_generator", "seed_everything",
     "rng_state", "set_rng_state", "check_finite_loss", "budget_left", "clip_per_network", "optimisation_step",
     "LossLog", "read_losses", "stage_checkpoint", "save_stage", "load_stage", "load_finished_stage",
-    "load_stage_weights", "retrain_hint", "restore", "mark_done", "done_hash", "progress_bar", "StepTimer",
+    "load_stage_weights", "retrain_hint", "restore", "mark_done", "done_hash", "progress_bar", "LogLines", "StepTimer",
     "Hook", "train_batches", "stage_summary", "run_epoch_stage", "reused_summary", "stage_text_datasets",
     "ValidationCheck", "threads_so_far", "resume_stage",
 ]

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from t2mlab.checkpoint import save_config
+from t2mlab.checkpoint import save_config, train_command
 from t2mlab.config import RunConfig, config_hash, from_json, preset, to_dict
 from t2mlab.data.humanml3d import HumanML3DFolder
 from t2mlab.data.items import MotionItem, items_for
@@ -247,8 +247,8 @@ def _set_up_run(cfg: RunConfig, folder, run_dir: Path, fp: str, signature, hashe
         (run_dir / p).is_file() for p in ("meta/mean.npy", "meta/std.npy", "tagger.json", "vectors.npy", "vectors.json"))
     if have:
         ctx.mean, ctx.std = load_meta_stats(run_dir, cfg)
-        ctx.vectors = WordVectors.load(run_dir, "vectors")
-        ctx.tagger = run_tagger(run_dir)
+        ctx.vectors = WordVectors.load(run_dir, "vectors", fix=assets_fix(run_dir))
+        ctx.tagger = run_tagger(run_dir, fix=assets_fix(run_dir))
     else:
         assets_file.unlink(missing_ok=True)  # first: a kill while the assets are rewritten leaves no stale marker
         ctx.mean, ctx.std = run_mean_std(folder, cfg)
@@ -299,6 +299,14 @@ def _first_opening(run_dir: Path) -> dict | None:
     return None
 
 
+def assets_fix(run_dir) -> str:
+    """The remedy for a damaged run asset (meta statistics, tagger, word vectors): they are
+    rebuilt, identically, from the data by the next `train` once ``assets.json`` is gone."""
+    run_dir = Path(run_dir)
+    return (f"delete {run_dir / 'assets.json'} and rerun {train_command(run_dir)} to rebuild the run's statistics, "
+            "tagger and word vectors from the data (trained stages are kept)")
+
+
 def load_meta_stats(run_dir, cfg: RunConfig) -> tuple[np.ndarray, np.ndarray]:
     """The run's ``meta/mean.npy`` and ``meta/std.npy``, checked against ``cfg.data.dim_pose``.
 
@@ -309,12 +317,11 @@ def load_meta_stats(run_dir, cfg: RunConfig) -> tuple[np.ndarray, np.ndarray]:
     from t2mlab.io import load_npy
 
     run_dir = Path(run_dir)
-    fix = (f"delete {run_dir / 'assets.json'} and rerun `python -m t2mlab train --data DIR --out {run_dir}` with "
-           "the same flags to rebuild it from the data")
+    fix = assets_fix(run_dir)
     out = []
     for name in ("mean", "std"):
         path = run_dir / "meta" / f"{name}.npy"
-        arr = load_npy(path, f"meta {name}", missing_hint=fix)
+        arr = load_npy(path, f"meta {name}", missing_hint=fix, damaged_hint=fix)
         if arr.shape != (cfg.data.dim_pose,):
             raise T2MLabError(f"{path} has shape {arr.shape}, expected ({cfg.data.dim_pose},) for "
                               f"data.dataset={cfg.data.dataset}, so the run folder is damaged; {fix}")
@@ -345,12 +352,13 @@ def _cached_fingerprint(run_dir: Path, signature: str) -> str | None:
 
 
 # ------------------------------------------------------------------------- the pipeline
-def train_run(cfg: RunConfig, data_dir, run_dir, stages=STAGES, progress: bool = True, *,
+def train_run(cfg: RunConfig, data_dir, run_dir, stages=STAGES, progress: bool | str = True, *,
               checkpoint_every: int = 200, hook=None) -> dict:
     """Train the requested stages in pipeline order; returns ``{stage: summary}``.
 
     DONE stages with an unchanged config are reused (their summary is returned with
-    ``"reused": True``); an interrupted stage resumes from its checkpoint.
+    ``"reused": True``); an interrupted stage resumes from its checkpoint. ``progress``: True
+    for progress bars, ``"log"`` for plain lines on stderr (``LogLines``), False for neither.
     """
     from t2mlab.train.autoencoder import train_autoencoder
     from t2mlab.train.length import train_length_estimator
@@ -397,7 +405,7 @@ def run_record(run_dir) -> dict:
     run_dir = Path(run_dir)
     stages = {}
     for stage in STAGES:
-        if done_hash(run_dir, stage) is not None:
+        if done_hash(run_dir, stage, remove_stale=False) is not None:  # reading a run changes nothing in it
             done = read_json(run_dir / stage / "DONE", "stage marker")
             stages[stage] = {k: done.get(k) for k in ("hash", "steps", "threads_during_training", "trained")}
     prov = run_dir / "provenance.json"
@@ -408,7 +416,7 @@ def run_record(run_dir) -> dict:
     return {"stages": stages, "trained_on": trained_on}
 
 
-def cli_train(data, out, preset_name: str = "lab", stage: str | None = None, overrides=(), progress: bool = True) -> int:
+def cli_train(data, out, preset_name: str = "lab", stage: str | None = None, overrides=(), progress: bool | str = True) -> int:
     """``python -m t2mlab train --data DIR --out RUN --preset lab [--stage S] [--set k=v ...]``."""
     flags = {"preset": "--preset NAME (--set preset= would only relabel the other preset's numbers)",
              "data.path": "--data DIR (the folder given there is the one trained on)"}
@@ -431,5 +439,5 @@ def cli_train(data, out, preset_name: str = "lab", stage: str | None = None, ove
     return 0
 
 
-__all__ = ["RunContext", "stage_hashes", "prepare_run", "run_record", "load_meta_stats", "open_data", "train_run",
+__all__ = ["RunContext", "stage_hashes", "prepare_run", "run_record", "assets_fix", "load_meta_stats", "open_data", "train_run",
            "cli_train"]

@@ -172,7 +172,7 @@ def curriculum_datasets(cfg, ctx) -> dict:
     return stage_text_datasets(cfg, ctx, STAGE)
 
 
-def train_vae(cfg, folder, run_dir, *, progress: bool = True, ctx=None, checkpoint_every: int = 200,
+def train_vae(cfg, folder, run_dir, *, progress: bool | str = True, ctx=None, checkpoint_every: int = 200,
               hook=None) -> dict:
     """Train (or resume, or reuse) the temporal VAE with the curriculum; writes ``RUN/vae/*``.
 
