@@ -83,6 +83,12 @@ assert folder.dim == 263 and len(folder.captions(ids[0])) >= 1
 # ([04](04_snippet_autoencoder.ipynb), [05](05_text2length.ipynb), [07](07_training.ipynb)).
 # It is resumable and reuses finished stages, so rerunning this cell is instant. The
 # command line does the same: `python -m t2mlab train --data DIR --out RUN --preset lab`.
+# Trained in smoke mode, the length stage warns that it cannot validate: the 60-clip corpus has 6
+# validation captions, fewer than one of its batches of 32, so it trains without validation
+# losses (the default corpus has hundreds). The VAE's loss is `rec_mot + rec_code + λ_KL kl`
+# (Eq. 6). Its validation loss can sit below the training loss: validation divides its sum
+# by the number of batches + 1, as the official code does (with smoke mode's single
+# validation batch that halves it; with many batches it hardly matters).
 
 # %%
 cfg = preset(PRESET, OVERRIDES)
@@ -92,7 +98,8 @@ for stage, s in summaries.items():
     how = "reused" if s.get("reused") else f"{s.get('steps')} steps, {s.get('seconds', 0):.1f} s"
     print(f"{stage:12s} {how}")
 assert all((RUN / stage / "DONE").is_file() for stage in ("autoencoder", "length", "vae"))
-plot_loss_curves(read_losses(RUN / "vae" / "losses.csv"), columns=["loss", "rec_mot", "kl"], group="split", logy=True)
+plot_loss_curves(read_losses(RUN / "vae" / "losses.csv"), columns=["loss", "rec_mot", "rec_code", "kl"], group="split",
+                 logy=True)
 
 # %% [markdown]
 # ## 3. Generate from free text

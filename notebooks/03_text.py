@@ -75,8 +75,11 @@ assert "counterclockwise" in alpha_tokens(text) and "3" not in alpha_tokens(text
 # spaCy is an optional extra (`pip install -e '.[spacy]'`; without it nothing is downloaded at run
 # time), but every HumanML3D-layout caption file is already tagged, so t2mlab *learns* a tagger from the training captions: an averaged perceptron over
 # the word, its neighbours, suffixes and the previous tags (`t2mlab.text.Tagger`). We score it on
-# the held-out test captions against their stored tokens. As a yardstick, first the simplest
-# tagger there is: each word gets the tag (and lemma) it had most often in training.
+# the held-out test captions against their stored tokens (the tagger never saw them, but half
+# of them are the mirrors of the other half, `M` ids with left and right swapped, as in
+# HumanML3D: the score counts most test sentences twice, nearly word for word). As a yardstick,
+# first the simplest tagger there is: each word gets the tag (and lemma) it had most often in
+# training.
 
 # %%
 seen = defaultdict(Counter)                       # surface word -> Counter of stored tokens
@@ -155,7 +158,7 @@ assert motion_category("left") == "Loc_VIP" and motion_category("walk") == "Act_
 # %% [markdown]
 # ## 4. Word vectors: a stand-in for GloVe, from scratch
 #
-# GloVe cannot be downloaded here either. t2mlab's default is the classic count-based recipe
+# GloVe cannot be downloaded here (nothing is, at run time). t2mlab's default is the classic count-based recipe
 # that Levy, Goldberg & Dagan (2015) showed competes with GloVe/word2vec: count co-occurrences
 # in a window, turn them into **positive pointwise mutual information**, and keep the top
 # singular directions. We write it for a toy corpus first. The recipe (as `ppmi_svd_vectors`

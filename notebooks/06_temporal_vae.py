@@ -138,7 +138,7 @@ fig = Figure(figsize=(11, 3.4), layout="constrained")
 ax = fig.add_subplot(1, 2, 1)
 im = ax.imshow(my_pe[:50, : min(H_dec, 64)].T, aspect="auto", cmap="RdBu_r", vmin=-1, vmax=1, interpolation="nearest")
 ax.set_xlabel("time to arrival (steps left)")
-ax.set_ylabel("PE dimension (first 64)")
+ax.set_ylabel(f"PE dimension (first {min(H_dec, 64)})")
 ax.set_title("PE[tta]: fast dimensions first, slow ones below")
 fig.colorbar(im, ax=ax)
 ax = fig.add_subplot(1, 2, 2)
@@ -361,7 +361,9 @@ print("prior sampling equals TemporalVAE.generate; steps per motion:", gen.lengt
 #
 # Unlike a plain VAE, whose prior is N(0, I), T2M's prior is itself a network: at every step
 # it predicts a Gaussian from the text and the motion so far. The loss pulls the posterior and
-# the prior together (gradients reach both), summed over Z and averaged over the B x S steps:
+# the prior together (gradients reach both), summed over Z and averaged over the B x S steps
+# (the official code's mean; the paper's Eq. 6 writes a sum over the steps, which only rescales
+# the KL term's weight λ_KL by the number of steps):
 #
 # $$KL\left(\mathcal N(\mu_q, \sigma_q^2) \,\|\, \mathcal N(\mu_p, \sigma_p^2)\right) = \sum_z \log\frac{\sigma_p}{\sigma_q} + \frac{\sigma_q^2 + (\mu_q - \mu_p)^2}{2\sigma_p^2} - \frac12$$
 
@@ -431,8 +433,9 @@ fig = Figure(figsize=(6, 3), layout="constrained")
 ax = fig.add_subplot(1, 1, 1)
 ax.bar(range(B), mass.mean(1).numpy(), color="#c44e52", label="no mask (official)")
 ax.bar(range(B), mass_masked.mean(1).numpy(), color="#4c72b0", label="mask (t2mlab default)")
-ax.set_xticks(range(B), [f"{int(c)} tokens\n+{p} pad" for c, p in zip(cap_len, pads)])
+ax.set_xticks(range(B), [f"{int(c) - 2} words\n+sos/eos\n+{p} pad" for c, p in zip(cap_len, pads)])
 ax.set_ylabel("attention on padding")
+ax.set_title("with the mask (t2mlab's default) the mass on padding is exactly 0", fontsize=9)
 ax.legend(fontsize=8)
 fig
 
@@ -456,13 +459,25 @@ fig
 #
 # ## Exercises
 #
-# 1. Set `vae.attention=false` in `OVERRIDES` ("w/o Att" in Table 4): what replaces `att_i`,
-#    and what does `out.att_weights` become?
-# 2. Set `vae.tta_encoding=false` ("w/o PoE") and change `m_lens` of one caption: does its
-#    generated code sequence change now? Why does it with PE?
+# 1. "w/o Att" in Table 4: build `wo_att = TemporalVAE(apply_overrides(cfg, ["vae.attention=false"]))`
+#    and run its `forward` on this batch (the from-scratch cells of §§3-5 build the full model,
+#    so leave them as they are). What replaces `att_i` in the input of each network, and what
+#    are `wo_att.attention` and the output's `att_weights`? Train it into its own folder
+#    (`train_run(apply_overrides(cfg, [...]), DATA, RUN.parent / "wo_att")`) to see its samples.
+# 2. "w/o PoE": build `wo_poe = TemporalVAE(apply_overrides(cfg, ["vae.tta_encoding=false"]))`,
+#    copy `model`'s weights into it (`load_state_dict(model.state_dict(), strict=False)`: it
+#    lacks only the PE tables) and run `wo_poe(word_emb, pos_onehot, cap_len, codes, m_lens,
+#    teacher_force=False, generator=torch.Generator().manual_seed(7))` again with `m_lens + 20`
+#    (the loop still runs S = 6 steps and draws the same noise). Do its codes change? Do
+#    `model`'s? (`generate` runs `m_len // 4` steps and draws noise for all of them, so there
+#    the sequences differ for that reason too.)
 # 3. Change the query of `MyAttention` to the generator state *after* the step. Which part of
 #    the loop would have to change order, and why is that not possible for the generator?
 # 4. Train with `vae.attention_mask=false` and compare the heatmap of the same caption in a
 #    batch alone and in a batch with a longer caption.
 # 5. Replace the learned prior by N(0, I) in `my_kl` (mu_p = 0, logvar_p = 0): how much larger
-#    is the KL of the trained model's posterior, and what would the generator lose?
+#    is the KL of the trained model's posterior, and what would the generator lose? For real
+#    posteriors, encode real motions: `encoder, _ = t2mlab.train.autoencoder.load_autoencoder(cfg,
+#    RUN)`, codes = `encoder(drop_contacts(motion))` (`t2mlab.models.snippet_autoencoder`) for
+#    normalised motions of the training set (`t2mlab.train.dataset`), then
+#    `trained(word_emb, pos_onehot, cap_len, codes, m_lens, teacher_force=True)`.

@@ -25,7 +25,7 @@ from t2mlab.data import HumanML3DFolder
 from t2mlab.errors import T2MLabError
 from t2mlab.generate import generate, load_run, save_generation
 from t2mlab.paths import cache_dir, embedded_corpus
-from t2mlab.skeleton import get_skeleton
+from t2mlab.skeleton import bone_lengths, get_skeleton
 from t2mlab.train import train_run
 from t2mlab.viz.bvh import bvh_to_joints, write_bvh
 from t2mlab.viz.plots import plot_length_distribution, plot_word_attention
@@ -42,7 +42,7 @@ MOTIONS = 60 if SMOKE else None                 # None = the default corpus size
 # the run of 07_training (same settings, so the folder is reused; trained here if missing:
 # seconds in smoke mode, about 10 minutes with the lab preset on the project's 2-core Intel Xeon; its
 # 2-core AMD EPYC (Zen 2) takes about 2-3x as long). Smoke models train for seconds:
-# expect jittery, barely text-dependent motions; the lab run gives recognisable ones.
+# expect nearly static, barely text-dependent poses; the lab run gives recognisable motions.
 OVERRIDES = list(NOTEBOOK_SMOKE_OVERRIDES) if SMOKE else []
 TEXT = "a person walks forward, then turns around and waves with the right hand"
 N = 4                                           # motions of the caption
@@ -179,19 +179,30 @@ print(f"real clip {real_id}: BVH round-trip error {real_error * 1000:.4f} mm")
 assert real_error < 1e-4
 
 # %% [markdown]
-# A BVH file has **fixed** bone lengths. Joints decoded from a generated motion need not keep
-# them (the network predicts every joint position separately), so the export places each
-# joint at the fixed length and the round trip shows that drift, not an export error:
+# A BVH file has **fixed** bone lengths and rigid joints. Joints decoded from a generated
+# motion keep neither exactly (the network predicts every joint position separately), so a
+# generated motion's round trip measures how far it is from a rigid skeleton, not an export
+# error. Three things add up: its bones differ from the skeleton's **target** lengths, which
+# the export uses by default (`offsets="target"`); they change a little from frame to frame;
+# and the pelvis and the chest, each with three child bones, deform, while the export fits
+# them as rigid bodies (`residual_m`). `offsets="mean"` (the clip's own mean bone lengths)
+# removes the first part; what is left, the bones' change over frames and the deforming
+# pelvis and chest, is what a BVH's rigid bones cannot follow. (`multi_child="exact"` adds 6
+# zero-length helper joints so that the pelvis's and chest's children are placed as given;
+# exercise 6.)
 
 # %%
 bvh = write_bvh(gen.joints[0], OUT / "sample0.bvh", source="ik")
-back = bvh_to_joints(OUT / "sample0.bvh")
-error = np.linalg.norm(back - gen.joints[0], axis=-1).max()
-parents = np.array(get_skeleton("t2m").parents)
-child = np.arange(1, len(parents))                             # every joint but the root has a bone to its parent
-bones = np.linalg.norm(gen.joints[0][:, child] - gen.joints[0][:, parents[child]], axis=-1)   # (T, J-1) metres
-print(f"{Path(bvh['path']).name}: {bvh['frames']} frames; largest joint error after the round trip {error * 100:.1f} cm; "
-      f"the generated bone lengths vary by up to {bones.std(0).max() * 100:.1f} cm (std over frames)")
+error = np.linalg.norm(bvh_to_joints(OUT / "sample0.bvh") - gen.joints[0], axis=-1).max()
+bones = bone_lengths(gen.joints[0])[:, 1:]                     # (T, J-1) metres, every bone but the root's
+target = np.linalg.norm(get_skeleton("t2m").tgt_offsets[1:], axis=-1)   # (J-1,) the skeleton's bone lengths
+print(f"{Path(bvh['path']).name}: {bvh['frames']} frames; largest joint error after the round trip {error * 100:.1f} cm")
+print(f"  mean bone length - target: up to {np.abs(bones.mean(0) - target).max() * 100:.1f} cm; "
+      f"change over frames: up to {bones.std(0).max() * 100:.1f} cm (std); rigid pelvis/chest fit: "
+      f"{bvh['residual_m'] * 100:.1f} cm (residual_m)")
+write_bvh(gen.joints[0], OUT / "sample0_mean.bvh", source="ik", offsets="mean")
+error_mean = np.linalg.norm(bvh_to_joints(OUT / "sample0_mean.bvh") - gen.joints[0], axis=-1).max()
+print(f"  with offsets='mean': largest joint error {error_mean * 100:.1f} cm")
 assert bvh["frames"] == gen.lengths[0]
 print("\n".join((OUT / "sample0.bvh").read_text().splitlines()[:5]))
 
@@ -204,7 +215,9 @@ print("\n".join((OUT / "sample0.bvh").read_text().splitlines()[:5]))
 # * The gallery (`filmstrip`), the attention heatmap, the length distribution and a 3D render
 #   (`render_motion` / `show_motion`) show what was generated.
 # * `save_generation` and `write_bvh` export arrays and a BVH; a real clip round-trips exactly,
-#   a generated one up to the drift of its bone lengths (BVH bones are rigid).
+#   a generated one up to how far it is from a rigid skeleton (its bone lengths against the
+#   target's, their change over frames, a deforming pelvis and chest); `offsets="mean"` and
+#   `multi_child="exact"` shrink that.
 #
 # ## Exercises
 #
@@ -217,3 +230,6 @@ print("\n".join((OUT / "sample0.bvh").read_text().splitlines()[:5]))
 #    and "waves" appear where the attention heatmap says they are looked at?
 # 5. Export from features instead (`write_bvh(gen.features[0], ..., source="rot6d")`) and
 #    compare the round-trip error with the IK export.
+# 6. Export with `multi_child="exact"` as well (and `offsets="mean"`): how large is the largest
+#    error now, which joints carry it, and why does placing the pelvis's and chest's children
+#    exactly not remove the error of the joints further down the chains?
