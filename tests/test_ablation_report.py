@@ -132,3 +132,38 @@ def test_the_ablations_readme_names_the_committed_cells_that_share_no_length_est
     for seed in (0, 1):
         assert f"`{cells[f'wo_pos-seed{seed}']['stage_hashes']['length'][:8]}…`" in readme
     assert "w/o PoS cells of seeds 0 and 1" in readme and "from seed 2 on w/o PoS uses the reference's" in readme
+
+
+def _fitted(variant: str, metric: str, short: bool) -> dict:
+    """A comparison as compare_to_reference(...).to_dict() writes it, its chain converged or not."""
+    rng = np.random.default_rng(0)
+    return {**_comparison(variant, metric, rng.normal(0.02, 0.01, 200)), "delta_mean": 0.02, "p_worse": 0.1,
+            "model": "P: paired", "diagnostics": {"acceptance_fraction": 0.4, "autocorr_time": {"a": 4.3},
+                                                  "ess": {"a": 148.0}, "n_steps": 60, "short_chain": short,
+                                                  "warnings": ["not converged: ..."] if short else []}}
+
+
+def test_comparisons_whose_chains_did_not_converge_are_flagged_everywhere(tmp_path):
+    # audit: a smoke grid's 60-step chains gave intervals several times too narrow, reported as "ESS 148"
+    from t2mlab.ablation.report import _bayes_markdown, convergence_warning, converged
+    from t2mlab.ablation.tables import paper_comparison
+    from t2mlab.viz.plots import plot_posterior_differences
+
+    comps = [_fitted("wo_att", "top1", short=True), _fitted("wo_att", "fid", short=False)]
+    assert [converged(c) for c in comps] == [False, True]
+    assert converged({"variant": "wo_att", "metric": "top1", "error": "identical"})  # nothing fitted: no flag
+    warning = convergence_warning(comps)
+    assert warning.startswith("1 of 2 Bayesian comparisons did not converge (chains of 60 steps") and "n_steps" in warning
+    assert convergence_warning(comps[1:]) is None
+    rows = _bayes_markdown(comps, LABELS).splitlines()[2:]
+    assert "⚠ [-0.1000, +0.1000]" in rows[0] and "148 (unreliable)" in rows[0]
+    assert "⚠" not in rows[1] and "| 148 |" in rows[1]
+    summary = [{"variant": v, "metric": "top1", "mean": m} for v, m in (("full", 0.30), ("wo_att", 0.27))]
+    paper_rows, md = paper_comparison(summary, ["full", "wo_att"], LABELS, comparisons={("wo_att", "top1"): comps[0]})
+    assert paper_rows[0]["ours_ci_converged"] is False and "⚠ [-10.0, +10.0] (mean +2.0)" in md
+    posteriors = load_posteriors(_folder(tmp_path / "out", comps))
+    assert [p["converged"] for p in posteriors] == [False, True]
+    fig = plot_posterior_differences(posteriors)
+    titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+    assert titles == ["R-precision top-1: chains too short, unreliable (dashed)", "FID"]
+    assert [line.get_linestyle() for line in fig.axes[0].get_lines()][0] == "--"

@@ -291,7 +291,9 @@ def test_the_library_redraws_the_posteriors_from_a_results_folder(clean, tmp_pat
         lo, hi = c["delta_ci95"]  # from the whole chain; the kept draws are a thinned subset of it
         assert lo <= float(np.median(p["delta_samples"])) <= hi
     fig = plot_posterior_differences(out)
-    assert [ax.get_title() for ax in fig.axes if ax.get_title()] == list(dict.fromkeys(p["metric"] for p in posteriors))
+    # one panel per metric; the smoke spec's 60-step chains never converge, which each title says
+    assert [ax.get_title() for ax in fig.axes if ax.get_title()] == [
+        f"{m}: chains too short, unreliable (dashed)" for m in dict.fromkeys(p["metric"] for p in posteriors)]
     legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert all(any(text.startswith(f"{p['variant']}: 95% [") for text in legend)
                for p in posteriors if p["metric"] == posteriors[0]["metric"])

@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -474,3 +475,27 @@ def test_an_earlier_evaluations_journal_is_reused_only_where_its_key_fits_and_si
         P.evaluate(setup["run"], setup["corpus"], setup["ev"], replications=2, seed=5, journal=stale, reuse=[kept],
                    **SMALL)
     assert not stale.exists()
+
+
+def test_an_evaluator_or_a_run_trained_on_other_data_is_said_and_recorded(setup, tmp_path):
+    # audit: --evaluator of another dataset ran silently, and RESULTS could not tell what it was trained on
+    import shutil
+    import warnings
+
+    other = shutil.copytree(setup["corpus"], tmp_path / "other")
+    first = sorted((other / "texts").glob("*.txt"))[0]
+    first.write_text(first.read_text().replace("#", " slowly#", 1))  # one caption changed: another fingerprint
+    assert data_fingerprint(other) != data_fingerprint(setup["corpus"])
+    entry = setup["ev"].path
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the data both were trained on: nothing to say
+        same = P.evaluate(setup["run"], setup["corpus"], str(entry), replications=1, seed=5, **SMALL)
+    told = same.provenance["evaluator"]["trained_on"]
+    assert told["data_fingerprint"] == data_fingerprint(setup["corpus"]) and Path(told["data"]) == setup["corpus"].resolve()
+    assert same.provenance["evaluator"]["path"] == str(Path(entry).resolve())
+    assert same.provenance["protocol"]["length_protocol"] == "estimated"  # the run's own, not None
+    with pytest.warns(UserWarning) as caught:
+        P.evaluate(setup["run"], other, str(entry), replications=1, seed=5, **SMALL)
+    said = [str(w.message) for w in caught if "trained on other data" in str(w.message)]
+    assert len(said) == 2 and said[0].startswith(f"the evaluator {entry} was trained on other data")
+    assert said[1].startswith("run 'run' was trained on other data") and str(other) in said[1]

@@ -177,7 +177,7 @@ def load_posteriors(results) -> list[dict]:
         posteriors.append({"variant": labels.get(c["variant"], c["variant"]), "metric": LABELS.get(c["metric"],
                            c["metric"]), "reference": labels.get(reference, reference),
                            "delta_samples": arrays[key], "delta_ci95": c.get("delta_ci95"),
-                           "variant_name": c["variant"], "metric_key": c["metric"]})
+                           "variant_name": c["variant"], "metric_key": c["metric"], "converged": converged(c)})
     _check_against_provenance(out, ("bayes.json", POSTERIOR_SAMPLES))
     return posteriors
 
@@ -237,10 +237,30 @@ def _bayes_markdown(comps: list[dict], labels: dict) -> str:
         ess = [e for e in d["ess"].values() if e is not None]
         lo, hi = c["delta_ci95"]
         notes = md_escape("; ".join(d.get("warnings", [])) or "ok")
-        lines.append(f"| {label} | {LABELS[c['metric']]} | {c['delta_mean']:+.4f} | [{lo:+.4f}, {hi:+.4f}] "
-                     f"| {c['p_worse']:.3f} | {c['model'].split(':')[0]} | {d['acceptance_fraction']:.2f} "
-                     f"| {max(taus) if taus else float('nan'):.1f} | {min(ess) if ess else float('nan'):.0f} | {notes} |")
+        flag = "⚠ " if not converged(c) else ""
+        ess_text = f"{min(ess) if ess else float('nan'):.0f}" + (" (unreliable)" if flag else "")
+        lines.append(f"| {label} | {LABELS[c['metric']]} | {flag}{c['delta_mean']:+.4f} | {flag}[{lo:+.4f}, {hi:+.4f}] "
+                     f"| {flag}{c['p_worse']:.3f} | {c['model'].split(':')[0]} | {d['acceptance_fraction']:.2f} "
+                     f"| {max(taus) if taus else float('nan'):.1f} | {ess_text} | {notes} |")
     return "\n".join(lines) + "\n"
+
+
+def converged(comp: dict) -> bool:
+    """Whether a comparison's chain passed emcee's rule of thumb (after burn-in, > 50 autocorrelation
+    times); an error entry or an older bayes.json without the flag counts as converged."""
+    return not bool((comp.get("diagnostics") or {}).get("short_chain", False))
+
+
+def convergence_warning(comps: list[dict]) -> str | None:
+    """One sentence for the report, the figure's reader and the command line when chains are too short."""
+    short = [c for c in comps if "error" not in c and not converged(c)]
+    if not short:
+        return None
+    n_steps = (short[0].get("diagnostics") or {}).get("n_steps")
+    return (f"{len(short)} of {sum('error' not in c for c in comps)} Bayesian comparisons did not converge (chains "
+            f"of {n_steps} steps, shorter than 50 autocorrelation times after burn-in), so their credible intervals, "
+            "P(worse) and ESS (marked ⚠) are unreliable; raise [bayes] n_steps several times over (table4.toml uses "
+            "12000) and rerun the same command: only the report is redone")
 
 
 # ----------------------------------------------------------------------------- length plots
@@ -456,7 +476,9 @@ def write_report(plan, *, progress: bool = False) -> dict:
                if left_out else []), "",
              "## Table", "", md, "", "## The paper's numbers", "", paper_table(rows),
              f"## Drop in top-1 R-precision relative to {ref_label}: ours vs the paper", "",
-             "Points of R-precision (×100); the credible interval is the Bayesian one of the difference.", "",
+             "Points of R-precision (×100); the credible interval is the Bayesian one of the difference, with "
+             "its posterior mean (the paired model's estimate, which can differ from the raw difference of "
+             "the means beside it).", "",
              paper_md, "",
              f"## Bayesian comparison with {labels[spec.reference]}", "",
              "Posterior of mean(variant) − mean(reference) per metric (emcee; model P, paired: the variant's "
@@ -466,7 +488,9 @@ def write_report(plan, *, progress: bool = False) -> dict:
              "training seed; model B, hierarchical, τ separated from σ). "
              "P(worse) follows each column's direction (Diversity: farther from the real motions). "
              "Diagnostics: mean acceptance fraction, the largest integrated autocorrelation time τ and the "
-             "smallest effective sample size.", "", _bayes_markdown(comps, labels), "",
+             "smallest effective sample size.", "",
+             *([f"**Warning: {warning}.**", ""] if (warning := convergence_warning(comps)) else []),
+             _bayes_markdown(comps, labels), "",
              "## Figures", ""]
     parts += [f"- `{name}`: {what}" for name, what in figures]
     parts += ["", f"![metrics](metrics.png)", ""]
@@ -480,8 +504,9 @@ def write_report(plan, *, progress: bool = False) -> dict:
                      f"{'-' if secs is None else f'{secs:.0f}'} |")
     write_text(out / "report.md", "\n".join(parts) + "\n")
     return {"out": str(out), "table_markdown": md, "summary": summary, "comparisons": comps,
-            "paper": paper_rows, "figures": [n for n, _ in figures], "records": len(records)}
+            "paper": paper_rows, "figures": [n for n, _ in figures], "records": len(records),
+            "warning": convergence_warning(comps)}
 
 
 __all__ = ["write_report", "retract_report", "collect_records", "bayes_comparisons", "length_distributions",
-           "text2length_entries", "load_posteriors", "POSTERIOR_SAMPLES"]
+           "text2length_entries", "load_posteriors", "converged", "convergence_warning", "POSTERIOR_SAMPLES"]

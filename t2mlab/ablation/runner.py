@@ -782,6 +782,8 @@ def cli_ablate(spec, workers: int | None = None, executor: str = "local", *, out
         return 1
     if outcome.report:
         print(outcome.report["table_markdown"])
+        if outcome.report.get("warning"):
+            print(f"warning: {outcome.report['warning']}", file=sys.stderr)
         print(f"results in {p.out} (report.md, table.md/.csv/.tex, records.jsonl, bayes.json, *.png)")
     return 0
 

@@ -253,7 +253,9 @@ def paper_comparison(summary: Sequence[Mapping], variants: Sequence[str], labels
     Returns (rows, Markdown). Each row: variant, label, ours (top-1 mean), ours_delta (variant
     minus reference, points of R-precision x 100), ours_relative (% of the reference),
     ours_ci (the Bayesian 95% credible interval of the difference when ``comparisons`` has
-    it, else None), paper, paper_delta, paper_relative (None for a variant the paper lacks).
+    it, else None) with ours_ci_mean (that posterior's mean, which the pairing and the seed
+    model may pull away from ours_delta) and ours_ci_converged (False: marked ⚠), paper,
+    paper_delta, paper_relative (None for a variant the paper lacks).
     """
     cells = _cells(summary)
     if (reference, "top1") not in cells:
@@ -270,6 +272,10 @@ def paper_comparison(summary: Sequence[Mapping], variants: Sequence[str], labels
         ci = None if not comp or "delta_ci95" not in comp else [100 * x for x in comp["delta_ci95"]]
         row = {"variant": v, "label": labels.get(v, v), "ours": ours, "ours_delta": 100 * (ours - ref),
                "ours_relative": 100 * (ours - ref) / ref if ref else None, "ours_ci": ci,
+               # the posterior's own mean (shrunk towards the pair's common effects) and whether its chain converged
+               "ours_ci_mean": None if ci is None or comp.get("delta_mean") is None else 100 * comp["delta_mean"],
+               "ours_ci_converged": None if ci is None else
+               not bool((comp.get("diagnostics") or {}).get("short_chain", False)),
                "paper": None if p is None else p[0],
                "paper_delta": None if p is None or paper_ref is None else 100 * (p[0] - paper_ref[0]),
                "paper_relative": None if p is None or paper_ref is None else 100 * (p[0] - paper_ref[0]) / paper_ref[0]}
@@ -284,6 +290,10 @@ def paper_comparison(summary: Sequence[Mapping], variants: Sequence[str], labels
              "|---|:---:|:---:|:---:|:---:|:---:|:---:|:---:|"]
     for r in rows:
         ci = "-" if r["ours_ci"] is None else f"[{r['ours_ci'][0]:+.1f}, {r['ours_ci'][1]:+.1f}]"
+        if r["ours_ci"] is not None and r.get("ours_ci_mean") is not None:
+            ci += f" (mean {r['ours_ci_mean']:+.1f})"
+        if r.get("ours_ci_converged") is False:
+            ci = "⚠ " + ci  # its chain did not converge (report.md's Bayesian section says why)
         paper = "-" if r["paper"] is None else f"{r['paper']:.3f}"
         lines.append(f"| {md_escape(r['label'])} | {r['ours']:.3f} | {f(r['ours_delta'])} | {ci} "
                      f"| {f(r['ours_relative'], '%')} "

@@ -136,9 +136,12 @@ class EvaluatorHandle:
 
     def describe(self) -> dict:
         """Plain facts for result provenance."""
+        trained_on = None
+        if self.info.get("data_fingerprint"):  # a t2mlab evaluator: the data it was trained on
+            trained_on = {"data": self.info.get("data"), "data_fingerprint": self.info["data_fingerprint"]}
         return {"checksum": self.checksum, "source": self.source, "key": self.key,
-                "path": None if self.path is None else str(self.path), "coemb": self.coemb,
-                "dim_pose": self.dim_pose}
+                "path": None if self.path is None else str(Path(self.path).resolve()), "coemb": self.coemb,
+                "dim_pose": self.dim_pose, "trained_on": trained_on}
 
     def embed_texts(self, word_emb, pos_onehot, cap_len, *, batch_size: int = EMBED_BATCH) -> np.ndarray:
         """Caption co-embeddings in the callers' order. Shapes: (B, L, E), (B, L, P), (B,) -> (B, H)."""

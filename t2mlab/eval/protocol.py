@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -581,6 +582,15 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
         evaluator = train_evaluator(cfg0, folder, cache_root, progress=progress)
     elif not isinstance(evaluator, EvaluatorHandle):
         evaluator = load_evaluator(evaluator, dataset=folder.dataset)
+        _warn_other_data(f"the evaluator {evaluator.path}", evaluator.info.get("data"),
+                         evaluator.info.get("data_fingerprint"), folder,
+                         "its scores compare only with results of this same evaluator; leave --evaluator out to "
+                         "train (or reuse) one on this data")
+    for g in gens:
+        trained_on = g.info.get("trained_on") or {}
+        _warn_other_data(f"run {g.name!r}", trained_on.get("data"), trained_on.get("data_fingerprint"), folder,
+                         "that is fine for a transfer test; for the usual protocol evaluate it on the data it was "
+                         "trained on")
     ev = evaluator
     t_start = time.perf_counter()
 
@@ -662,7 +672,10 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
         "seeds": {"seed": seed, "data_seed": data_seed, "replications": rep_seeds},
         "protocol": {"replications": R, "batch_size": pool, "top_k": M.TOP_K, "diversity_times": diversity_times,
                      "mm_num_samples": mm_n, "mm_num_repeats": mm_k, "mm_times": mm_times,
-                     "length_protocol": length_protocol, "test_items": n_items, "workers": workers,
+                     # the protocol each model was scored with (the argument, or each run's own config)
+                     "length_protocol": length_protocol if length_protocol is not None or not gens else
+                     (protocols[gens[0].name] if len(gens) == 1 else dict(protocols)),
+                     "test_items": n_items, "workers": workers,
                      "replication_threads": REPLICATION_THREADS,
                      "interval": "mean +- 1.96 std/sqrt(R), population std"},
         "replications_resumed": reused,
@@ -670,6 +683,17 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     return EvalResult(records, summarize(records), provenance, reps)
+
+
+def _warn_other_data(what: str, data, fingerprint, folder: HumanML3DFolder, advice: str) -> None:
+    """One warning when ``what`` (an evaluator, a run) was trained on other data than ``folder``
+    holds: its data fingerprint differs. Silent when nothing is recorded (an official checkpoint)."""
+    if not fingerprint:
+        return
+    here = data_fingerprint(folder.root)  # cached: the evaluation records it anyway
+    if fingerprint != here:
+        warnings.warn(f"{what} was trained on other data ({data or 'a folder'}, fingerprint {str(fingerprint)[:12]}) "
+                      f"than the test data {folder.root} (fingerprint {here[:12]}); {advice}", stacklevel=3)
 
 
 def _journal_key(setup: _Setup, folder: HumanML3DFolder, fingerprint: str, weights: dict, ev_vectors, ev_mean, ev_std,

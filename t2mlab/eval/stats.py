@@ -365,8 +365,9 @@ def _run_emcee(log_prob, start: np.ndarray, spread: np.ndarray, names: list[str]
     short = not (kept >= 50 * max_tau)  # emcee's rule of thumb: trust tau when the chain is > 50 tau
     if short:
         warnings_.append(
-            f"chain after burn-in ({kept} steps) is shorter than 50 autocorrelation times ({max_tau:.1f}); "
-            "raise n_steps"
+            f"not converged: the chain after burn-in ({kept} steps) is shorter than 50 autocorrelation times "
+            f"({max_tau:.1f}, itself an underestimate from so short a chain), so the interval, P(worse) and ESS are "
+            "unreliable; raise n_steps (several times over)"
         )
     if settings.burn_in < 3 * max_tau:
         warnings_.append(

@@ -335,11 +335,14 @@ def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, re
     ``bayes.json`` and ``posterior-samples.npz``: the report's ``posteriors.png`` again). Each curve is a Gaussian KDE with its
     central ``mass`` credible interval shaded; zero (no difference) is a vertical line. In a panel
     whose curves' peaks differ more than ``PEAK_RATIO`` times (one sharp posterior beside wide
-    ones), each curve is scaled to its own peak, and the axis label says so.
+    ones), each curve is scaled to its own peak, and the axis label says so. A comparison whose
+    chain did not converge (``converged`` False, or ``diagnostics["short_chain"]``) is drawn
+    dashed, "NOT CONVERGED" in its legend and its panel's title in red.
     """
     from scipy.stats import gaussian_kde
 
     panels: dict[str, dict[str, np.ndarray]] = {}
+    unconverged: set[tuple[str, str]] = set()  # (panel, variant) whose chain was too short: dashed, flagged
     if isinstance(posteriors, (str, os.PathLike)):
         from t2mlab.ablation.report import load_posteriors
 
@@ -352,7 +355,11 @@ def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, re
             if "delta_samples" not in d or not len(d["delta_samples"]):
                 raise T2MLabError("a comparison has no delta_samples; rerun it with max_saved_samples > 0.")
             reference = d.get("reference", reference)
-            panels.setdefault(str(d.get("metric", metric or "difference")), {})[str(d["variant"])] = _array(d["delta_samples"], "delta_samples", ndim=1)
+            panel = str(d.get("metric", metric or "difference"))
+            panels.setdefault(panel, {})[str(d["variant"])] = _array(d["delta_samples"], "delta_samples", ndim=1)
+            short = (d.get("diagnostics") or {}).get("short_chain", False) if "converged" not in d else not d["converged"]
+            if short:
+                unconverged.add((panel, str(d["variant"])))
     else:
         raise T2MLabError(f"posteriors must be {{variant: samples}} or a list of comparisons, got "
                           f"{type(posteriors).__name__}; pass compare_to_reference(...)'s result.")
@@ -379,13 +386,18 @@ def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, re
             colour = colours[variant]
             if scaled:
                 dens = dens / dens.max()
-            ax.plot(grid, dens, color=colour, label=f"{variant}: {100 * mass:.0f}% [{lo:.3g}, {hi:.3g}]")
+            short = (name, variant) in unconverged
+            ax.plot(grid, dens, color=colour, ls="--" if short else "-",
+                    label=f"{variant}: {100 * mass:.0f}% [{lo:.3g}, {hi:.3g}]" + (" NOT CONVERGED" if short else ""))
             inside = (grid >= lo) & (grid <= hi)
             ax.fill_between(grid[inside], dens[inside], color=colour, alpha=0.2)
         ax.axvline(0.0, color="k", lw=0.8)
         ax.set_xlabel(f"{name}: variant - {reference}")
         ax.set_ylabel("posterior density, each curve scaled to its peak" if scaled else "posterior density",
                       fontsize=8 if scaled else None)
-        ax.set_title(name)
+        if any(panel == name for panel, _ in unconverged):
+            ax.set_title(f"{name}: chains too short, unreliable (dashed)", color="#b2182b")
+        else:
+            ax.set_title(name)
         ax.legend(fontsize=7)
     return fig
