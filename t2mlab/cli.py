@@ -124,8 +124,8 @@ def _cmd_evaluate(args) -> int:
     return cli_evaluate(args.run, args.data, replications=args.replications, out=args.out,
                         length_protocol=args.length_protocol, seed=args.seed, evaluator=args.evaluator,
                         workers=args.workers, progress=not args.no_progress, device=args.device,
-                        **{k: v for k in ("batch_size", "mm_num_samples", "diversity_times")
-                           if (v := getattr(args, k)) is not None})
+                        **{k: v for k in ("batch_size", "mm_num_samples", "mm_num_repeats", "diversity_times",
+                                          "mm_times") if (v := getattr(args, k)) is not None})
 
 
 def _cmd_ablate(args) -> int:
@@ -260,7 +260,11 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--batch-size", type=int, default=None, help="R-precision pool size (default: the official 32)")
     ev.add_argument("--mm-num-samples", type=int, default=None, help="MultiModality texts (default: the official 100)")
+    ev.add_argument("--mm-num-repeats", type=int, default=None,
+                    help="MultiModality motions generated per text (default: the official 30)")
     ev.add_argument("--diversity-times", type=int, default=None, help="Diversity pairs (default: the official 300)")
+    ev.add_argument("--mm-times", type=int, default=None,
+                    help="MultiModality pairs per text (default: the official 10)")
     ev.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                     help="worker processes for the replications (results do not depend on it)")
     ev.add_argument("--device", default=None,

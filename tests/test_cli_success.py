@@ -90,7 +90,7 @@ def test_evaluate_runs_the_requested_number_of_replications(setup, tmp_path):
     out = tmp_path / "results.json"
     rc = main(["evaluate", str(setup["run"]), "--data", str(setup["corpus"]), "--out", str(out),
                "--evaluator", str(setup["ev"].path), "--replications", "2", "--workers", "1", "--no-progress",
-               *SMALL])
+               *SMALL, "--mm-num-repeats", "4", "--mm-times", "2"])
     assert rc == 0
     res = json.loads(out.read_text())
     assert len(res["replications"]) == 2
@@ -98,6 +98,7 @@ def test_evaluate_runs_the_requested_number_of_replications(setup, tmp_path):
     assert res["summary"] and all(row["n"] == 2 for row in res["summary"])
     prot = res["provenance"]["protocol"]
     assert (prot["batch_size"], prot["mm_num_samples"], prot["diversity_times"]) == (4, 5, 5)
+    assert (prot["mm_num_repeats"], prot["mm_times"]) == (4, 2)  # every protocol size of a spec, on the command line
 
 
 def test_joints_skeleton_kit_converts_kit_features(tmp_path, capsys):
