@@ -114,13 +114,14 @@ def _cmd_generate(args) -> int:
 
 
 def _cmd_evaluate(args) -> int:
-    from t2mlab.eval.protocol import cli_evaluate, journal_path
+    from t2mlab.eval.protocol import cli_evaluate, journal_path, kept_journal_path
     from t2mlab.io import check_output_file
 
     args.out = check_output_file(args.out, "--out", (".json",))  # before the long run, not after
-    if journal_path(args.out).is_dir():
-        raise T2MLabError(f"{journal_path(args.out)} is a folder, but evaluate keeps its finished replications in a "
-                          "file of that name beside --out; move the folder away or pick another --out.")
+    for side in (journal_path(args.out), kept_journal_path(args.out)):
+        if side.is_dir():
+            raise T2MLabError(f"{side} is a folder, but evaluate keeps its finished replications in a file of that "
+                              "name beside --out; move the folder away or pick another --out.")
     return cli_evaluate(args.run, args.data, replications=args.replications, out=args.out,
                         length_protocol=args.length_protocol, seed=args.seed, evaluator=args.evaluator,
                         workers=args.workers, progress=not args.no_progress, device=args.device,

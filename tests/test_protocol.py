@@ -338,12 +338,14 @@ def test_a_killed_evaluation_resumes_at_the_first_missing_replication_with_the_s
     assert P.cli_evaluate(setup["run"], setup["corpus"], R, out, None, 5, evaluator=setup["ev"], **SMALL) == 0
     assert ran == [2]  # the two finished replications are not run again
     said = capsys.readouterr().out
-    assert "resumed: 2 replication(s) reused from" in said and "3 replications (1 run now, 2 from the journal)" in said
+    assert "resumed: 2 replication(s) reused (finished by an earlier or killed run" in said
+    assert "3 replications (1 run now, 2 from the journal)" in said
     saved = json.loads(out.read_text())
     assert saved["records"] == result.records  # bit for bit the uninterrupted evaluation
     assert saved["replications"][2]["seed"] == result.replications[2]["seed"]
     assert saved["provenance"]["replications_resumed"] == [0, 1]
-    assert not journal.exists()  # deleted once the result is saved
+    assert not journal.exists()  # moved beside the result once it is saved (the next test reuses it)
+    P.kept_journal_path(out).unlink()  # here: a start from nothing
 
     # a journal of another evaluation (here another seed) is never mixed in
     ran.clear()
@@ -356,11 +358,39 @@ def test_a_killed_evaluation_resumes_at_the_first_missing_replication_with_the_s
         P.cli_evaluate(setup["run"], setup["corpus"], R, out, None, 5, evaluator=setup["ev"], **SMALL)
     assert ran == [0, 1, 2] and json.loads(out.read_text())["records"] == result.records
     # nor is a damaged one (a half-written file cannot come from the atomic writer, but a disk can fail)
+    P.kept_journal_path(out).unlink()
     journal.write_text('{"format": "t2mlab-evaluate-journal-1", "repl')
     ran.clear()
     with pytest.warns(UserWarning, match="journal .* is unreadable"):
         P.cli_evaluate(setup["run"], setup["corpus"], 1, out, None, 5, evaluator=setup["ev"], **SMALL)
     assert ran == [0] and not journal.exists()
+
+
+def test_a_finished_evaluation_run_again_computes_only_what_is_missing(setup, result, tmp_path, monkeypatch, capsys):
+    # audit: rerunning a finished `evaluate` (or asking for more replications) recomputed every replication
+    out = tmp_path / "res.json"
+    real_replication, ran = P._replication, []
+
+    def counted(S, r, rs):
+        ran.append(r)
+        return real_replication(S, r, rs)
+
+    monkeypatch.setattr(P, "_replication", counted)
+    assert P.cli_evaluate(setup["run"], setup["corpus"], R - 1, out, None, 5, evaluator=setup["ev"], **SMALL) == 0
+    assert ran == list(range(R - 1)) and P.kept_journal_path(out).is_file() and not P.journal_path(out).exists()
+    assert "over R = 2 replications, meant for R = 20" in capsys.readouterr().out  # the small-R caveat
+    ran.clear()
+    assert P.cli_evaluate(setup["run"], setup["corpus"], R - 1, out, None, 5, evaluator=setup["ev"], **SMALL) == 0
+    assert ran == []  # the same command again: nothing is recomputed ...
+    ran.clear()
+    assert P.cli_evaluate(setup["run"], setup["corpus"], R, out, None, 5, evaluator=setup["ev"], **SMALL) == 0
+    assert ran == [R - 1]  # ... one more replication: only that one
+    assert json.loads(out.read_text())["records"] == result.records  # bit for bit the evaluation from scratch
+    ran.clear()
+    capsys.readouterr()
+    assert P.cli_evaluate(setup["run"], setup["corpus"], 1, out, None, 6, evaluator=setup["ev"], **SMALL) == 0
+    assert ran == [0]  # another seed is another evaluation: nothing of the kept one is used
+    assert "reused" not in capsys.readouterr().out
 
 
 def test_the_journal_key_changes_with_the_weights(setup):

@@ -727,6 +727,13 @@ def journal_path(result_file) -> Path:
     return result_file.with_name(result_file.name + ".partial")
 
 
+def kept_journal_path(result_file) -> Path:
+    """Where ``cli_evaluate`` keeps those replications once ``result_file`` is written, so that a
+    rerun (the same command, or more replications) computes only what is missing."""
+    result_file = Path(result_file)
+    return result_file.with_name(result_file.name + ".replications")
+
+
 def _lengths_sha(m_len: np.ndarray) -> str:
     import hashlib
 
@@ -739,8 +746,10 @@ def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: s
     """``python -m t2mlab evaluate RUN --data DIR [--replications R] --out RESULTS.json``.
 
     Prints the summary table and writes records, summary and provenance to ``out``. Finished
-    replications are kept in ``out.partial`` until then: a killed evaluation run again with
-    the same arguments runs only the missing ones (``eval.journal``).
+    replications are kept in ``out.partial`` until then, and in ``out.replications`` after:
+    a killed or finished evaluation run again with the same arguments (or more replications)
+    runs only the missing ones (``eval.journal``); one of another run, evaluator, data,
+    protocol or code revision reuses nothing.
     ``evaluator`` (a cache folder or an official ``finest.tar``) and ``options`` (the
     protocol sizes of ``evaluate``; the CLI passes ``--batch-size``, ``--mm-num-samples`` and
     ``--diversity-times`` when given, the official constants otherwise).
@@ -749,15 +758,20 @@ def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: s
         raise T2MLabError("evaluate needs --out RESULTS.json to write the results to")
     if not str(out).endswith(".json"):
         raise T2MLabError(f"--out must name a .json file, got {out}")
-    journal = journal_path(out)
+    journal, kept = journal_path(out), kept_journal_path(out)
     result = evaluate(run, data, evaluator, replications=replications, length_protocol=length_protocol, seed=seed,
                       progress=progress, cache_root=cache_root, workers=workers, journal=journal, device=device,
-                      **options)
+                      reuse=[kept], **options)
     result.save(out)
-    J.discard_journal(journal)
+    J.keep_journal(journal, kept)  # every replication of this result, for a rerun
     if result.provenance["replications_resumed"]:
-        print(f"resumed: {len(result.provenance['replications_resumed'])} replication(s) reused from {journal}")
+        print(f"resumed: {len(result.provenance['replications_resumed'])} replication(s) reused (finished by an "
+              f"earlier or killed run of this evaluation; kept in {kept})")
     print(result.table())
+    if 1 < replications < 10:
+        print(f"± is the paper's 1.96·std/√R (population std) over R = {replications} replications, meant for "
+              "R = 20; this few replications make it too narrow (t2mlab.eval.stats.t_interval gives the "
+              "Student-t interval of the records)")
     secs = result.provenance["seconds"]
     plural = "" if replications == 1 else "s"
     resumed = len(result.provenance["replications_resumed"])
@@ -767,5 +781,5 @@ def cli_evaluate(run, data, replications: int = 20, out=None, length_protocol: s
     return 0
 
 
-__all__ = ["evaluate", "cli_evaluate", "EvalResult", "MotionGenerator", "embed_generated", "GT_NAME", "METRICS",
+__all__ = ["evaluate", "cli_evaluate", "journal_path", "kept_journal_path", "EvalResult", "MotionGenerator", "embed_generated", "GT_NAME", "METRICS",
            "LABELS", "DIRECTION", "LENGTH_PROTOCOLS"]
