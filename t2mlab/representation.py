@@ -152,6 +152,9 @@ def _check_joints(joints: Array, skel: Skeleton) -> np.ndarray:
             hint = _other_skeleton(skel, a.shape[1], "num_joints")
             if not hint and skel.name == "t2m" and a.shape[1] > J:  # e.g. SMPL-H's 52 joints from AMASS
                 hint = f"; HumanML3D keeps the body, the first {J} joints of SMPL-H's 52: pass joints[:, :{J}]"
+        elif a.ndim == 2 and a.shape[1] == skel.feature_dim:  # a features file given where joints belong
+            hint = (f"; that is a ({skel.feature_dim}-d) features array, not joints: these are features already "
+                    "(`python -m t2mlab joints` turns features into joints)")
         raise T2MLabError(
             f"joints must have shape (T, {J}, 3) for skeleton {skel.name!r} ({skel.name} has {J} joints), "
             f"got {a.shape}{hint}."

@@ -38,6 +38,7 @@ def test_command_line_syntax_errors_are_one_line_too(capsys, argv, message):
         (["features", "MISSING.npy", "--out", "x.npy"], "does not exist"),
         (["joints", "BAD.npy", "--out", "x.npy"], "not a readable .npy"),
         (["features", "FEATS.npy", "--out", "x.npy"], "shape (T, 22, 3)"),
+        (["features", "FEATS.npy", "--out", "x.npy"], "that is a (263-d) features array, not joints"),
         (["joints", "JOINTS.npy", "--out", "x.npy"], "holds joint positions (166, 22, 3) (T, J, 3), not features"),
     ],
 )

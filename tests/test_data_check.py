@@ -149,7 +149,8 @@ def test_every_problem_is_reported_not_only_the_first(clean, tmp_path):
         _, file, fragment = INJECTIONS[kind]
         assert any(p.file == file and fragment in p.message for p in report.problems), kind
     # plus one consequence of the "file in no split" injection: that new motion has no captions
-    assert ("texts/000009.txt", "missing caption file for an existing motion") in report.problems
+    assert any(p.file == "texts/000009.txt" and p.message.startswith("missing caption file for an existing motion; ")
+               for p in report.problems)
     assert len(report.problems) == len(chosen) + 1
     text = format_report(report)
     assert f"FAILED: {len(chosen) + 1} problems found" in text
@@ -184,7 +185,9 @@ def test_a_features_file_with_nan_or_inf_warns_because_every_reader_skips_it(cle
     assert items and not any(it.source_id == "000001" for it in items)
 
 
-def test_non_finite_joints_or_statistics_are_problems(clean):
+def test_non_finite_statistics_are_problems_and_non_finite_joints_a_warning(clean):
+    # joints as features: HumanML3D's own 007975 (NaN features) has joints recovered from them, and
+    # nothing trains or evaluates on new_joints/, so an unmodified download must still pass
     x = np.load(clean / "new_joints/000001.npy")
     x[2, 3, 1] = np.nan
     _save(clean / "new_joints/000001.npy", x)
@@ -193,7 +196,8 @@ def test_non_finite_joints_or_statistics_are_problems(clean):
     _save(clean / "Std.npy", std)
     report = check_dataset(clean)
     assert not report.ok
-    assert any(p.file == "new_joints/000001.npy" and "1 NaN" in p.message for p in report.problems)
+    assert any(p.file == "new_joints/000001.npy" and "1 NaN" in p.message for p in report.warnings)
+    assert not any(p.file == "new_joints/000001.npy" for p in report.problems)
     assert any(p.file == "Std.npy" and "1 inf" in p.message and "recompute" in p.message for p in report.problems)
 
 

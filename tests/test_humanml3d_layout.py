@@ -528,3 +528,47 @@ def test_items_for_applies_a_run_configs_length_filter(tmp_path, rng):
     kept = items_for(tmp_path, "all", d)
     assert kept == build_items(tmp_path, "all", min_len=50, max_len=70, unit_length=4)
     assert kept and all(50 <= it.length < 70 for it in kept)
+
+
+def test_a_caption_without_tokens_is_skipped_with_one_warning_not_a_crash_when_drawn(tmp_path, rng):
+    # audit: "a person serves##0.0#0.0" trained two stages, then stopped the VAE whenever it was drawn
+    items_corpus(tmp_path, rng)
+    path = tmp_path / "texts" / "000001.txt"
+    lines = path.read_text().splitlines()
+    text, _, start, end = lines[0].split("#")
+    path.write_text("\n".join([f"{text}##{start}#{end}", *lines[1:]]) + "\n")
+    with pytest.warns(UserWarning, match=r"skipped 1 captions of split 'train' with an empty tokens field "
+                                         r"\(first: texts/000001.txt"):
+        items = build_items(tmp_path, "train", seed=3)
+    assert all(c.tokens for it in items for c in it.captions)
+    assert not any(c.text == text and c.start == float(start) for it in items if it.source_id == "000001"
+                   for c in it.captions)
+
+
+def test_the_motions_decide_the_dataset_not_one_damaged_mean(tmp_path, rng):
+    # audit: a 251-entry Mean.npy beside 263-d motions made the folder "kit" and every motion "wrong"
+    from t2mlab.data.check import check_dataset
+
+    features, joints = small_corpus(rng, {"00001": 30, "00002": 40}, dim=263)
+    write_dataset(tmp_path / "d", features=features, joints=joints, texts={k: [WALK] for k in features},
+                  splits={"train": list(features), "val": [], "test": []})
+    np.save(tmp_path / "d" / "Mean.npy", np.zeros(251, np.float32))
+    assert HumanML3DFolder(tmp_path / "d").dataset == "t2m"
+    report = check_dataset(tmp_path / "d")
+    assert [p.file for p in report.problems if not p.file.endswith(".txt")] == ["Mean.npy"], report.problems
+    mean = next(p for p in report.problems if p.file == "Mean.npy")
+    assert "shape (251,)" in mean.message and "(263,)" in mean.message
+
+
+def test_a_byte_order_mark_in_a_split_or_caption_file_is_not_part_of_the_first_id_or_caption(tmp_path, rng):
+    # audit: a UTF-8 BOM (Windows editors) made the first id "\ufeff000001", which has no files
+    from t2mlab.data.check import check_dataset
+
+    items_corpus(tmp_path, rng)
+    for name in ("train.txt", "texts/000001.txt"):
+        path = tmp_path / name
+        path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    folder = HumanML3DFolder(tmp_path)
+    assert folder.split_ids("train")[0] == sorted(folder.split_ids("train"))[0] == "000001"
+    assert folder.captions("000001")[0].text == WALK.text
+    assert not any("\ufeff" in p.file + p.message for p in check_dataset(tmp_path).problems)

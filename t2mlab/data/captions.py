@@ -131,7 +131,7 @@ def read_texts(path: str | Path) -> list[Caption]:
     """
     path = Path(path)
     try:
-        content = path.read_text(encoding="utf-8")
+        content = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is not text
     except FileNotFoundError:
         raise T2MLabError(f"caption file {path} does not exist; every motion needs texts/<id>.txt") from None
     except UnicodeDecodeError:

@@ -150,15 +150,17 @@ class _Checker:
             if self.dataset not in DATASETS:
                 raise T2MLabError(f"unknown dataset {self.dataset!r}; use 't2m', 'kit' or 'auto'")
             return self.dataset
+        # the motions decide (their most common size), then Mean.npy: one damaged statistics file
+        # is then one problem on that file, not a folder of "wrong" motions (as HumanML3DFolder)
         by_dim = {spec.dim: name for name, spec in DATASETS.items()}
+        widths = Counter(shape[-1] for shape, _, _ in infos.values() if len(shape) == 2 and shape[-1] in by_dim)
+        if widths:
+            return by_dim[max(sorted(widths), key=lambda w: widths[w])]
         mean_path = self.root / "Mean.npy"
         if mean_path.is_file():
             mean, _ = _load(mean_path)
             if mean is not None and mean.ndim == 1 and mean.shape[0] in by_dim:
                 return by_dim[mean.shape[0]]
-        widths = Counter(shape[-1] for shape, _, _ in infos.values() if len(shape) == 2 and shape[-1] in by_dim)
-        if widths:
-            return by_dim[widths.most_common(1)[0][0]]
         return "kit" if "kit" in self.root.resolve().name.lower() else "t2m"
 
     def check_features(self, infos: dict) -> None:
@@ -169,7 +171,9 @@ class _Checker:
                 self.problem(path, f"dtype {dtype} is not floating point; save the features as float32")
                 continue
             if len(shape) != 2 or shape[1] != dim:
-                self.problem(path, f"shape {shape} is not (T, {dim}) for {self.spec.name}; wrong feature size")
+                self.problem(path, f"shape {shape} is not (T, {dim}) for {self.spec.name}; wrong feature size: "
+                                  "recompute its features from its joints (`python -m t2mlab features`) or remove "
+                                  "the id from the split files")
                 continue
             if shape[0] == 0:
                 self.problem(path, "empty motion (0 frames)")
@@ -197,8 +201,10 @@ class _Checker:
             if arr.ndim != 3 or arr.shape[1:] != shape:
                 self.problem(path, f"shape {arr.shape} is not (T, {shape[0]}, 3); wrong joints shape")
                 continue
-            if (message := _non_finite(arr)) is not None:
-                self.problem(path, f"{message}; regenerate the file (rendering it would fail)")
+            if (message := _non_finite(arr)) is not None:  # as for features: legal, nothing trains on joints
+                self.warn(path, f"{message}; rendering this file would fail (training and evaluation use "
+                                "new_joint_vecs/ only); regenerate it from the features (`python -m t2mlab joints`) "
+                                "if you need it")
             if path.stem not in self.feature_ids:
                 self.warn(path, "joints without a features file in new_joint_vecs/")
             elif path.stem in self.frames and arr.shape[0] != self.frames[path.stem]:
@@ -214,12 +220,13 @@ class _Checker:
             return captions
         text_ids = {p.stem for p in folder.glob("*.txt")}
         for motion_id in sorted(self.feature_ids - text_ids):
-            self.problem(folder / f"{motion_id}.txt", "missing caption file for an existing motion")
+            self.problem(folder / f"{motion_id}.txt", "missing caption file for an existing motion; restore it from the "
+                         "dataset download or remove the id from the split files")
         for path in sorted(folder.glob("*.txt")):
             if path.stem not in self.feature_ids:
                 self.warn(path, "captions without a features file in new_joint_vecs/")
             try:
-                lines = path.read_text(encoding="utf-8").splitlines()
+                lines = path.read_text(encoding="utf-8-sig").splitlines()
             except UnicodeDecodeError:
                 self.problem(path, "not UTF-8 text")
                 continue
@@ -232,7 +239,8 @@ class _Checker:
             for number, line in enumerate(lines, start=1):
                 where = f"{self._rel(path)}:{number}"
                 if not line.strip():
-                    self.problem(where, "blank line (the official loader drops the whole motion on it)")
+                    self.problem(where, "blank line (the official loader drops the whole motion on it; t2mlab skips the "
+                                        "line); delete it")
                     continue
                 try:
                     caption = parse_caption_line(line)
@@ -252,7 +260,7 @@ class _Checker:
 
     def check_caption(self, where: str, line: str, caption, n_frames: int | None) -> None:
         if not caption.text.strip():
-            self.problem(where, "empty caption text")
+            self.problem(where, "empty caption text; write the caption before the first '#', or delete the line")
         if not caption.tokens:
             self.problem(where, "empty token list; tag the caption (word/POS ...)")
         for token in caption.tokens:
@@ -279,10 +287,11 @@ class _Checker:
         for name in SPLITS:
             path = self.root / f"{name}.txt"
             if not path.is_file():
-                self.problem(path, f"split file {name}.txt is {_missing(path)}")
+                self.problem(path, f"split file {name}.txt is {_missing(path)}; restore it (one motion id per line; "
+                                  "HumanML3D ships train, val, test, train_val and all)")
                 continue
             try:
-                ids = [s.strip() for s in path.read_text(encoding="utf-8").splitlines() if s.strip()]
+                ids = [s.strip() for s in path.read_text(encoding="utf-8-sig").splitlines() if s.strip()]
             except (UnicodeDecodeError, OSError):
                 self.problem(path, "unreadable split file (not UTF-8 text)")
                 continue
@@ -334,7 +343,9 @@ class _Checker:
                 self.problem(path, error)
                 continue
             if arr.shape != (dim,) or arr.dtype.kind != "f":
-                self.problem(path, f"shape {arr.shape} dtype {arr.dtype} is not ({dim},) float for {self.spec.name}")
+                self.problem(path, f"shape {arr.shape} dtype {arr.dtype} is not ({dim},) float for {self.spec.name}; "
+                                  "restore it from the dataset download, or recompute it from the training "
+                                  "features with t2mlab.data.normalize.mean_std")
                 continue
             if (message := _non_finite(arr)) is not None:
                 self.problem(path, f"{message}; recompute it (t2mlab.data.normalize.mean_std skips non-finite files)")

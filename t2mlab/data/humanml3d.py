@@ -71,12 +71,15 @@ def _dim_from_file(path: Path) -> int | None:
     return int(arr.shape[-1]) if arr.ndim >= 1 else None
 
 
+DETECT_FILES = 5  # feature files whose size decides the dataset (a header read each)
+
+
 class HumanML3DFolder:
     """A dataset folder in the HumanML3D layout (HumanML3D, KIT-ML or the embedded corpus).
 
-    ``dataset`` is ``"t2m"``, ``"kit"`` or ``"auto"``: auto takes the size of ``Mean.npy``
-    (else of the first feature file; 263 -> t2m, 251 -> kit), else the folder name
-    (``KIT-ML`` -> kit), else t2m.
+    ``dataset`` is ``"t2m"``, ``"kit"`` or ``"auto"``: auto takes the most common size of the
+    first ``DETECT_FILES`` feature files (263 -> t2m, 251 -> kit), else that of ``Mean.npy``,
+    else the folder name (``KIT-ML`` -> kit), else t2m.
     """
 
     def __init__(self, root: str | Path, *, dataset: str = "auto"):
@@ -101,12 +104,15 @@ class HumanML3DFolder:
         self.spec = DATASETS[dataset]
 
     def _detect(self) -> str:
+        # the motions themselves decide (the most common size of the first few feature files), so
+        # one damaged Mean.npy is reported as that, not as a whole folder of "wrong" motions
         by_dim = {spec.dim: name for name, spec in DATASETS.items()}
-        candidates = [self.root / "Mean.npy"]
-        candidates += sorted((self.root / "new_joint_vecs").glob("*.npy"))[:1]
-        for path in candidates:
-            if path.is_file() and (dim := _dim_from_file(path)) in by_dim:
-                return by_dim[dim]
+        files = [p for p in sorted((self.root / "new_joint_vecs").glob("*.npy")) if not p.name.startswith(".")]
+        dims = [d for p in files[:DETECT_FILES] if (d := _dim_from_file(p)) in by_dim]
+        if dims:
+            return by_dim[max(sorted(set(dims)), key=dims.count)]
+        if (dim := _dim_from_file(self.root / "Mean.npy")) in by_dim:
+            return by_dim[dim]
         return "kit" if "kit" in self.root.resolve().name.lower() else "t2m"
 
     def __repr__(self) -> str:
@@ -163,13 +169,14 @@ class HumanML3DFolder:
 
     # --- ids and splits -------------------------------------------------------------------
     def split_ids(self, split: str) -> list[str]:
-        """Ids listed in ``<split>.txt`` (train, val, test, train_val or all), in file order."""
+        """Ids listed in ``<split>.txt`` (train, val, test, train_val or all), in file order (a
+        byte-order mark, as some Windows editors write, is dropped)."""
         if split not in SPLITS:
             raise T2MLabError(f"unknown split {split!r}; use one of {', '.join(SPLITS)}")
         path = self.root / f"{split}.txt"
         if not path.is_file():
             raise T2MLabError(f"split file {path} is missing; {LAYOUT_HINT}")
-        return [line.strip() for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+        return [line.strip() for line in path.read_text(encoding="utf-8-sig").splitlines() if line.strip()]
 
     def ids(self) -> list[str]:
         """Every id with a features file, sorted."""

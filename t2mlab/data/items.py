@@ -15,7 +15,9 @@ Official-code facts (official-t2m-code.md §8 items 13-14, §9.2), reproduced on
 - Ids whose features or captions are missing or unreadable are skipped (the official loader
   wraps each motion in ``try/except: pass``); here one warning says how many, and
   ``t2mlab.data.check`` lists them. Deliberate difference: blank caption lines are
-  skipped, where the official loader crashes on them and so silently drops the motion.
+  skipped, where the official loader crashes on them and so silently drops the motion; so
+  are caption lines with an empty tokens field (one warning names the first file), on which
+  the official code (and t2mlab before) stops training whenever one is drawn.
 - The item list is sorted by length, ascending and stable (the curriculum's
   ``reset_max_len`` relies on it); ties keep construction order.
 - Deliberate difference: a motion whose features hold NaN or inf is skipped with its
@@ -127,6 +129,7 @@ def build_items(
     items: list[MotionItem] = []
     unreadable: list[str] = []
     nonfinite: list[str] = []
+    untokenised: list[str] = []  # caption files with a line whose tokens field is empty
     for motion_id in folder.split_ids(split):
         try:
             n_frames = folder.num_frames(motion_id)
@@ -146,6 +149,9 @@ def build_items(
         whole: list[Caption] = []
         used: set[str] = set()
         for caption in captions:
+            if not caption.tokens:  # deliberate difference (module docstring): skipped, not a crash when drawn
+                untokenised.append(f"texts/{motion_id}.txt")
+                continue
             if caption.is_whole:
                 whole.append(caption)
                 continue
@@ -167,6 +173,13 @@ def build_items(
         warnings.warn(
             f"build_items skipped {len(unreadable)} ids of split {split!r} whose features or captions are missing or "
             f"unreadable (first: {unreadable[0]}); run `python -m t2mlab data check {folder.root}`",
+            stacklevel=2,
+        )
+    if untokenised:
+        warnings.warn(
+            f"build_items skipped {len(untokenised)} captions of split {split!r} with an empty tokens field "
+            f"(first: {untokenised[0]}; the caption has no word/POS tokens to encode); tokenise them as HumanML3D "
+            f"does or delete those lines (`python -m t2mlab data check {folder.root}` lists them)",
             stacklevel=2,
         )
     report_nonfinite("build_items", split, folder.root, nonfinite, kept=bool(items), unit="item",
