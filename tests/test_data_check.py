@@ -262,3 +262,18 @@ def test_a_kit_folder_is_checked_against_251_dims_and_21_joints(tmp_path):
     assert report.summary["motions_outside_24_to_199_frames"] == 0
     report = check_dataset(tmp_path / "KIT-ML", dataset="t2m")
     assert sum("is not (T, 263)" in p.message for p in report.problems) == 3
+
+
+def test_hidden_files_such_as_macos_metadata_are_only_noted(clean):
+    # audit: one "._000001.npy" (macOS metadata of a copied file) gave 3 problems, one a bogus missing caption file
+    from t2mlab.data import HumanML3DFolder
+
+    for sub in ("new_joint_vecs", "new_joints", "texts"):
+        (clean / sub / f"._000001{'.txt' if sub == 'texts' else '.npy'}").write_bytes(b"\x00\x05\x16\x07 AppleDouble")
+    (clean / "new_joint_vecs" / ".DS_Store").write_bytes(b"\x00\x00\x00\x01Bud1")
+    report = check_dataset(clean)
+    assert report.ok, report.problems
+    hidden = sorted(w.file for w in report.warnings if w.message.startswith("hidden file"))
+    assert hidden == ["new_joint_vecs/.DS_Store", "new_joint_vecs/._000001.npy", "new_joints/._000001.npy",
+                      "texts/._000001.txt"]
+    assert not any(i.startswith(".") for i in HumanML3DFolder(clean).ids())

@@ -226,3 +226,21 @@ def test_split_seeds_are_distinct_streams_and_the_known_ones_unchanged():
     seeds = {split: split_seed(7, split) for split in ("train", "val", "test", "train_val", "all", "hard", "easy")}
     assert len(set(seeds.values())) == len(seeds)
     assert split_seed(7, "hard") == seeds["hard"] and split_seed(8, "hard") != seeds["hard"]
+
+
+def test_too_small_splits_name_the_setting_to_change(corpus, tmp_path):
+    # audit: "lower the batch size" named no key, and an empty val.txt was called "no motion longer than the window"
+    import shutil
+
+    from t2mlab.errors import T2MLabError
+
+    folder, cfg, mean, std, *_ = corpus
+    ds = MotionWindowDataset(folder, "val", mean, std, cfg.autoencoder.window)
+    with pytest.raises(T2MLabError, match=r"fewer than one batch of 100000; lower length.batch_size or use a bigger"):
+        make_loader(ds, 100000, batch_key="length.batch_size")
+    copy = shutil.copytree(folder.root, tmp_path / "copy")
+    (copy / "val.txt").write_text("")
+    with pytest.raises(T2MLabError, match=r"split 'val' of .* lists no motions \(val.txt is empty\)"):
+        MotionWindowDataset(HumanML3DFolder(copy), "val", mean, std, cfg.autoencoder.window)
+    with pytest.raises(T2MLabError, match="no motion longer than the autoencoder window of 100000 frames"):
+        MotionWindowDataset(folder, "val", mean, std, 100000)

@@ -179,8 +179,8 @@ class HumanML3DFolder:
         return [line.strip() for line in path.read_text(encoding="utf-8-sig").splitlines() if line.strip()]
 
     def ids(self) -> list[str]:
-        """Every id with a features file, sorted."""
-        return sorted(p.stem for p in (self.root / "new_joint_vecs").glob("*.npy"))
+        """Every id with a features file, sorted (hidden files such as macOS's "._<id>.npy" are not motions)."""
+        return sorted(p.stem for p in (self.root / "new_joint_vecs").glob("*.npy") if not p.name.startswith("."))
 
     # --- per-motion data ------------------------------------------------------------------
     def features(self, motion_id: str, *, mmap: bool = True) -> np.ndarray:

@@ -67,8 +67,8 @@ def train_autoencoder(cfg, folder, run_dir, *, progress: bool | str = True, ctx=
     check = ValidationCheck(STAGE, a.batch_size)
 
     def loader(epoch, start_batch):
-        return make_loader(train_ds, a.batch_size, seed=mix_seed(seed, STAGE, "data"), epoch=epoch,
-                           start_batch=start_batch)
+        return make_loader(train_ds, a.batch_size, batch_key="autoencoder.batch_size",
+                           seed=mix_seed(seed, STAGE, "data"), epoch=epoch, start_batch=start_batch)
 
     def losses(motion):
         codes = encoder(drop_contacts(motion))  # (B, W/4, C)
@@ -89,7 +89,8 @@ def train_autoencoder(cfg, folder, run_dir, *, progress: bool | str = True, ctx=
         encoder.eval()
         decoder.eval()
         sums, n = {}, 0
-        val_loader = make_loader(val_ds, a.batch_size, seed=mix_seed(seed, STAGE, "val"), epoch=0)
+        val_loader = make_loader(val_ds, a.batch_size, batch_key="autoencoder.batch_size",
+                                 seed=mix_seed(seed, STAGE, "val"), epoch=0)
         for i, batch in enumerate(val_loader):
             if cfg.train.autoencoder_max_steps > 0 and i >= VAL_BATCHES:
                 break

@@ -176,6 +176,9 @@ class MotionWindowDataset(Dataset):
         report_nonfinite("MotionWindowDataset", split, folder.root, nonfinite, kept=self.cumsum[-1] > 0,
                          unit="motion", pool="motions long enough for the autoencoder window")
         if self.cumsum[-1] == 0:
+            if ids is None and not folder.split_ids(split):
+                raise T2MLabError(f"split {split!r} of {folder.root} lists no motions ({split}.txt is empty); add "
+                                  "motion ids to it or use a bigger corpus")
             raise T2MLabError(f"split {split!r} of {folder.root} has no motion longer than the autoencoder window of "
                               f"{self.window} frames; lower autoencoder.window or use a bigger corpus")
 
@@ -400,18 +403,20 @@ class EpochBatchSampler(Sampler):
 
 
 def make_loader(dataset: Dataset, batch_size: int, *, seed: int = 0, epoch: int = 0, shuffle: bool = True,
-                drop_last: bool = True, start_batch: int = 0, num_workers: int = 0) -> DataLoader:
+                drop_last: bool = True, start_batch: int = 0, num_workers: int = 0,
+                batch_key: str | None = None) -> DataLoader:
     """A DataLoader over ``dataset`` for one epoch, reproducible from (seed, epoch).
 
     Calls ``dataset.set_epoch(epoch)`` when the dataset has it (random captions/crops), then
     batches with ``EpochBatchSampler`` and ``collate``. Raises T2MLabError when the dataset is
-    smaller than one batch and ``drop_last`` is on (no batch at all).
+    smaller than one batch and ``drop_last`` is on (no batch at all), naming ``batch_key`` (the
+    config key of the batch size, e.g. "length.batch_size") as the fix.
     """
     if hasattr(dataset, "set_epoch"):
         dataset.set_epoch(epoch)
     if drop_last and len(dataset) < batch_size:
         raise T2MLabError(f"the dataset has {len(dataset)} samples, fewer than one batch of {batch_size}; "
-                          "lower the batch size or use a bigger corpus")
+                          f"lower {batch_key or 'the batch size'} or use a bigger corpus")
     sampler = EpochBatchSampler(len(dataset), batch_size, seed=seed, epoch=epoch, shuffle=shuffle,
                                 drop_last=drop_last, start_batch=start_batch)
     # the DataLoader draws a base seed for its workers when an iterator starts; from its own

@@ -64,8 +64,8 @@ def train_length_estimator(cfg, folder, run_dir, *, progress: bool | str = True,
         return estimator(batch["word_emb"].to(device), batch["pos_onehot"].to(device), batch["cap_len"])  # (B, n_bins)
 
     def loader(epoch, start_batch):
-        return make_loader(ds["train"], c.batch_size, seed=mix_seed(seed, STAGE, "data"), epoch=epoch,
-                           start_batch=start_batch)
+        return make_loader(ds["train"], c.batch_size, batch_key="length.batch_size",
+                           seed=mix_seed(seed, STAGE, "data"), epoch=epoch, start_batch=start_batch)
 
     def step(batch, _step):
         logits = logits_of(batch)
@@ -85,7 +85,8 @@ def train_length_estimator(cfg, folder, run_dir, *, progress: bool | str = True,
             return None
         estimator.eval()
         total, correct, n = 0.0, 0.0, 0
-        for batch in make_loader(val, c.batch_size, seed=mix_seed(seed, STAGE, "val"), epoch=epoch):
+        for batch in make_loader(val, c.batch_size, batch_key="length.batch_size",
+                                 seed=mix_seed(seed, STAGE, "val"), epoch=epoch):
             logits, target = logits_of(batch), labels(batch)
             total += float(F.cross_entropy(logits, target, reduction="sum"))
             correct += float((logits.argmax(-1) == target).sum())

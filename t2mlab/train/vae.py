@@ -223,7 +223,8 @@ def train_vae(cfg, folder, run_dir, *, progress: bool | str = True, ctx=None, ch
         if not check.usable(val_ds, consequence, ds.get("val_error"), f" of at least {prog['length'] * unit} frames"):
             return None
         sums, n = {}, 0
-        loader = make_loader(val_ds, v.batch_size, seed=mix_seed(seed, STAGE, "val"), epoch=epoch)
+        loader = make_loader(val_ds, v.batch_size, batch_key="vae.batch_size", seed=mix_seed(seed, STAGE, "val"),
+                             epoch=epoch)
         for i, batch in enumerate(loader):
             if val_cap is not None and i >= val_cap:
                 break
@@ -287,8 +288,9 @@ def train_vae(cfg, folder, run_dir, *, progress: bool | str = True, ctx=None, ch
                     encoder.eval()
                 loader = ()  # spent already: resumed from a checkpoint on a budget's last step
                 if not spent():
-                    loader = make_loader(train_ds, v.batch_size, seed=mix_seed(seed, STAGE, "data", L),
-                                         epoch=prog["epoch"], start_batch=prog["batch"])
+                    loader = make_loader(train_ds, v.batch_size, batch_key="vae.batch_size",
+                                         seed=mix_seed(seed, STAGE, "data", L), epoch=prog["epoch"],
+                                         start_batch=prog["batch"])
                 train_batches(loader, train_step, prog, stage=STAGE, run_dir=run_dir, log=log, bar=bar, timer=timer,
                               save=save, checkpoint_every=checkpoint_every, hook=hook, spent=spent, length=L,
                               counters=("step", "batch", "length_steps"))
