@@ -277,3 +277,26 @@ def test_hidden_files_such_as_macos_metadata_are_only_noted(clean):
     assert hidden == ["new_joint_vecs/.DS_Store", "new_joint_vecs/._000001.npy", "new_joints/._000001.npy",
                       "texts/._000001.txt"]
     assert not any(i.startswith(".") for i in HumanML3DFolder(clean).ids())
+
+
+def test_the_summary_counts_the_items_the_loaders_build_and_names_a_motion_they_never_see(clean):
+    # audit: a motion whose only caption is a sub-clip shorter than the length filter passed silently
+    from t2mlab.data import HumanML3DFolder, build_items
+
+    before = check_dataset(clean)
+    folder = HumanML3DFolder(clean)
+    for split in ("train", "val", "test"):
+        try:
+            built = build_items(folder, split)
+        except T2MLabError:  # a split of this tiny folder with no item at all
+            built = []
+        assert before.summary["items"][split] == {"items": len(built),
+                                                  "subclips": sum(it.name != it.source_id for it in built)}
+    assert before.summary["items"]["train"]["items"] > 0
+    assert "items the loaders build: train " in format_report(before)
+    train_id = folder.split_ids("train")[0]
+    (clean / "texts" / f"{train_id}.txt").write_text("a person waves#a/DET person/NOUN wave/VERB#0.0#0.5\n")
+    report = check_dataset(clean)
+    assert report.ok  # legal, as in the official loader, but said
+    assert any(w.file == f"texts/{train_id}.txt" and "gives no item" in w.message for w in report.warnings)
+    assert report.summary["items"]["train"]["items"] < before.summary["items"]["train"]["items"]

@@ -103,6 +103,7 @@ class _Checker:
         self.dataset = dataset
         self.report = CheckReport(str(root))
         self.frames: dict[str, int] = {}  # id -> T of every readable, well-shaped feature file
+        self.nonfinite: set[str] = set()  # ids whose features hold NaN or inf (warned about; the loaders skip them)
         self.feature_ids: set[str] = set()  # every id with a .npy in new_joint_vecs (readable or not)
 
     def problem(self, path: Path | str, message: str) -> None:
@@ -133,6 +134,7 @@ class _Checker:
         split_ids = self.check_splits()
         self.check_stats()
         self.summarize(captions, split_ids)
+        self.summarize_items(split_ids)
         return self.report
 
     def load_features(self) -> dict[str, tuple[tuple[int, ...], np.dtype, str | None]]:
@@ -193,6 +195,7 @@ class _Checker:
             if dtype != np.float32:
                 self.warn(path, f"dtype {dtype}; HumanML3D ships float32 (the reader converts)")
             if non_finite is not None:  # legal: every reader skips it (HumanML3D itself ships two such files)
+                self.nonfinite.add(motion_id)
                 self.warn(path, f"{non_finite}: every t2mlab training and evaluation dataset skips this motion and "
                                 "its sub-clips, as HumanML3D's own 007975 and M007975, and the official Mean/Std "
                                 "skip the file; regenerate it if you need the motion")
@@ -401,6 +404,41 @@ class _Checker:
         }
 
 
+    def summarize_items(self, split_ids: dict[str, list[str]]) -> None:
+        """What the loaders will see: each split's items (``data.items.build_items``: the length
+        filter, sub-clips, skipped motions), and a warning for each motion that passes the filter
+        but gives no item (its only captions are sub-clips outside the filter)."""
+        import warnings
+
+        from t2mlab.data.humanml3d import HumanML3DFolder
+        from t2mlab.data.items import build_items
+
+        try:
+            folder = HumanML3DFolder(self.root, dataset=self.spec.name)
+        except T2MLabError:
+            return  # the layout itself is broken: the problems above say how
+        items = {}
+        for split in ("train", "val", "test"):
+            if split not in split_ids:
+                continue
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # what it skips is reported above, file by file
+                try:
+                    built = build_items(folder, split, min_len=self.spec.min_len)
+                except T2MLabError:
+                    built = []
+            items[split] = {"items": len(built), "subclips": sum(it.name != it.source_id for it in built)}
+            sources = {it.source_id for it in built}
+            for motion_id in split_ids[split]:
+                n = self.frames.get(motion_id)
+                if n is not None and self.spec.min_len <= n < 200 and motion_id not in sources \
+                        and motion_id not in self.nonfinite:
+                    self.warn(f"texts/{motion_id}.txt", f"the motion is in {split}.txt and passes the length filter, "
+                              "but gives no item: it has no whole-motion (0#0) caption and none of its sub-clips "
+                              f"is {self.spec.min_len} to 199 frames long, so the loaders never see it")
+        self.report.summary["items"] = items
+
+
 def check_dataset(root: str | Path, *, dataset: str = "auto") -> CheckReport:
     """Validate a dataset folder; every problem is reported with its file (see module docs)."""
     return _Checker(Path(root), dataset).run()
@@ -427,6 +465,9 @@ def format_report(report: CheckReport) -> str:
         lines.append(f"  captions: {s['captions']} ({s['subclip_captions']} on sub-clips); vocabulary {s['vocabulary_size']} words")
         if s["pos_counts"]:
             lines.append("  POS tags: " + ", ".join(f"{k} {v}" for k, v in s["pos_counts"].items()))
+        if s.get("items"):
+            lines.append("  items the loaders build: " + ", ".join(
+                f"{k} {v['items']} ({v['subclips']} sub-clips)" for k, v in s["items"].items()))
     n = len(report.problems)
     lines.append("OK: no problems found" if report.ok else f"FAILED: {n} problem{'s' if n > 1 else ''} found")
     return "\n".join(lines)
