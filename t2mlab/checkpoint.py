@@ -124,18 +124,19 @@ def load_config(folder: str | os.PathLike) -> RunConfig:
         path = path / "config.json"
     if not path.is_file():
         raise T2MLabError(f"no config.json at {path}; point at a run folder written by t2mlab.")
-    # a damaged config.json is rewritten by the `train` command with the flags the run was trained
-    # with (its stages are kept when those flags give the same stage hashes)
-    rewrite = (f"restore the config.json the run was trained with, or rewrite it by rerunning "
-               f"{train_command(path.parent)}")
+    def rewrite() -> str:  # only for an error: it reads the folder again
+        # a damaged config.json is rewritten by the `train` command with the flags the run was trained
+        # with (its stages are kept when those flags give the same stage hashes)
+        return f"restore the config.json the run was trained with, or rewrite it by rerunning {train_command(path.parent)}"
+
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
-        raise T2MLabError(f"{path} is not a text config (not UTF-8); {rewrite}") from None
+        raise T2MLabError(f"{path} is not a text config (not UTF-8); {rewrite()}") from None
     try:
         raw = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise T2MLabError(f"{path} is not valid JSON ({exc.msg} at line {exc.lineno}); {rewrite}") from None
+        raise T2MLabError(f"{path} is not valid JSON ({exc.msg} at line {exc.lineno}); {rewrite()}") from None
     try:
         return from_dict(raw)
     except T2MLabError as err:

@@ -597,10 +597,11 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
 
 
 class _CallableModule(types.ModuleType):
-    """This module's type: calling the module calls ``generate`` (``t2mlab.generate(run, text, n=3)``)."""
+    """This module's type: calling the module calls ``generate`` (``t2mlab.generate(run, text, n=3)``),
+    with its arguments and defaults as they are there."""
 
-    def __call__(self, run, text: str, n: int = 3, length=None, seed: int = 0, *, device: str = "cpu") -> Generation:
-        return generate(run, text, n=n, length=length, seed=seed, device=device)
+    def __call__(self, *args, **kwargs) -> Generation:
+        return generate(*args, **kwargs)
 
 
 sys.modules[__name__].__class__ = _CallableModule

@@ -37,7 +37,7 @@ import numpy as np
 
 from t2mlab.ablation.spec import cell_name
 from t2mlab.ablation.tables import (
-    covers_sentence, csv_table, latex_table, markdown_table, md_escape, paper_comparison, paper_table, table_rows,
+    converged, covers_sentence, csv_table, latex_table, markdown_table, md_escape, paper_comparison, paper_table, table_rows,
 )
 from t2mlab.errors import T2MLabError
 from t2mlab.eval.metrics import DIRECTION, GT_NAME, LABELS, METRICS
@@ -243,12 +243,6 @@ def _bayes_markdown(comps: list[dict], labels: dict) -> str:
                      f"| {flag}{c['p_worse']:.3f} | {c['model'].split(':')[0]} | {d['acceptance_fraction']:.2f} "
                      f"| {max(taus) if taus else float('nan'):.1f} | {ess_text} | {notes} |")
     return "\n".join(lines) + "\n"
-
-
-def converged(comp: dict) -> bool:
-    """Whether a comparison's chain passed emcee's rule of thumb (after burn-in, > 50 autocorrelation
-    times); an error entry or an older bayes.json without the flag counts as converged."""
-    return not bool((comp.get("diagnostics") or {}).get("short_chain", False))
 
 
 def convergence_warning(comps: list[dict]) -> str | None:

@@ -246,6 +246,16 @@ def paper_table(rows: Sequence[dict]) -> str:
                                       "the real motions).")
 
 
+def converged(comp: Mapping) -> bool:
+    """Whether a Bayesian comparison's chain passed emcee's rule of thumb (after burn-in, > 50
+    autocorrelation times): its ``converged`` flag (``report.load_posteriors``) or its
+    ``diagnostics["short_chain"]`` (``bayes.json``); an error entry or an older bayes.json without
+    the flag counts as converged."""
+    if "converged" in comp:
+        return bool(comp["converged"])
+    return not bool((comp.get("diagnostics") or {}).get("short_chain", False))
+
+
 def paper_comparison(summary: Sequence[Mapping], variants: Sequence[str], labels: Mapping[str, str],
                      reference: str = "full", comparisons: Mapping | None = None) -> tuple[list[dict], str]:
     """The drop in top-1 R-precision relative to ``reference``, ours beside the paper's.
@@ -274,8 +284,7 @@ def paper_comparison(summary: Sequence[Mapping], variants: Sequence[str], labels
                "ours_relative": 100 * (ours - ref) / ref if ref else None, "ours_ci": ci,
                # the posterior's own mean (shrunk towards the pair's common effects) and whether its chain converged
                "ours_ci_mean": None if ci is None or comp.get("delta_mean") is None else 100 * comp["delta_mean"],
-               "ours_ci_converged": None if ci is None else
-               not bool((comp.get("diagnostics") or {}).get("short_chain", False)),
+               "ours_ci_converged": None if ci is None else converged(comp),
                "paper": None if p is None else p[0],
                "paper_delta": None if p is None or paper_ref is None else 100 * (p[0] - paper_ref[0]),
                "paper_relative": None if p is None or paper_ref is None else 100 * (p[0] - paper_ref[0]) / paper_ref[0]}
@@ -301,5 +310,5 @@ def paper_comparison(summary: Sequence[Mapping], variants: Sequence[str], labels
     return rows, "\n".join(lines) + "\n"
 
 
-__all__ = ["best_variants", "covers_sentence", "table_rows", "markdown_table", "csv_table", "latex_table",
+__all__ = ["best_variants", "converged", "covers_sentence", "table_rows", "markdown_table", "csv_table", "latex_table",
            "paper_table", "paper_comparison", "md_escape", "COLUMNS", "GT_LABEL", "PAPER_TABLE2", "PAPER_TABLE4"]

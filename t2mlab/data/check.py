@@ -24,7 +24,7 @@ from typing import NamedTuple, TextIO
 import numpy as np
 
 from t2mlab.data.captions import UPOS_TAGS, parse_caption_line
-from t2mlab.data.humanml3d import DATASETS, NPY_MAGIC, SPLITS
+from t2mlab.data.humanml3d import DATASETS, NPY_MAGIC, SPLITS, is_hidden
 from t2mlab.data.normalize import feature_groups
 from t2mlab.errors import T2MLabError
 from t2mlab.io import write_json
@@ -33,10 +33,6 @@ from t2mlab.io import write_json
 #: a file whose name starts with "." (macOS writes "._<name>" metadata beside files copied to other disks)
 HIDDEN_NOTE = ("hidden file (such as macOS's .DS_Store and '._<name>' metadata of copied files); the loaders "
                "ignore it: leave it or delete it")
-
-
-def _hidden(path: Path) -> bool:
-    return path.name.startswith(".")
 
 
 class Problem(NamedTuple):
@@ -145,7 +141,7 @@ class _Checker:
             self.problem(folder, f"folder new_joint_vecs/ is {_missing(folder)}; it must hold one (T, D) .npy per motion")
             return infos
         for path in sorted(folder.iterdir()):
-            if _hidden(path):
+            if is_hidden(path):
                 self.warn(path, HIDDEN_NOTE)
                 continue
             if path.suffix != ".npy":
@@ -208,7 +204,7 @@ class _Checker:
         shape = (self.spec.joints_num, 3)
         seen = set()
         for path in sorted(folder.glob("*.npy")):
-            if _hidden(path):
+            if is_hidden(path):
                 self.warn(path, HIDDEN_NOTE)
                 continue
             seen.add(path.stem)
@@ -236,12 +232,12 @@ class _Checker:
         if not folder.is_dir():
             self.problem(folder, f"folder texts/ is {_missing(folder)}; it must hold one caption file per motion")
             return captions
-        text_ids = {p.stem for p in folder.glob("*.txt") if not _hidden(p)}
+        text_ids = {p.stem for p in folder.glob("*.txt") if not is_hidden(p)}
         for motion_id in sorted(self.feature_ids - text_ids):
             self.problem(folder / f"{motion_id}.txt", "missing caption file for an existing motion; restore it from the "
                          "dataset download or remove the id from the split files")
         for path in sorted(folder.glob("*.txt")):
-            if _hidden(path):
+            if is_hidden(path):
                 self.warn(path, HIDDEN_NOTE)
                 continue
             if path.stem not in self.feature_ids:

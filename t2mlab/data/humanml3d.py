@@ -74,6 +74,11 @@ def _dim_from_file(path: Path) -> int | None:
 DETECT_FILES = 5  # feature files whose size decides the dataset (a header read each)
 
 
+def is_hidden(path: Path) -> bool:
+    """A file no loader reads: its name starts with "." (macOS's .DS_Store and '._<name>' metadata)."""
+    return Path(path).name.startswith(".")
+
+
 class HumanML3DFolder:
     """A dataset folder in the HumanML3D layout (HumanML3D, KIT-ML or the embedded corpus).
 
@@ -107,8 +112,8 @@ class HumanML3DFolder:
         # the motions themselves decide (the most common size of the first few feature files), so
         # one damaged Mean.npy is reported as that, not as a whole folder of "wrong" motions
         by_dim = {spec.dim: name for name, spec in DATASETS.items()}
-        files = [p for p in sorted((self.root / "new_joint_vecs").glob("*.npy")) if not p.name.startswith(".")]
-        dims = [d for p in files[:DETECT_FILES] if (d := _dim_from_file(p)) in by_dim]
+        files = [self.root / "new_joint_vecs" / f"{i}.npy" for i in self.ids()[:DETECT_FILES]]
+        dims = [d for p in files if (d := _dim_from_file(p)) in by_dim]
         if dims:
             return by_dim[max(sorted(set(dims)), key=dims.count)]
         if (dim := _dim_from_file(self.root / "Mean.npy")) in by_dim:
@@ -180,7 +185,7 @@ class HumanML3DFolder:
 
     def ids(self) -> list[str]:
         """Every id with a features file, sorted (hidden files such as macOS's "._<id>.npy" are not motions)."""
-        return sorted(p.stem for p in (self.root / "new_joint_vecs").glob("*.npy") if not p.name.startswith("."))
+        return sorted(p.stem for p in (self.root / "new_joint_vecs").glob("*.npy") if not is_hidden(p))
 
     # --- per-motion data ------------------------------------------------------------------
     def features(self, motion_id: str, *, mmap: bool = True) -> np.ndarray:

@@ -578,19 +578,20 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     items = items_for(folder, "test", cfg0.data)
     check_protocol_sizes(len(items), folder.root, pool=pool, mm_n=mm_n, mm_k=mm_k, diversity_times=diversity_times,
                          mm_times=mm_times)
+    fingerprint = data_fingerprint(folder.root)  # the test data's, recorded and compared
     if evaluator is None:
         evaluator = train_evaluator(cfg0, folder, cache_root, progress=progress)
     elif not isinstance(evaluator, EvaluatorHandle):
         evaluator = load_evaluator(evaluator, dataset=folder.dataset)
         _warn_other_data(f"the evaluator {evaluator.path}", evaluator.info.get("data"),
-                         evaluator.info.get("data_fingerprint"), folder,
+                         evaluator.info.get("data_fingerprint"), folder, fingerprint,
                          "its scores compare only with results of this same evaluator; leave --evaluator out to "
                          "train (or reuse) one on this data")
     for g in gens:
         trained_on = g.info.get("trained_on") or {}
         _warn_other_data(f"run {g.name!r}", trained_on.get("data"), trained_on.get("data_fingerprint"), folder,
-                         "that is fine for a transfer test; for the usual protocol evaluate it on the data it was "
-                         "trained on")
+                         fingerprint, "that is fine for a transfer test; for the usual protocol evaluate it on "
+                         "the data it was trained on")
     ev = evaluator
     t_start = time.perf_counter()
 
@@ -618,7 +619,6 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     rep_seeds = [mix_seed(seed, "replication", r) for r in range(R)]
     setup = _Setup(gens, ev, gt_ds, run_ds, gen_sha, ev_sha, protocols, n_items, pool, mm_n, mm_k, mm_times,
                    diversity_times, data_seed)
-    fingerprint = data_fingerprint(folder.root)
     weights = {g.name: J.weights_sha256(g.vae, g.decoder, g.length_estimator) for g in gens}  # what is scored
     key = None  # what a replication depends on: only needed to read or write a journal
     if journal is not None or reuse:
@@ -685,13 +685,11 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     return EvalResult(records, summarize(records), provenance, reps)
 
 
-def _warn_other_data(what: str, data, fingerprint, folder: HumanML3DFolder, advice: str) -> None:
+def _warn_other_data(what: str, data, fingerprint, folder: HumanML3DFolder, here: str, advice: str) -> None:
     """One warning when ``what`` (an evaluator, a run) was trained on other data than ``folder``
-    holds: its data fingerprint differs. Silent when nothing is recorded (an official checkpoint)."""
-    if not fingerprint:
-        return
-    here = data_fingerprint(folder.root)  # cached: the evaluation records it anyway
-    if fingerprint != here:
+    holds: its data fingerprint differs from the test data's ``here``. Silent when nothing is
+    recorded (an official checkpoint)."""
+    if fingerprint and fingerprint != here:
         warnings.warn(f"{what} was trained on other data ({data or 'a folder'}, fingerprint {str(fingerprint)[:12]}) "
                       f"than the test data {folder.root} (fingerprint {here[:12]}); {advice}", stacklevel=3)
 

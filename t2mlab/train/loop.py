@@ -282,7 +282,6 @@ def load_finished_stage(run_dir: Path, stage: str, what: str) -> dict:
     generating from it, or evaluating it, would silently use half-trained weights, so it is a
     ``T2MLabError`` naming the command that finishes it.
     """
-    finish = f"run {train_command(run_dir, stage)} to finish it"
     if (Path(run_dir) / stage / "DONE").is_file() and not stage_checkpoint(run_dir, stage).is_file():
         raise T2MLabError(f"run folder {run_dir} marks its {what} finished ({stage}/DONE) but "
                           f"{stage_checkpoint(run_dir, stage)} is missing (deleted or lost); put the checkpoint back, "
@@ -290,7 +289,8 @@ def load_finished_stage(run_dir: Path, stage: str, what: str) -> dict:
     if done_hash(run_dir, stage, remove_stale=False) is None:
         started = stage_checkpoint(run_dir, stage).is_file()
         raise T2MLabError(f"run folder {run_dir} has no finished {what} ({stage}/DONE"
-                          f"{'; its training stopped before the end' if started else ''}); {finish}")
+                          f"{'; its training stopped before the end' if started else ''}); run "
+                          f"{train_command(run_dir, stage)} to finish it")
     return load_stage(Path(run_dir), stage)
 
 

@@ -341,6 +341,8 @@ def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, re
     """
     from scipy.stats import gaussian_kde
 
+    from t2mlab.ablation.tables import converged
+
     panels: dict[str, dict[str, np.ndarray]] = {}
     unconverged: set[tuple[str, str]] = set()  # (panel, variant) whose chain was too short: dashed, flagged
     if isinstance(posteriors, (str, os.PathLike)):
@@ -357,8 +359,7 @@ def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, re
             reference = d.get("reference", reference)
             panel = str(d.get("metric", metric or "difference"))
             panels.setdefault(panel, {})[str(d["variant"])] = _array(d["delta_samples"], "delta_samples", ndim=1)
-            short = (d.get("diagnostics") or {}).get("short_chain", False) if "converged" not in d else not d["converged"]
-            if short:
+            if not converged(d):
                 unconverged.add((panel, str(d["variant"])))
     else:
         raise T2MLabError(f"posteriors must be {{variant: samples}} or a list of comparisons, got "

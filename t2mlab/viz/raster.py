@@ -75,6 +75,10 @@ class RasterCamera:
         return H / 2.0 - v, W / 2.0 + u, depth
 
 
+#: keyword arguments of render_frames_raster / render_panels_raster that go to the camera, not the frame
+CAMERA_KEYS = ("projection", "azimuth", "elevation", "margin", "fov", "pad_px")
+
+
 def _zoom_to_fit(
     rel: np.ndarray,
     camera: RasterCamera,
@@ -287,8 +291,7 @@ def render_frames_raster(
     frames = list(range(len(motion))) if frames is None else [int(f) for f in frames]
     if not frames or min(frames) < 0 or max(frames) >= len(motion):
         raise T2MLabError(f"frames must be indices in 0..{len(motion) - 1}; got {frames[:5]}...")
-    cam_keys = ("projection", "azimuth", "elevation", "margin", "fov", "pad_px")
-    cam_kwargs = {k: kwargs.pop(k) for k in cam_keys if k in kwargs}
+    cam_kwargs = {k: kwargs.pop(k) for k in CAMERA_KEYS if k in kwargs}
     if follow:
         cams = follow_cameras(motion, size, frames=frames, **cam_kwargs)
     else:
@@ -485,8 +488,7 @@ def render_panels_raster(
     if Hd < 2:
         raise T2MLabError(f"a picture {H} px high has no room below its caption; make it taller or drop the caption.")
 
-    cam_keys = ("projection", "azimuth", "elevation", "margin", "fov", "pad_px")
-    cam_kwargs = {k: kwargs.pop(k) for k in cam_keys if k in kwargs}
+    cam_kwargs = {k: kwargs.pop(k) for k in CAMERA_KEYS if k in kwargs}
     cam_kwargs.setdefault("pad_px", kwargs.get("joint_radius", 2.5) + kwargs.get("bone_width", 3.0) / 2.0 + 1.0)  # discs too
     shown = [[min(f, len(m) - 1) for f in frames] for m in motions]
     cams = []
