@@ -70,10 +70,11 @@ class Generation:
     normalized: list[np.ndarray] = field(repr=False, default_factory=list)
     length_probs: np.ndarray | None = None
     seed: int = 0
-    unknown_words: list[str] = field(default_factory=list)
+    unknown_words: list[str] = field(default_factory=list)  # vocabulary forms ("wave")
     provenance: dict = field(default_factory=dict)  # the run, the request, code revision, machine (save_generation)
     cut_tokens: list[str] = field(default_factory=list)
     dropped_words: list[str] = field(default_factory=list)
+    unknown_as_written: list[str] = field(default_factory=list)  # unknown_words as the text wrote them ("waves")
 
     def __len__(self) -> int:
         return len(self.features)
@@ -88,7 +89,11 @@ class Generation:
                  f"joints: {len(self.joints)} x (T, {self.joints[0].shape[1] if self.joints else '?'}, 3), "
                  f"attention: {att}",
                  f"  tokens: {' '.join(self.tokens)}"]
-        for name in ("unknown_words", "cut_tokens", "dropped_words"):
+        if self.unknown_words:
+            from t2mlab.text.caption import describe_unknown
+
+            lines.append(f"  unknown_words: {describe_unknown(self.unknown_words, self.unknown_as_written)}")
+        for name in ("cut_tokens", "dropped_words"):
             if getattr(self, name):
                 lines.append(f"  {name}: {', '.join(getattr(self, name))}")
         run = self.provenance.get("run") if isinstance(self.provenance, dict) else None
@@ -425,7 +430,7 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
     ``Generation``.
     """
     from t2mlab.representation import features_to_joints
-    from t2mlab.text.caption import encode_text
+    from t2mlab.text.caption import describe_unknown, encode_text
 
     if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not 1 <= int(n) <= 256:
         raise T2MLabError(f"n must be a whole number of motions from 1 to 256, got {n!r}")
@@ -442,7 +447,8 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
     words = [t.split("/")[0] for t in enc.tokens[: cfg.text.max_text_len]]
     unknown = set(enc.unknown_words)
     if words and all(w in unknown for w in words):
-        raise T2MLabError(f"none of the words of {text!r} is in the run's vocabulary ({', '.join(sorted(unknown))}), "
+        raise T2MLabError(f"none of the words of {text!r} is in the run's vocabulary "
+                          f"({describe_unknown(enc.unknown_words, enc.unknown_as_written)}), "
                           "so every word would be encoded as unk and the motions would not depend on the text; "
                           "describe the motion in English words like the training captions' (e.g. 'a person walks "
                           "forward and waves')")
@@ -481,9 +487,11 @@ def generate(run, text: str, n: int = 3, length=None, seed: int = 0, *, device: 
             atts.append(None)
     used, cut = list(enc.tokens[: cfg.text.max_text_len]), list(enc.tokens[cfg.text.max_text_len:])
     seen = {t.split("/")[0] for t in used}
+    unknown_used = [(k, w) for k, w in zip(enc.unknown_words, enc.unknown_as_written) if k in seen]
     return Generation(text=text, tokens=used, features=feats, joints=joints,
                       lengths=np.array([len(f) for f in feats], dtype=np.int64), attention=atts, normalized=norm,
-                      length_probs=probs, seed=seed, unknown_words=[w for w in enc.unknown_words if w in seen],
+                      length_probs=probs, seed=seed, unknown_words=[k for k, _ in unknown_used],
+                      unknown_as_written=[w for _, w in unknown_used],
                       cut_tokens=cut, dropped_words=list(enc.dropped_words),
                       provenance=_provenance(r, n=n, length=frames, device=device))
 
@@ -537,7 +545,8 @@ def save_generation(gen: Generation, out) -> dict:
     # between two renames shows (an array's hash differs from the one recorded)
     write_json(paths["info"], {"text": gen.text, "tokens": gen.tokens, "cut_tokens": gen.cut_tokens,
                                "dropped_words": gen.dropped_words, "lengths": gen.lengths.tolist(), "seed": gen.seed,
-                               "unknown_words": gen.unknown_words, "provenance": gen.provenance,
+                               "unknown_words": gen.unknown_words,
+                               "unknown_as_written": gen.unknown_as_written, "provenance": gen.provenance,
                                "files": {k: {"name": Path(p).name, "sha256": file_sha256(p)}
                                          for k, p in paths.items() if k != "info"}})
     order = ("joints", "features", "lengths", "attention", "info")
@@ -579,7 +588,10 @@ def cli_generate(run, text: str, n: int = 3, length=None, out="generated.npy", s
         print(f"the caption was cut to its first {len(gen.tokens)} words (the model's text length, as in the official "
               f"code); the other {len(gen.cut_tokens)} were not used (cut_tokens in the .json)")
     if gen.unknown_words:
-        print(f"words not in the run's vocabulary (encoded as unk): {', '.join(sorted(set(gen.unknown_words)))}")
+        from t2mlab.text.caption import describe_unknown
+
+        print(f"words not in the run's vocabulary (encoded as unk): "
+              f"{describe_unknown(gen.unknown_words, gen.unknown_as_written)}")
     if gen.dropped_words:
         from t2mlab.text.caption import DROPPED_FIX
 

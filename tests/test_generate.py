@@ -104,6 +104,10 @@ def test_a_caption_of_unknown_words_only_is_refused_not_generated_from_unk(run, 
     # one known word among unknown ones is a caption: generated, the others reported
     gen = generate(run, "a person zzqx", n=1, length=48)
     assert gen.unknown_words == ["zzqx"]
+    # a noun or verb is looked up as its lemma; messages name it as written
+    gen = generate(run, "a person zorbles", n=1, length=48)
+    assert gen.unknown_words == ["zorble"] and gen.unknown_as_written == ["zorbles"]
+    assert "zorbles (vocabulary form 'zorble')" in repr(gen)
 
 
 def test_a_folder_that_is_not_a_run_is_a_clear_error(run, tmp_path):

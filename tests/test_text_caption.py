@@ -12,6 +12,7 @@ from t2mlab.text import (
     WordVectors,
     collate_captions,
     describe_tokens,
+    describe_unknown,
     encode_caption,
     encode_text,
     frame_tokens,
@@ -105,12 +106,30 @@ def test_encode_text_tokenises_and_reports_unknown_words(tagger, vectors):
     enc = encode_text("A man walks forward and waves happily!", tagger, vectors)
     assert enc.tokens[:4] == ["a/DET", "man/NOUN", "walk/VERB", "forward/ADV"]
     assert enc.unknown_words == ["wave", "happily"] and enc.cap_len == len(enc.tokens) + 2
+    assert enc.unknown_as_written == ["waves", "happily"]  # what the user wrote, beside the lemma looked up
     word_emb, pos_onehot, cap_len = enc  # unpacks like encode_caption
     np.testing.assert_array_equal(word_emb, encode_caption(enc.tokens, vectors)[0])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        encode_text("a man waves", tagger, vectors, warn_unknown=True)
-    assert any("wave" in str(w.message) for w in caught)
+        encode_text("a man walks and waves", tagger, vectors, warn_unknown=True)
+    assert any("waves (vocabulary form 'wave')" in str(w.message) for w in caught)
+
+
+def test_describe_unknown_names_each_word_once_as_written():
+    assert describe_unknown(["wave", "zzqx", "wave"], ["waves", "zzqx", "waves"]) == \
+        "waves (vocabulary form 'wave'), zzqx"
+    assert describe_unknown(["zzqx"]) == "zzqx"
+
+
+def test_a_tagger_with_only_tokenize_still_reports_unknown_words(vectors):
+    class Plain:  # the CaptionTagger protocol's minimum: no tagged()
+        name = "plain"
+
+        def tokenize(self, caption):
+            return ["a/DET", "man/NOUN", "zorble/VERB"]
+
+    enc = encode_text("a man zorbles", Plain(), vectors)
+    assert enc.unknown_words == ["zorble"] and enc.unknown_as_written == ["zorble"]
 
 
 def test_encode_text_reports_words_the_alphabetic_filter_drops(tagger, vectors):

@@ -13,6 +13,7 @@ from t2mlab.text.caption import (
     EncodedText,
     collate_captions,
     describe_tokens,
+    describe_unknown,
     encode_caption,
     encode_text,
     frame_tokens,
@@ -34,6 +35,6 @@ from t2mlab.text.vectors import (
 __all__ = [
     "CATEGORY_NAMES", "EncodedText", "MAX_TEXT_LEN", "POS_DIM", "POS_ENUMERATOR", "SPECIALS", "SpacyTagger",
     "Tagger", "VIP_LISTS", "WordVectors", "alpha_tokens", "collate_captions", "default_cache_dir", "describe_tokens",
-    "encode_caption", "encode_text", "frame_tokens", "get_tagger", "load_glove_text", "load_our_vab", "load_vectors",
+    "describe_unknown", "encode_caption", "encode_text", "frame_tokens", "get_tagger", "load_glove_text", "load_our_vab", "load_vectors",
     "motion_category", "pos_index", "pos_onehot", "ppmi_svd_vectors", "read_data_pickle", "surface_tokens",
 ]

@@ -34,7 +34,7 @@ import numpy as np
 
 from t2mlab.errors import T2MLabError
 from t2mlab.text.pos import POS_DIM, pos_index
-from t2mlab.text.tokenize import check_caption, surface_tokens
+from t2mlab.text.tokenize import check_caption, surface_tokens, tagged_tokens
 from t2mlab.text.vectors import WordVectors
 
 MAX_TEXT_LEN = 20  # official max_text_len: tokens kept before sos/eos are added
@@ -111,15 +111,32 @@ class EncodedText:
     pos_onehot: np.ndarray
     cap_len: int
     tokens: list[str]
+    # the vocabulary forms looked up and not found (NOUN/VERB as lemmas: "wave" for "waves")
     unknown_words: list[str] = field(default_factory=list)
     cropped: bool = False
     # words and numbers that the HumanML3D token filter drops because they are not purely
     # alphabetic ("walks_forward", "3rd", "x2", "3"); punctuation alone is not listed
     dropped_words: list[str] = field(default_factory=list)
+    # ``unknown_words`` as the caption wrote them ("waves"), in the same order
+    unknown_as_written: list[str] = field(default_factory=list)
 
     def __iter__(self):
         # so that ``word_emb, pos_onehot, cap_len = encode_text(...)`` works like encode_caption
         return iter((self.word_emb, self.pos_onehot, self.cap_len))
+
+
+def describe_unknown(unknown_words: Sequence[str], as_written: Sequence[str] | None = None) -> str:
+    """Name unknown words for a message, each once, as written, with the form looked up where it
+    differs (the vocabulary holds nouns and verbs as lemmas): ``waves (vocabulary form 'wave'), zzqx``."""
+    written = list(as_written) if as_written is not None and len(as_written) == len(unknown_words) \
+        else list(unknown_words)
+    seen, parts = set(), []
+    for key, word in zip(unknown_words, written):
+        if (key, word) in seen:
+            continue
+        seen.add((key, word))
+        parts.append(word if word == key else f"{word} (vocabulary form {key!r})")
+    return ", ".join(parts)
 
 
 #: what to do about ``EncodedText.dropped_words``
@@ -143,7 +160,8 @@ def encode_text(
     ``dropped_words`` (both warned about with ``warn_unknown=True``).
     """
     check_caption(text)
-    tokens = tagger.tokenize(text)
+    pairs = tagged_tokens(tagger, text)  # [(word as written, "word/UPOS"), ...]
+    tokens = [token for _, token in pairs]
     # words and numbers the filter drops ("walks_forward", "x2", "3"): listed, since they change the
     # meaning; punctuation is not, nor are "'s", "n't"-style clitics (the filter's own business)
     dropped = [t for t in surface_tokens(text) if not t.isalpha() and any(c.isalnum() for c in t)
@@ -153,15 +171,17 @@ def encode_text(
             f"the caption {text!r} has no usable word (digits, punctuation and words joined by '_' or "
             f"digits are dropped); write it in plain words"
         )
-    unknown = [t.split("/")[0] for t in tokens if t.split("/")[0] not in vectors]
+    missing = [(w, t.split("/")[0]) for w, t in pairs if t.split("/")[0] not in vectors]
+    unknown, written = [k for _, k in missing], [w for w, _ in missing]
     if unknown and warn_unknown:
-        warnings.warn(f"words not in the vocabulary, encoded as 'unk': {', '.join(sorted(set(unknown)))}", stacklevel=2)
+        warnings.warn(f"words not in the vocabulary, encoded as 'unk': {describe_unknown(unknown, written)}",
+                      stacklevel=2)
     if dropped and warn_unknown:
         warnings.warn(f"words dropped because they are not purely alphabetic (as in HumanML3D): {', '.join(dropped)}; "
                       f"{DROPPED_FIX}", stacklevel=2)
     word_emb, pos_onehot, cap_len = encode_caption(tokens, vectors, max_text_len=max_text_len, pos_tags=pos_tags)
     return EncodedText(word_emb, pos_onehot, cap_len, tokens, unknown, cropped=len(tokens) > max_text_len,
-                       dropped_words=dropped)
+                       dropped_words=dropped, unknown_as_written=written)
 
 
 def collate_captions(items: Sequence, *, to_torch: bool = False):

@@ -236,9 +236,13 @@ class Tagger:
             prev2, prev = prev, upos
         return out
 
+    def tagged(self, caption: str) -> list[tuple[str, str]]:
+        """``[(word as written, "word/UPOS"), ...]``: ``tokenize`` beside the words it came from."""
+        return [(w, format_token(w, lemma, upos)) for w, lemma, upos in self.tag(caption)]
+
     def tokenize(self, caption: str) -> list[str]:
         """Caption -> ``["word/UPOS", ...]`` in the HumanML3D convention (may be empty)."""
-        return [format_token(w, lemma, upos) for w, lemma, upos in self.tag(caption)]
+        return [token for _, token in self.tagged(caption)]
 
     # ------------------------------------------------------------------ training
     @classmethod

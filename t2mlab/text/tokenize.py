@@ -107,11 +107,23 @@ def format_token(word: str, lemma: str, upos: str) -> str:
 
 
 class CaptionTagger(Protocol):
-    """What every tagger offers: ``tokenize(caption) -> ["word/UPOS", ...]``."""
+    """What every tagger offers: ``tokenize(caption) -> ["word/UPOS", ...]``.
+
+    The library's taggers also offer ``tagged(caption) -> [(word as written, "word/UPOS"), ...]``,
+    so that messages can name a word as the user wrote it ("waves", not its lemma "wave").
+    """
 
     name: str
 
     def tokenize(self, caption: str) -> list[str]: ...
+
+
+def tagged_tokens(tagger, caption: str) -> list[tuple[str, str]]:
+    """``[(word as written, "word/UPOS"), ...]`` from any tagger: its ``tagged`` where it has one,
+    else its ``tokenize`` with each token's word standing in for the written form."""
+    if hasattr(tagger, "tagged"):
+        return list(tagger.tagged(caption))
+    return [(t.split("/")[0], t) for t in tagger.tokenize(caption)]
 
 
 class SpacyTagger:
@@ -126,7 +138,8 @@ class SpacyTagger:
     def __init__(self, nlp) -> None:
         self.nlp = nlp
 
-    def tokenize(self, caption: str) -> list[str]:
+    def tagged(self, caption: str) -> list[tuple[str, str]]:
+        """``[(word as written, "word/UPOS"), ...]`` for every alphabetic token."""
         text = check_caption(caption).replace("-", "")
         out = []
         for token in self.nlp(text):
@@ -134,8 +147,11 @@ class SpacyTagger:
             if not word.isalpha():
                 continue
             # official keeps the original word unless NOUN/VERB; lowercased like the vocabulary
-            out.append(format_token(word, token.lemma_.lower(), token.pos_))
+            out.append((word, format_token(word, token.lemma_.lower(), token.pos_)))
         return out
+
+    def tokenize(self, caption: str) -> list[str]:
+        return [token for _, token in self.tagged(caption)]
 
 
 def _load_spacy():
