@@ -46,6 +46,11 @@ def test_submitit_jobs_give_the_same_cells_as_the_local_runner(tmp_path, monkeyp
     assert all(any(p.name.endswith("_result.pkl") for p in d.iterdir()) for d in job_dirs)
     assert _values(make_plan(spec, out=tmp_path / "sub", work=tmp_path / "ws")) == \
         _values(make_plan(spec, out=tmp_path / "local", work=tmp_path / "wl"))
+    # a finished grid submits nothing: --executor slurm rewrites the report even where there is no sbatch
+    again = run_ablation(spec, out=tmp_path / "local", work=tmp_path / "wl", executor="slurm", progress=False,
+                         report=False)
+    assert again.ran == [] and not again.failed and not (tmp_path / "local" / "submitit").exists()
+    assert "nothing to submit to slurm" in (tmp_path / "local" / "runner.log").read_text()
 
 
 @pytest.mark.skipif(shutil.which("sbatch") is not None, reason="this machine has SLURM")

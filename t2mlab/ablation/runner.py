@@ -712,7 +712,10 @@ def run_ablation(spec: AblationSpec | str | Path, *, workers: int | None = None,
     for why, names in by_reason.items():
         log(f"{len(names)} stored cells ({', '.join(names[:4])}{', ...' if len(names) > 4 else ''}) are computed "
             f"again: {why} changed since they were stored")
-    if executor == "local" and workers == 1:
+    nothing_to_submit = executor != "local" and not plan.pending()
+    if nothing_to_submit:  # every cell is stored: only the report is written, here (no sbatch needed)
+        log(f"every task is done: nothing to submit to {executor}; the report is written on this machine")
+    if (executor == "local" and workers == 1) or nothing_to_submit:
         ex = _InlineExecutor(threads, progress)
         import torch
 
