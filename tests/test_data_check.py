@@ -107,7 +107,6 @@ INJECTIONS = {
                        "texts/000001.txt:2", ">= 0"),
     "bad field count": (lambda r: _replace_line(r / "texts/000001.txt", "#0.5#2.5", "#0.5"),
                         "texts/000001.txt:2", "fields"),
-    "blank line": (lambda r: _replace_line(r / "texts/000001.txt", "\n", "\n\n"), "texts/000001.txt:2", "blank line"),
     "no captions": (lambda r: (r / "texts/000001.txt").write_text(""), "texts/000001.txt", "no captions"),
     "missing texts": (lambda r: (r / "texts/000001.txt").unlink(), "texts/000001.txt", "missing caption file"),
     "not utf8": (lambda r: (r / "texts/000001.txt").write_bytes(b"\xff\xfe caption"), "texts/000001.txt", "UTF-8"),
@@ -215,12 +214,37 @@ def test_suspicious_but_legal_content_only_warns(clean):
     ("#0.5#2.5", "#2.5#0.5", "not after its start 2.5 s; the loaders drop this sub-clip"),
     ("#0.5#2.5", "#9.0#12.0", "past the motion's 60 frames; the loaders drop this sub-clip"),
     ("#0.5#2.5", "#0.5#2.5#", "1 '#'-separated field(s) after start#end, which the loaders ignore"),
+    ("\n", "\n\n", "blank line: t2mlab skips it, the official loader drops the whole motion on it"),
 ])
 def test_lines_the_loaders_handle_are_warnings_not_problems(clean, old, new, fragment):
     _replace_line(clean / "texts/000001.txt", old, new)
     report = check_dataset(clean)
     assert report.ok and any(w.file == "texts/000001.txt:2" and fragment in w.message for w in report.warnings)
     assert cli_data_check(clean, stream=io.StringIO()) == 0
+
+
+def test_a_file_of_blank_lines_has_no_captions(clean):
+    (clean / "texts/000001.txt").write_text("\n  \n")
+    report = check_dataset(clean)
+    assert ("texts/000001.txt", "no captions; every motion needs at least one caption line") in report.problems
+
+
+def test_sub_clips_the_length_filter_drops_are_counted_and_the_first_named(clean):
+    # the clean folder's 40-frame motions cut their 0.5-2.5 s sub-clip to 30 frames (as official)
+    s = check_dataset(clean).summary
+    assert s["subclips_outside_filter"] == 2
+    assert s["subclips_outside_filter_first"] == ["texts/000000.txt:2 (30 frames)", "texts/M000000.txt:2 (30 frames)"]
+    _replace_line(clean / "texts/000001.txt", "#0.5#2.5", "#0.5#1.5")  # 20 frames of a 60-frame motion
+    report = check_dataset(clean)
+    assert report.ok and report.summary["subclips_outside_filter"] == 3
+    assert "texts/000001.txt:2 (20 frames)" in report.summary["subclips_outside_filter_first"]
+    assert "sub-clip captions the loaders drop (outside 40 to 199 frames, as the official loader does): 3; first: " \
+        in format_report(report)
+    # the loaders agree: that sub-clip is no longer an item
+    from t2mlab.data import HumanML3DFolder
+
+    split = next(k for k in ("train", "val", "test") if "000001" in HumanML3DFolder(clean).split_ids(k))
+    assert report.summary["items"][split]["subclips"] == s["items"][split]["subclips"] - 1
 
 
 def test_a_missing_folder_is_one_problem_and_a_usage_error_on_the_command_line(tmp_path):

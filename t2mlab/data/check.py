@@ -25,6 +25,7 @@ import numpy as np
 
 from t2mlab.data.captions import UPOS_TAGS, parse_caption_line
 from t2mlab.data.humanml3d import DATASETS, NPY_MAGIC, SPLITS, is_hidden
+from t2mlab.data.items import subclip_frames
 from t2mlab.data.normalize import feature_groups
 from t2mlab.errors import T2MLabError
 from t2mlab.io import write_json
@@ -101,6 +102,8 @@ class _Checker:
         self.frames: dict[str, int] = {}  # id -> T of every readable, well-shaped feature file
         self.nonfinite: set[str] = set()  # ids whose features hold NaN or inf (warned about; the loaders skip them)
         self.feature_ids: set[str] = set()  # every id with a .npy in new_joint_vecs (readable or not)
+        # (file:line, frames) of each sub-clip caption of a kept motion that the length filter drops
+        self.short_subclips: list[tuple[str, int]] = []
 
     def problem(self, path: Path | str, message: str) -> None:
         self.report.problems.append(Problem(self._rel(path), message))
@@ -256,8 +259,10 @@ class _Checker:
             for number, line in enumerate(lines, start=1):
                 where = f"{self._rel(path)}:{number}"
                 if not line.strip():
-                    self.problem(where, "blank line (the official loader drops the whole motion on it; t2mlab skips the "
-                                        "line); delete it")
+                    # a warning: the loaders here skip the line (README), but the official one drops the whole
+                    # motion on it, so results on this folder would differ from the official code's
+                    self.warn(where, "blank line: t2mlab skips it, the official loader drops the whole motion on it; "
+                                     "delete it")
                     continue
                 try:
                     caption = parse_caption_line(line)
@@ -298,6 +303,11 @@ class _Checker:
         elif n_frames is not None and int(caption.start * 20) >= n_frames:
             self.warn(where, f"sub-clip starts at frame {int(caption.start * 20)} (20 fps), past the motion's "
                              f"{n_frames} frames; the loaders drop this sub-clip")
+        elif n_frames is not None and self.spec.min_len <= n_frames < 200:
+            # legal and common (HumanML3D has many): counted in the summary, one line for all
+            start, end = subclip_frames(caption, n_frames)
+            if not self.spec.min_len <= end - start < 200:
+                self.short_subclips.append((where, end - start))
 
     def check_splits(self) -> dict[str, list[str]]:
         split_ids: dict[str, list[str]] = {}
@@ -397,6 +407,10 @@ class _Checker:
             f"motions_outside_{spec.min_len}_to_199_frames": filtered,
             "vocabulary_size": len({w for c in captions for w in c.words}),
             "pos_counts": dict(sorted(pos.items(), key=lambda kv: (-kv[1], kv[0]))),
+            # sub-clip captions of motions that pass the filter, themselves outside it: the loaders
+            # (official and ours) drop them; the first few are named
+            "subclips_outside_filter": len(self.short_subclips),
+            "subclips_outside_filter_first": [f"{where} ({n} frames)" for where, n in self.short_subclips[:3]],
         }
 
 
@@ -459,6 +473,10 @@ def format_report(report: CheckReport) -> str:
         key = next(k for k in s if k.startswith("motions_outside_"))
         lines.append(f"  motions outside the length filter ({key[16:].replace('_', ' ')}): {s[key]}")
         lines.append(f"  captions: {s['captions']} ({s['subclip_captions']} on sub-clips); vocabulary {s['vocabulary_size']} words")
+        if s.get("subclips_outside_filter"):
+            lines.append(f"  sub-clip captions the loaders drop (outside {DATASETS[s['dataset']].min_len} to 199 frames, as "
+                         f"the official loader does): {s['subclips_outside_filter']}; first: "
+                         + ", ".join(s["subclips_outside_filter_first"]))
         if s["pos_counts"]:
             lines.append("  POS tags: " + ", ".join(f"{k} {v}" for k, v in s["pos_counts"].items()))
         if s.get("items"):

@@ -101,6 +101,14 @@ def _as_folder(folder: HumanML3DFolder | str | Path) -> HumanML3DFolder:
     return folder if isinstance(folder, HumanML3DFolder) else HumanML3DFolder(folder)
 
 
+def subclip_frames(caption: Caption, n_frames: int, subclip_fps: float = 20.0) -> tuple[int, int]:
+    """A sub-clip caption's frames ``[start, end)`` in a motion of ``n_frames``, as the official
+    loader cuts them: ``int()`` truncation of start*fps and end*fps, clamped to the motion."""
+    start = min(int(caption.start * subclip_fps), n_frames)
+    end = max(start, min(int(caption.end * subclip_fps), n_frames))
+    return start, end
+
+
 def build_items(
     folder: HumanML3DFolder | str | Path,
     split: str,
@@ -155,9 +163,7 @@ def build_items(
             if caption.is_whole:
                 whole.append(caption)
                 continue
-            # int() truncation of start*20 and end*20 as official; slicing clamps to T.
-            start = min(int(caption.start * subclip_fps), n_frames)
-            end = max(start, min(int(caption.end * subclip_fps), n_frames))
+            start, end = subclip_frames(caption, n_frames, subclip_fps)
             if not (min_len <= end - start < max_len):
                 continue
             free = [c for c in SUBCLIP_PREFIXES if f"{c}_{motion_id}" not in used]
