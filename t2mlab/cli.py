@@ -68,7 +68,12 @@ def _cmd_features(args) -> int:
     tgt = load_npy(args.tgt_offsets, "target offsets") if args.tgt_offsets else None
     feats = joints_to_features(joints, skeleton=args.skeleton, tgt_offsets=tgt, dtype=args.dtype)
     save_npy(args.out, feats)
-    print(f"wrote {args.out}: features {tuple(feats.shape)} {feats.dtype} from joints {tuple(joints.shape)}")
+    print(f"wrote {args.out}: features {tuple(feats.shape)} {feats.dtype} from joints {tuple(joints.shape)} "
+          "(one row fewer: the last frame only gives the velocities of the one before it)")
+    if Path(args.joints).resolve().parent.name == "new_joints":
+        print("note: a dataset's new_joints/ are recovered from its shipped features, one frame shorter than the "
+              "positions the features were extracted from, so these features are not new_joint_vecs/' (a row short "
+              "and slightly off); read new_joint_vecs/ for the dataset's own features")
     return 0
 
 

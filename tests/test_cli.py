@@ -16,7 +16,17 @@ def test_features_then_joints_round_trip_through_the_cli(tmp_path, hml3d_fixture
     np.testing.assert_array_equal(feats, joints_to_features(joints, dtype="float32"))
     assert main(["joints", str(tmp_path / "feats.npy"), "--out", str(tmp_path / "back.npy")]) == 0
     np.testing.assert_array_equal(np.load(tmp_path / "back.npy"), features_to_joints(feats))
-    assert "wrote" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "wrote" in out and "one row fewer" in out and "new_joints/" not in out
+
+
+def test_features_of_a_datasets_new_joints_say_they_are_not_its_shipped_features(tmp_path, hml3d_fixture, capsys):
+    # audit: 170 frames of new_joints/ gave 169 rows up to 1.3e-2 off new_joint_vecs/, without a word
+    (tmp_path / "new_joints").mkdir()
+    np.save(tmp_path / "new_joints" / "012314.npy", np.load(hml3d_fixture / "new_joints_012314.npy"))
+    assert main(["features", str(tmp_path / "new_joints" / "012314.npy"), "--out", str(tmp_path / "f.npy")]) == 0
+    assert np.load(tmp_path / "f.npy").shape == (169, 263)
+    assert "read new_joint_vecs/ for the dataset's own features" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv, message", [
