@@ -26,6 +26,7 @@ from t2mlab.errors import T2MLabError
 from t2mlab.generate import generate, load_run, save_generation
 from t2mlab.paths import cache_dir, embedded_corpus
 from t2mlab.skeleton import bone_lengths, get_skeleton
+from t2mlab.text import describe_unknown
 from t2mlab.train import train_run
 from t2mlab.viz.bvh import bvh_to_joints, write_bvh
 from t2mlab.viz.plots import plot_length_distribution, plot_word_attention
@@ -65,8 +66,8 @@ print(f"run {RUN.name}: VAE with {run.cfg.vae.dec_hidden}-unit generator, length
 # %%
 gen = generate(RUN, TEXT, n=N, seed=0)
 print(f"{len(gen)} motions of {gen.lengths.tolist()} frames; tokens: {' '.join(gen.tokens)}")
-if gen.unknown_words:
-    print("not in the run's vocabulary (encoded as unk):", gen.unknown_words)
+if gen.unknown_words:  # vocabulary forms (lemmas of nouns and verbs); unknown_as_written as you typed them
+    print("not in the run's vocabulary (encoded as unk):", describe_unknown(gen.unknown_words, gen.unknown_as_written))
 assert len(gen) == N and all(j.shape == (T, 22, 3) for j, T in zip(gen.joints, gen.lengths))
 again = generate(RUN, TEXT, n=N, seed=0)
 assert all(np.array_equal(a, b) for a, b in zip(gen.joints, again.joints))    # a seed reproduces them
@@ -188,8 +189,9 @@ assert real_error < 1e-4
 # them as rigid bodies (`residual_m`). `offsets="mean"` (the clip's own mean bone lengths)
 # removes the first part; what is left, the bones' change over frames and the deforming
 # pelvis and chest, is what a BVH's rigid bones cannot follow. (`multi_child="exact"` adds 6
-# zero-length helper joints so that the pelvis's and chest's children are placed as given;
-# exercise 6.)
+# zero-length helper joints so that the pelvis's and chest's child bones point exactly where
+# the generated ones do. It removes the rigid-fit part, not the bones' change over frames,
+# so on a generated motion it need not lower the error; exercise 6.)
 
 # %%
 bvh = write_bvh(gen.joints[0], OUT / "sample0.bvh", source="ik")
@@ -216,8 +218,9 @@ print("\n".join((OUT / "sample0.bvh").read_text().splitlines()[:5]))
 #   (`render_motion` / `show_motion`) show what was generated.
 # * `save_generation` and `write_bvh` export arrays and a BVH; a real clip round-trips exactly,
 #   a generated one up to how far it is from a rigid skeleton (its bone lengths against the
-#   target's, their change over frames, a deforming pelvis and chest); `offsets="mean"` and
-#   `multi_child="exact"` shrink that.
+#   target's, their change over frames, a deforming pelvis and chest); `offsets="mean"`
+#   removes the first; `multi_child="exact"` removes the last only (exact for constant bone
+#   lengths), which need not lower a generated motion's error.
 #
 # ## Exercises
 #
@@ -230,6 +233,16 @@ print("\n".join((OUT / "sample0.bvh").read_text().splitlines()[:5]))
 #    and "waves" appear where the attention heatmap says they are looked at?
 # 5. Export from features instead (`write_bvh(gen.features[0], ..., source="rot6d")`) and
 #    compare the round-trip error with the IK export.
-# 6. Export with `multi_child="exact"` as well (and `offsets="mean"`): how large is the largest
-#    error now, which joints carry it, and why does placing the pelvis's and chest's children
-#    exactly not remove the error of the joints further down the chains?
+# 6. `multi_child="exact"` makes every bone of the file, the pelvis's and chest's three child
+#    bones included, point exactly along the generated bone, but still at the file's fixed
+#    length. Export `gen.joints[0]` with `offsets="mean"` twice, `multi_child="rigid"` and
+#    `"exact"`, read both back (`back = bvh_to_joints(...)`) and print the mean error per
+#    joint, `np.linalg.norm(back - gen.joints[0], axis=-1).mean(0)`, next to
+#    `get_skeleton("t2m").joint_names`: where is "exact" better, where worse (look at the
+#    hips and at the legs below them)? Then export the joints read back from the "exact" file
+#    (same bone directions, constant lengths) again in both modes: "exact" now round-trips to
+#    float precision, "rigid" still leaves the pelvis/chest residual. Which of the two sources
+#    dominates the generated motion's error? Hint for the legs: correlate, over frames, the
+#    length of a hip bone (pelvis to hip) with that of the thigh below it (`bone_lengths`,
+#    `np.corrcoef`); why does a rigid pelvis that does not follow the generated hip joint
+#    leave the knee nearer where it was generated?

@@ -5,7 +5,7 @@ import pytest
 
 from t2mlab.errors import T2MLabError
 from t2mlab.representation import features_to_joints_from_rotations
-from t2mlab.skeleton import forward_kinematics, get_skeleton
+from t2mlab.skeleton import bone_lengths, forward_kinematics, get_skeleton
 from t2mlab.viz.bvh import _global_rotations_from_features, bvh_forward_kinematics, bvh_to_joints, read_bvh, write_bvh
 
 SKEL = get_skeleton("t2m")
@@ -128,6 +128,32 @@ def test_exact_mode_reproduces_a_deforming_pelvis_with_helper_joints(rng, tmp_pa
     assert len(bvh.names) == 22 + 6 and "left_hip_base" in bvh.names and "neck_base" in bvh.names
     assert np.abs(bvh_to_joints(tmp_path / "m.bvh") - joints).max() < 5e-6
 
+
+
+def test_exact_mode_fixes_the_bone_directions_not_bone_lengths_that_vary_per_frame(rng, tmp_path):
+    # A deforming pelvis / chest AND per-frame bone lengths (1 cm noise on every joint but the
+    # root), as in ric-decoded generated motions.
+    joints = _random_motion(rng, T=40, rigid=False)
+    joints[:, 1:] += 0.01 * rng.normal(size=joints[:, 1:].shape)
+    parents = [max(p, 0) for p in SKEL.parents]
+    write_bvh(joints, tmp_path / "e.bvh", offsets="mean", multi_child="exact")
+    back = bvh_to_joints(tmp_path / "e.bvh")  # (T, J, 3)
+    src, got = joints - joints[:, parents], back - back[:, parents]  # (T, J, 3) bone vectors
+    mean_len = bone_lengths(joints).mean(0)  # (J,) the file's lengths
+    # Every bone, the 6 children of the pelvis and spine3 included, points along the source
+    # bone at the file's (mean) length ...
+    unit = src[:, 1:] / np.linalg.norm(src[:, 1:], axis=-1, keepdims=True)
+    np.testing.assert_allclose(got[:, 1:], unit * mean_len[1:, None], atol=1e-5)
+    # ... so the root's children are as close as any fixed-length file can put them ...
+    kids = [1, 2, 3]
+    np.testing.assert_allclose(np.linalg.norm(back[:, kids] - joints[:, kids], axis=-1),
+                               np.abs(np.linalg.norm(src[:, kids], axis=-1) - mean_len[kids]), atol=1e-5)
+    # ... but the joints further down are not exact: the length errors add up along the chains.
+    assert np.linalg.norm(back - joints, axis=-1).max() > 5e-3
+    # With the lengths made constant (the joints read back) "exact" is exact and "rigid" not.
+    write_bvh(back, tmp_path / "e2.bvh", offsets="mean", multi_child="exact")
+    assert np.abs(bvh_to_joints(tmp_path / "e2.bvh") - back).max() < 5e-6
+    assert write_bvh(back, tmp_path / "r2.bvh", offsets="mean")["residual_m"] > 1e-3
 
 @pytest.mark.parametrize(
     "kwargs, message",

@@ -19,7 +19,8 @@ the spine; humanml3d-representation.md Sec. 3.2 step 6 and Sec. 4). So the expor
    best maps their child offsets onto the observed child bones (Kabsch), with those child
    OFFSETs fitted once per clip (their lengths are the target's, their directions the
    clip's mean pelvis / chest shape, starting from frame 0); ``multi_child="exact"``
-   instead adds a zero-length helper joint per such child bone that carries its own ``G``;
+   instead adds a zero-length helper joint per such child bone that carries its own ``G``
+   (what it does and does not fix: see Limits);
 3. writes local rotations ``inv(R_parent) R_joint`` as ZXY Euler angles in degrees.
 
 Limits (documented, not hidden): bone lengths are fixed (target skeleton, or a clip's mean
@@ -29,6 +30,19 @@ path's rotations are twist-free (a forearm's roll is lost); a multi-child joint 
 so a non-rigid pelvis / chest (possible in generated motions) leaves a small residual that
 shifts the hips / neck / collars and their subtrees (``write_bvh`` returns it). For real
 HumanML3D clips (rigid by construction) the round trip is exact to float precision.
+
+``multi_child="exact"`` removes the rigid-fit part only, not the fixed-length part: every
+bone of the file then points exactly along the source bone, but with the file's length.
+So it round-trips any motion with CONSTANT bone lengths exactly, however its pelvis / chest
+deform. When lengths vary per frame, each bone misplaces its child by ``|source length -
+file length|`` along the bone and these errors add up down each chain (exact at the hips
+does not make the knees exact). The rigid fit's residual can partly cancel them: in
+``ric``-decoded motions a hip joint placed too far from the pelvis tends to be too close to
+its knee, and a rigid pelvis that does not follow the hip keeps the leg nearer the source.
+So on a generated motion "exact" lowers the error at the 6 children of the pelvis / chest
+but need not lower the mean over all joints; re-exporting the joints read back from an
+"exact" file (constant lengths, same bone directions) separates the two sources.
+
 Units are metres times ``scale`` (``scale=100`` gives the centimetres some tools expect).
 """
 
@@ -183,13 +197,16 @@ def write_bvh(
     offsets), ``"mean"`` (the clip's mean bone lengths; IK only) or a (J, 3) array.
     ``multi_child="rigid"`` (default) keeps the 22 joints and fits the pelvis and spine3 as
     rigid bodies; ``"exact"`` adds a zero-length helper joint ``<child>_base`` under each of
-    their 6 child bones, so positions are reproduced exactly even when the source pelvis or
-    chest deforms (generated motions), at the price of 6 extra joints in the file.
+    their 6 child bones, so every bone points along the source bone even when the source
+    pelvis or chest deforms, at the price of 6 extra joints in the file. Positions are then
+    exact only if the source bone lengths are constant (real clips, FK motions); bone
+    lengths that vary per frame (generated motions) still leave an error that grows down
+    the chains, and it can be larger than in "rigid" mode (module docstring, Limits).
     Returns ``{"path", "frames", "source", "residual_m"}`` where ``residual_m`` is the
     largest distance between a rigidly fitted and an observed child of a multi-child joint
-    (0 in "exact" mode). ``fps`` (0.1 to 500) defaults to the skeleton's; ``scale`` (finite,
-    > 0) multiplies every length (100: centimetres). Bad arguments are a ``T2MLabError``
-    before anything is written.
+    (0 in "exact" mode; bone-length errors are not in it). ``fps`` (0.1 to 500) defaults to
+    the skeleton's; ``scale`` (finite, > 0) multiplies every length (100: centimetres). Bad
+    arguments are a ``T2MLabError`` before anything is written.
 
     Shapes: motion (T, D) | (T, J, 3)
     """
@@ -303,7 +320,8 @@ def write_bvh(
         p = parents[j]
         if p >= 0 and multi_child == "exact" and len(kids[p]) > 1:
             # A zero-length helper at the parent carries this bone's own rotation G[j], so the
-            # child lands exactly where the source puts it, however the pelvis / chest deform.
+            # bone points exactly along the source bone however the pelvis / chest deform; the
+            # child lands on the source only if the bone's source length is the file's.
             parent_node = add_node(f"{names[j]}_base", parent_node, np.zeros(3), G[:, j], None)
         index_of[j] = add_node(names[j], parent_node, np.zeros(3) if p < 0 else bvh_off[j], Rb[:, j], j)
         for c in kids[j]:
