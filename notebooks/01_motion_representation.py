@@ -42,7 +42,7 @@ select_figure_formats(get_ipython(), {"png"})  # show matplotlib Figures inline 
 # %%
 import os
 SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
-PRESET = "smoke" if SMOKE else "lab"
+PRESET = "smoke" if SMOKE else "lab"            # (not used here: no training in this notebook)
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (not needed here)
 SEED = 3                                        # the synthetic motion below
 REAL_DIR = os.environ.get("T2MLAB_HUMANML3D")   # optional: your own HumanML3D folder (new_joint_vecs/, ...)
@@ -76,6 +76,7 @@ for a, b in skel.bones:             # chain order: a parent is always placed bef
     rest[b] = rest[a] + skel.tgt_offsets[b]
 rest[:, 1] -= rest[:, 1].min()      # stand it on the floor
 np.testing.assert_allclose(bone_lengths(rest, skel), T2M_BONE_LENGTHS, atol=1e-6)
+# the body parts colour the pictures: left limbs in blues, right limbs in red/orange, the spine dark grey
 print({p: [skel.joint_names[j] for j in range(J) if skel.body_part(j) == p] for p in ("left_arm", "right_leg")})
 
 # %%
@@ -151,8 +152,10 @@ for i, (name, pose) in enumerate((("official chains", pose_official), ("anatomic
 fig
 
 # %% [markdown]
-# With official chains the arms stay upright although the spine bends: that is the convention
-# the HumanML3D **rotation** features assume (quirk 4 below). To animate a skeleton, use
+# With official chains the arms keep the directions they would have on an upright torso (the
+# right arm still hangs straight down, the lifted left arm still points forward) although the
+# spine bends; with the anatomical tree they tilt forward with it. The official convention is
+# the one the HumanML3D **rotation** features assume (quirk 4 below). To animate a skeleton, use
 # `official_chains=False`.
 #
 # ## 3. A motion
@@ -295,6 +298,13 @@ print(f"heading turned {np.degrees(2 * rot_vel.sum()):.1f} degrees in total; mea
       f"{np.linalg.norm(lin_vel, axis=1).mean() * skel.fps:.2f} m/s")
 
 # %% [markdown]
+# Two things in that line deserve a word. The angle is **positive** for a clockwise walk: seen
+# from above, clockwise is a negative rotation about +Y, but `r[t]` is the rotation that turns
+# the body's forward back to +Z, so it turns the opposite way. And it is 354°, not 360°: about
+# 5.4° are lost at the heading wrap of section 4 (one row with the wrong sign), the rest to the
+# σ = 20 smoothing at the clip's ends.
+
+# %% [markdown]
 # ### Step 8: rotation-invariant joint positions, "ric" (columns 4-66)
 #
 # Joints 1..21 relative to the root's XZ (y stays the absolute height), rotated by the heading
@@ -355,7 +365,9 @@ np.testing.assert_allclose(local_vel.reshape(T - 1, -1), lib[:, lay.local_vel], 
 
 # %% [markdown]
 # All seven slices agree with `joints_to_features`. Concatenated in the official order they are
-# the library's feature matrix:
+# the library's feature matrix. (The paper's tuple lists positions, velocities, rotations and
+# gives each 3j, 3j and 6j numbers; the code stores ric, rot6d, velocities, and only the
+# velocities include the root: 4 + 63 + 126 + 66 + 4 = 263.)
 
 # %%
 motion = np.concatenate([rot_vel[:, None], lin_vel, root_y[:, None], ric.reshape(T - 1, -1),
@@ -365,7 +377,9 @@ print(motion.shape, {name: (s.start, s.stop) for name, s in lay.slices.items()})
 
 # %% [markdown]
 # The whole clip as a heatmap (each column standardised so all slices are visible), and a few
-# columns as curves: the half-angle rotation velocity, the forward speed, and one contact.
+# columns as curves: the half-angle rotation velocity, the forward speed, and one contact. The
+# spike of the rotation velocity at row 0 and its dip to a negative value near row 82 are two
+# of the quirks of section 4.
 
 # %%
 z = (motion - motion.mean(0)) / (motion.std(0) + 1e-8)
@@ -384,6 +398,7 @@ ax2.plot(np.degrees(motion[:, 0]), label="rot vel (half angle, degrees)")
 ax2.plot(motion[:, 2] * skel.fps, label="forward speed (m/s)")
 ax2.plot(motion[:, lay.contacts.start] * 2, label="left ankle contact (x 2)", lw=0.8)
 ax2.set_xlabel("frame t")
+ax2.set_ylabel("value (unit in the legend)")
 ax2.legend(fontsize=7)
 fig
 
@@ -418,7 +433,9 @@ assert abs(np.degrees(2 * spin_feats[:, 0].sum())) < 30
 # %% [markdown]
 # **Heading wrap.** Because `w ≥ 0`, `r[t]` flips sign at the frame where the smoothed forward
 # passes -Z (w goes through 0). `r[t+1] r[t]⁻¹` then has the *opposite* y component, and one row
-# of rotation velocity gets the wrong sign. The circle above passes -Z once:
+# of rotation velocity gets the wrong sign. The circle above passes -Z once. (The sign changes
+# twice, into the wrong row and back out of it: that is one wrong row, row `wrap - 1`, the step
+# into the frame `wrap`.)
 
 # %%
 wrap = int(np.argmin(r[:, 0]))
@@ -446,13 +463,14 @@ assert err[: wrap - 1].max() < 1e-9
 
 back_rot = features_to_joints_from_rotations(motion, skel)
 err_rot = np.linalg.norm(back_rot - back, axis=-1)
-print(f"recover_from_rot vs recover_from_ric: median joint difference {np.median(err_rot) * 100:.2f} cm, "
-      f"max {err_rot.max() * 100:.2f} cm")
+print(f"recover_from_rot vs recover_from_ric: max joint difference before the wrap {err_rot[:wrap].max():.0e} m; "
+      f"over the whole clip median {np.median(err_rot) * 100:.2f} cm, max {err_rot.max() * 100:.2f} cm")
 
 # %% [markdown]
-# Before the wrap the round trip is exact. After it, the recovered heading is off by twice one
-# frame's turn, so the rest of the circle is slightly rotated: a real property of every
-# HumanML3D clip that turns through -Z, not a bug of this notebook. Compare the floor paths:
+# Before the wrap the round trip is exact, and the two decoders agree. After it, the recovered
+# heading is off by twice one frame's turn, so the rest of the circle is slightly rotated: a real
+# property of every HumanML3D clip that turns through -Z, not a bug of this notebook (exercise 5
+# asks why the two decoders then disagree as well). Compare the floor paths:
 
 # %%
 fig = Figure(figsize=(4.5, 4.2), layout="constrained")
@@ -461,10 +479,11 @@ ax.plot(g[:-1, 0, 0], g[:-1, 0, 2], label="canonical joints")
 ax.plot(back[:, 0, 0], back[:, 0, 2], "--", label="recovered from features")
 ax.plot(*g[wrap, 0, [0, 2]], "ko", label=f"heading wrap (frame {wrap})")
 ax.set_aspect("equal")
+ax.invert_xaxis()                                           # seen from +Y with z up the page, +x points left
 ax.set_xlabel("x (m)")
 ax.set_ylabel("z (m)")
 ax.legend(fontsize=8)
-ax.set_title("root path seen from above")
+ax.set_title("root path seen from above (clockwise)")
 fig
 
 # %% [markdown]
@@ -473,9 +492,11 @@ fig
 # If this checkout has the fixture `../shared/fixtures/humanml3d/` (a path from the repository
 # root; `FIXTURE` above is `../../shared/...` because the notebook runs in `notebooks/`; clip
 # 012314, a tennis serve, from the public release), we decode its shipped features and compare
-# with the shipped joints, which were made by `recover_from_ric` (float32). Point
-# `T2MLAB_HUMANML3D` at your own HumanML3D folder to look at its first clip instead. Without
-# either, this section only says so.
+# with the shipped joints, which were made by `recover_from_ric` (float32). The fixture also
+# holds the 171 input frames of the official extraction, rebuilt from the shipped joints (the
+# original input file is not public; see the fixture's README): our float32 extraction of them
+# should give the shipped features up to float32 rounding. Point `T2MLAB_HUMANML3D` at your own
+# HumanML3D folder to look at its first clip instead. Without either, this section only says so.
 
 # %%
 real = None
@@ -499,7 +520,7 @@ if real is not None:
         assert gap < 1e-4
     process_input = FIXTURE / "process_input_012314.npy"
     if name == "012314" and process_input.is_file():
-        # the 171 frames the official extraction saw: our features should match the shipped ones
+        # the 171 frames the official extraction saw (rebuilt): our features should match the shipped ones
         ours = joints_to_features(np.load(process_input).astype(np.float32), skel)
         for slice_name, sl in lay.slices.items():
             print(f"  {slice_name:12s} max |ours - shipped| = {np.abs(ours[:, sl] - real_feats[:, sl]).max():.1e}")
@@ -511,6 +532,8 @@ if real is not None:
     fig.axes[0].axis("off")
     ax = fig.add_subplot(2, 1, 2)
     ax.imshow(real_std.T, aspect="auto", cmap="RdBu_r", vmin=-3, vmax=3, interpolation="nearest")
+    ax.set_xlabel("frame t")
+    ax.set_ylabel("feature column")
     ax.set_title(f"clip {name}: features, standardised per column")
     display(fig)
 else:
@@ -534,12 +557,22 @@ else:
 #
 # 1. Fix the hip-order bug in `bug_across` (use `r_hip - l_hip`) and plot the heading angle of
 #    both versions over time. Which is smoother? Why does the official one still work?
-# 2. Set `t2mlab.representation.HEADING_SMOOTH_SIGMA = 2` (the library's σ = 20; our `smooth`
-#    above only drew the circle) and recompute the spin clip's features: how many degrees does
-#    it turn now? What would that change for a model that has to generate spins?
-# 3. Find the smallest `feet_thre` at which the walking feet still show contact on most frames
-#    (`joints_to_features(joints, feet_thre=...)`).
-# 4. Add a second action `Action("turn", side="left", angle=180.0)` after the circle: does
-#    the round trip pick up a second wrap?
-# 5. Compare `features_to_joints` with `features_to_joints_from_rotations` joint by joint: which
-#    joints differ most, and which quirk explains it?
+# 2. `joints_to_features` reads the module constant `t2mlab.representation.HEADING_SMOOTH_SIGMA`
+#    on every call (the name imported at the top is only a copy). Set it to 2 with
+#    `import t2mlab.representation as rep; rep.HEADING_SMOOTH_SIGMA = 2`, recompute the spin
+#    clip's features and set it back to 20: how many degrees does the spin turn now? What would
+#    that change for a model that has to generate spins?
+# 3. Lower `feet_thre` from 0.002 to 1e-8 (`joints_to_features(joints, feet_thre=...)`) and
+#    watch the share of contact frames, for the circle and, if the fixture is there, for the
+#    real clip (`np.load(FIXTURE / "process_input_012314.npy")`). Why does the synthetic share
+#    level off near one half while the real one falls to almost zero? (Look at the squared
+#    displacement of a planted synthetic foot.)
+# 4. Walk the circle counterclockwise (`direction="counterclockwise"`): where does the heading
+#    wrap now, and which sign has the wrong row? Then try to make the heading pass -Z twice.
+#    Print `synth.plan` first: `synthesize` shrinks what does not fit into
+#    `SynthConfig.max_frames` = 196 frames, so a 720° circle, or this circle followed by a turn,
+#    comes back with a 180° circle (a `speed="fast"` circle leaves room for a turn; a 720° one
+#    never fits).
+# 5. Compare `features_to_joints` with `features_to_joints_from_rotations` joint by joint and
+#    frame by frame: which joints differ most, from which frame on, and which quirk explains it?
+#    (Hint: the heading error enters ric through `qinv(quat)` and the FK through `quat`.)

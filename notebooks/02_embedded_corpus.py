@@ -39,7 +39,7 @@ select_figure_formats(get_ipython(), {"png"})  # show matplotlib Figures inline 
 # %%
 import os
 SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
-PRESET = "smoke" if SMOKE else "lab"
+PRESET = "smoke" if SMOKE else "lab"            # (not used here: no training in this notebook)
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (3000 base motions)
 SEED = 0
 REAL_DIR = os.environ.get("T2MLAB_HUMANML3D")   # optional: a real HumanML3D folder to check at the end
@@ -92,10 +92,13 @@ assert durations["walk 8 steps"] > durations["walk 4 steps"] < durations["walk 4
 # ## 2. From a plan to joints
 #
 # `synthesize` = `sample_plan` (1-4 actions, sometimes an upper-body overlay such as waving
-# while walking) → `layout` (frame spans that overlap by a 0.3 s blend, shrunk until the clip
-# fits 40-196 frames) → `render_motion` (the primitives write root velocity, heading, joint
+# while walking) → `layout` (frame spans that overlap by a 0.3 s blend; content that does not
+# fit 196 frames is shrunk (fewer repetitions, a smaller circle, normal instead of slow speed, or
+# one action less), and a short clip is padded to 40) → `render_motion` (the primitives write root velocity, heading, joint
 # angles and foot swings onto a timeline; a body model solves it on the SMPL-22 target skeleton
-# with planted feet). Step by step:
+# with planted feet). `reps` counts repetitions for most primitives; for `kneel` and `sit` it
+# sets how long the pose is held (about a second per rep), and `sit` with `variant="stay"`
+# stays seated to the end of the clip. Step by step:
 
 # %%
 cfg = SynthConfig()
@@ -104,10 +107,12 @@ style = sample_style(rng, cfg.style_noise)
 actions = sample_plan(rng, cfg)
 plan, T = layout(actions, style, rng, cfg)
 synth = render_motion(plan, T, style, rng)
-for p in plan:
+planned = [p.action for p in plan]                          # the actions after layout's shrinking
+for drawn, p in zip(actions, plan):
     print(f"frames {p.start:3d}-{p.start + p.frames:3d}: {p.action.name} {p.action.side} {p.action.direction} "
-          f"x{p.action.reps} {p.action.speed}" + (f" + {p.action.overlay.name}" if p.action.overlay else ""))
-print("joints", synth.joints.shape)
+          f"x{p.action.reps} (drawn x{drawn.reps}) {p.action.speed} {p.action.variant}"
+          + (f" + {p.action.overlay.name}" if p.action.overlay else ""))
+print("joints", synth.joints.shape)                         # (T, J, 3)
 skel = get_skeleton("t2m")
 np.testing.assert_allclose(bone_lengths(synth.joints, skel), bone_lengths(synth.joints[:1], skel).repeat(T, 0), atol=1e-9)
 assert cfg.min_frames + 1 <= T <= cfg.max_frames + 1      # +1: the features drop one frame
@@ -118,10 +123,14 @@ assert cfg.min_frames + 1 <= T <= cfg.max_frames + 1      # +1: the features dro
 # `make_captions` writes three different captions per motion: a subject, one clause per action
 # (with synonyms, optional details, adverbs), joined by one of several structures ("X before
 # Y-ing", "first ..., then ..., and finally ..."). Each caption comes already tagged, like a
-# HumanML3D line: `word/UPOS` tokens with nouns and verbs lemmatised.
+# HumanML3D line: `word/UPOS` tokens with nouns and verbs lemmatised. Captions describe the
+# *planned* actions (the corpus's `make_item` does the same), so a repetition that `layout`
+# removed is not mentioned. About one clause in 16 also gets a manner adverb without motion
+# meaning ("gracefully", "excitedly"), noise that a model must learn to ignore; it can land
+# right after a speed word, which reads oddly ("sits on a stool carefully excitedly").
 
 # %%
-captions = make_captions(actions, np.random.default_rng(1), n=3, specificity=cfg.caption_specificity)
+captions = make_captions(planned, np.random.default_rng(1), n=3, specificity=cfg.caption_specificity)
 for c in captions:
     print("-", c.text)
 print(" ", " ".join(captions[0].tokens))
@@ -141,15 +150,23 @@ for f in fields(SynthConfig):
 
 # %% [markdown]
 # `caption_specificity` is the probability that a caption names each detail it could name
-# (side, count, direction, adverb): lower values give vaguer captions and make the text harder
-# to ground. The same actions, described at two settings:
+# (side, count, direction, speed, angle): lower values give vaguer captions and make the text
+# harder to ground. It applies where a phrasing has a slot for the detail; some phrasings have
+# none ("gets down on one knee"), so even 1.0 does not name everything. The same actions,
+# described at two settings, and the share of 300 captions that name the kneeling side and the
+# slow speed:
 
 # %%
+SLOW_WORDS = ("slowly", "carefully", "slow pace", "gently", "patiently", "slow manner", "leisurely")
+assert any(a.side == "right" for a in planned) and any(a.speed == "slow" for a in planned)  # the plan above
 for spec in (1.0, 0.2):
-    caps = make_captions(actions, np.random.default_rng(2), n=3, specificity=spec)
+    caps = make_captions(planned, np.random.default_rng(2), n=3, specificity=spec)
     print(f"specificity {spec}:")
     for c in caps:
         print("   ", c.text)
+    many = [c.text for k in range(100) for c in make_captions(planned, np.random.default_rng(100 + k), n=3, specificity=spec)]
+    print(f"    ... of 300 captions, {np.mean(['right' in t for t in many]):.0%} name the side, "
+          f"{np.mean([any(w in t for w in SLOW_WORDS) for t in many]):.0%} the slow speed")
 
 # %% [markdown]
 # `style_noise` scales how different performers are: 0 makes identical performers, 2 sloppy
@@ -167,9 +184,10 @@ show(filmstrip(rows, n_keyframes=6, captions=["style_noise = 0", "style_noise = 
 # (`$T2MLAB_CACHE`, default `~/.cache/t2mlab`) the first time and returns the folder afterwards.
 # Each motion has its own seed `(seed, index)`, so the same seed gives byte-identical files.
 # In smoke mode (60 motions) this takes a second or two; **the default size (3000 base
-# motions) takes about 40 s the first time on the project's 2-core Intel Xeon** (its 2-core AMD
-# EPYC takes about 2-3x as long), then it is read from the cache. The command line does the
-# same: `python -m t2mlab data synth --out DIR --motions N --seed S`.
+# motions) takes about 40 s the first time on the project's 2-core Intel Xeon** and about a
+# minute on its 2-core AMD EPYC (300 motions took 6.3 s there, one worker), then it is read from
+# the cache. The command line does the same: `python -m t2mlab data synth --out DIR --motions N
+# --seed S`.
 
 # %%
 DATA = embedded_corpus(MOTIONS, seed=SEED)
@@ -182,8 +200,8 @@ assert len(folder.ids()) == 2 * len([i for i in folder.ids() if not i.startswith
 #
 # `corpus_stats` measures the files as written: motion lengths, captions per motion, words per
 # caption, the vocabulary and the POS tags. (What training sees comes after the length filter
-# and the cutting of captioned sub-clips: `t2mlab.data.length_and_caption_stats` of
-# `build_items(folder, "train")`.)
+# and the cutting of captioned sub-clips: `t2mlab.data.length_and_caption_stats(folder, "train")`
+# measures the items that `t2mlab.data.build_items(folder, "train")` makes.)
 
 # %%
 stats = corpus_stats(folder)
@@ -204,6 +222,7 @@ tags, counts = zip(*stats["pos_counts"].most_common())
 fig = Figure(figsize=(7, 2.6), layout="constrained")
 ax = fig.add_subplot(1, 1, 1)
 ax.bar(tags, counts, color="#4c72b0")
+ax.set_xlabel("UPOS tag")
 ax.set_ylabel("tokens")
 ax.set_title("POS tags of the caption tokens")
 fig
@@ -242,8 +261,11 @@ src = bone_lengths(raw[0], skel)                              # (J,) bone parent
 right_leg = src[list(skel.leg_idx)].sum()                      # bones to right_knee and right_ankle
 left_leg = src[[skel.joint_index("left_knee"), skel.joint_index("left_ankle")]].sum()
 scale = right_leg / left_leg                                   # target right leg / the mirror's "right" leg
+gap = np.linalg.norm(mirror_joints(base_joints) - m_joints, axis=-1)   # (T-1, J) metres
+reach = np.linalg.norm(base_joints[:, 0, [0, 2]], axis=-1).max()      # how far the root travels from the start
 print(f"the mirror is scaled by {scale:.4f}; max distance between mirror_joints(base) and the M-clip: "
-      f"{np.abs(mirror_joints(base_joints) - m_joints).max() * 100:.1f} cm")
+      f"{gap.max() * 100:.1f} cm, mostly the root path: it reaches {reach:.1f} m from the start, and "
+      f"{(1 - scale) * 100:.1f}% of that is {(1 - scale) * reach * 100:.1f} cm")
 assert 0.98 < scale < 1.0
 show(filmstrip([base_joints, m_joints], n_keyframes=6, captions=["000000", "M000000 (mirror)"]), "a motion and its mirror")
 
@@ -259,6 +281,7 @@ show(filmstrip([base_joints, m_joints], n_keyframes=6, captions=["000000", "M000
 # | `texts/<id>.txt` | one caption per line: `caption#word/POS ...#start#end` |
 # | `Mean.npy`, `Std.npy` | (263,) statistics over every file (Std averaged within the 7 feature groups) |
 # | `train.txt`, `val.txt`, `test.txt`, `train_val.txt`, `all.txt` | one id per line |
+# | `synth.json` | t2mlab's own record of how the corpus was made (size, seed, `SynthConfig`, code revision, CPU); not part of the HumanML3D layout |
 
 # %%
 print(sorted(p.name for p in Path(DATA).iterdir() if not p.name.startswith(".")))

@@ -38,7 +38,7 @@ PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # smoke: 200 steps at a 10x larger step size so the curves move in seconds (official lr is 1e-4);
 # lab: the preset's 1000 steps at 256/128 widths, about 1 minute on the project's 2-core Intel Xeon
-# (times in this series are from the Xeon; its 2-core AMD EPYC (Zen 2) takes about 2-3x as long)
+# (times in this series are from the Xeon; on its 2-core AMD EPYC these 1000 steps took 101 s)
 OVERRIDES = ["train.autoencoder_max_steps=200", "autoencoder.batch_size=16", "autoencoder.lr=1e-3"] if SMOKE else []
 
 # %%
@@ -181,14 +181,17 @@ print({k: round(float(v), 4) for k, v in lib_terms.items()})
 # every training motion, two Adam optimisers (encoder and decoder), dropout active, validation
 # on the val split after each epoch. It writes `RUN/autoencoder/{checkpoint.pt, losses.csv,
 # DONE}`; a second call with the same config reuses the finished stage. In smoke mode it
-# takes a few seconds; with the `lab` preset about 1 minute (51-78 s in the six seeds' runs of
-# Table 4, one thread; seed 2's shared the cores with other work).
+# takes a few seconds; with the `lab` preset about 1 minute (51-78 s for the six training seeds
+# of the reference Table 4 run in `ablations/results/table4/`, one thread; seed 2's shared the
+# cores with other work). The curves are the three terms *before* weighting: the sparsity and
+# smoothness terms may well grow while the codes learn to carry the motion, since with λ = 0.001
+# they make up under 1% of the loss.
 
 # %%
 RUN = cache_dir() / "notebook_runs" / f"04_{PRESET}_{config_hash(cfg)[:10]}"
 summary = train_autoencoder(cfg, DATA, RUN, progress=not SMOKE)
 print({k: summary[k] for k in ("steps", "seconds") if k in summary}, "final:", summary.get("final"))
-print("validation after the last epoch:", summary.get("val"))
+print("validation at the end (after the last epoch, or where the step budget stopped it):", summary.get("val"))
 train_rows = [r for r in read_losses(RUN / "autoencoder" / "losses.csv") if r["split"] == "train"]
 plot_loss_curves(train_rows, columns=["rec", "sparsity", "smooth"], group="split", logy=True)
 
@@ -241,9 +244,11 @@ ax.set_title("code values")
 fig
 
 # %% [markdown]
-# With λ = 0.001 the "sparsity" term is weak: it bounds the scale of the codes rather than
-# making most of them zero. The smoothness is clear: consecutive codes are far closer than
-# codes drawn in random order.
+# With λ = 0.001 the "sparsity" term is weak: it does not make the codes sparse (their values
+# spread over a broad range instead of sitting at exactly zero), it only discourages them from
+# growing without need. The smoothness shows: consecutive codes are closer than codes drawn in
+# random order (much closer in smoke mode, where a few channels carry everything; a `lab` run
+# gave 0.28 against 0.42).
 #
 # ## 6. Reconstructions
 #
@@ -263,6 +268,7 @@ ax.plot(raw[:, channel], label="original")
 ax.plot(recon_raw[:, channel], "--", label="reconstructed")
 ax.set_title("root height (feature 3)")
 ax.set_xlabel("frame")
+ax.set_ylabel("height (m)")
 ax.legend(fontsize=8)
 ax = fig.add_subplot(1, 2, 2)
 k = lay.contacts.start                                      # left ankle contact
@@ -270,6 +276,7 @@ ax.plot(raw[:, k], label="original")
 ax.plot(recon_raw[:, k], "--", label="reconstructed")
 ax.set_title("left-ankle contact (feature 259)")
 ax.set_xlabel("frame")
+ax.set_ylabel("contact (0 or 1; decoded: real-valued)")
 fig
 
 # %%
@@ -303,8 +310,10 @@ fig
 #
 # 1. Train with `autoencoder.lambda_smooth=0.1` (add it to `OVERRIDES`) and compare
 #    `step_change / random_change`. What does the decoder lose?
-# 2. Give the encoder the foot contacts too (build `MyEncoder(D, ...)`): does the contact
-#    reconstruction get better, and why did the authors not do this?
+# 2. Give the encoder the foot contacts too (build `MyEncoder(D, ...)` and train it with
+#    `MyDecoder` for a few hundred steps yourself: Adam on `my_loss` over batches of `windows`,
+#    since `train_autoencoder` always drops the contacts): does the contact reconstruction get
+#    better, and why did the authors not do this?
 # 3. Set `autoencoder.window=40` (the official option default; README uses 24): how do the
 #    number of windows and the first-step loss change?
 # 4. Replace the second convolution by stride 1: what are `S` and the receptive field now, and

@@ -40,7 +40,7 @@ PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
 # smoke: 100 steps, hidden 32, a 30x larger step size so something is learned in seconds (official lr 1e-4);
 # lab: the preset (hidden 128, 600 steps), about 40 s on the project's 2-core Intel Xeon
-# (times in this series are from the Xeon; its 2-core AMD EPYC (Zen 2) takes about 2-3x as long)
+# (times in this series are from the Xeon; on its 2-core AMD EPYC this stage took 46 s)
 OVERRIDES = ["train.length_max_steps=100", "length.batch_size=32", "length.lr=3e-3", "length.hidden=32",
              "length.epochs=100"] if SMOKE else []
 
@@ -128,8 +128,12 @@ print("same logits as MotionLenEstimatorBiGRU;", sum(p.numel() for p in model.pa
 #
 # `train_length_estimator`: cross entropy on `m_len // 4`, Adam, gradient norm clipped at 0.5
 # (official). It writes `RUN/length/{checkpoint.pt, losses.csv, DONE}` and reuses a finished
-# stage. Smoke mode: seconds; `lab` preset: about 40 s (30-47 s in the six seeds' runs of Table 4,
-# one thread).
+# stage. Smoke mode: seconds; `lab` preset: about 40 s (30-47 s for the six training seeds of
+# the reference Table 4 run in `ablations/results/table4/`, one thread).
+#
+# In smoke mode the stage warns that it **cannot validate**: the 60-motion corpus has only 6 val
+# items, fewer than one batch of 32, so no validation losses are logged. That is expected here
+# and harmless (the weights are used either way); the default corpus has 300 val motions.
 
 # %%
 summary = train_length_estimator(cfg, DATA, RUN, ctx=ctx, progress=not SMOKE)
@@ -143,6 +147,8 @@ with torch.no_grad():
     logits = model(word_emb, pos_onehot, cap_len)           # (B, N_BINS)
 loss = F.cross_entropy(logits, labels)
 uniform = np.log(N_BINS)
+# measured on training items: in smoke mode 100 steps of 32 see each of the 96 items about 33 times,
+# so the model partly memorises them and these numbers flatter it (a lab run gave 3.48 and top-1 0.06 here)
 print(f"cross entropy on the training items: {loss:.3f} (uniform guess {uniform:.3f}); "
       f"top-1 {float((logits.argmax(1) == labels).float().mean()):.2f}, "
       f"within one class {float(((logits.argmax(1) - labels).abs() <= 1).float().mean()):.2f}")
@@ -156,10 +162,12 @@ assert loss < uniform
 # whose captions look like it: short captions (at most 8 words) for one action, long ones (at
 # least 18 words) for several; short captions (at most 10 words) containing "slowly" or
 # "quickly" for the speeds.
-# (In smoke mode the model has trained for seconds, so expect blurry distributions. With the
-# `lab` preset, one reference run predicted a mean of 85 frames for one action against 138 for
-# four, close to the data's 83 and 162; the adverb alone moved it by only a frame or two, while
-# the data differ by 30: a weaker signal that takes longer training to pick up.)
+# (In smoke mode the model has trained for seconds on 96 items, so expect blurry distributions,
+# and the adverb rows of the data rest on a handful of captions (the printed counts), so their
+# means are noise. With the `lab` preset, reference runs predicted a mean of 85-89 frames for one
+# action against 131-138 for four, in the data's order (83 and 162) but closer together; the
+# adverb alone moved it by only a frame or two, while the data differ by 30 (106 slowly against
+# 76 quickly): a weaker signal that takes longer training to pick up.)
 
 # %%
 queries = {
@@ -182,7 +190,7 @@ with torch.no_grad():
 q_logits = q_logits[torch.argsort(order)]                   # back to the order of `queries`
 probs = torch.softmax(q_logits, dim=-1).numpy()             # (4, N_BINS)
 np.testing.assert_allclose(probs.sum(1), 1, rtol=1e-5)
-frames = np.arange(N_BINS) * 4 + 2                          # class centres in frames
+frames = np.arange(N_BINS) * 4 + 2                          # class k stands for raw lengths 4k..4k+3: its centre
 for (name, text), p in zip(queries.items(), probs):
     print(f"{name:13s} mean {float(p @ frames):5.1f} frames | data: {np.mean(empirical[name]) if empirical[name] else float('nan'):5.1f} "
           f"frames over {len(empirical[name])} captions | {text}")
