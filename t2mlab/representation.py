@@ -1,7 +1,7 @@
 """The HumanML3D motion representation: joint positions <-> 263-d pose features (251-d KIT).
 
 This is the pose representation of Guo et al., "Generating Diverse and Natural 3D Human
-Motions from Text" (CVPR 2022, Sec. 3 and the HumanML3D release): per frame, the root's
+Motions from Text" (CVPR 2022, the "Pose Representation" paragraph of Sec. 5, and the HumanML3D release): per frame, the root's
 rotation velocity about Y, its XZ velocity and height, the rotation-invariant joint
 positions ("ric"), the local joint rotations as continuous 6D, the joint velocities and
 four foot contacts.  The algorithm is the official ``process_file`` of

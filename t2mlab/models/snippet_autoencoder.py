@@ -1,7 +1,8 @@
 """Snippet autoencoder: frames <-> motion snippet codes (paper §3.1, Eq. 1-2).
 
 Official classes ``MovementConvEncoder`` / ``MovementConvDecoder`` (``networks/modules.py``).
-Two 1-D convolutions with kernel 4 and stride 2 give each code an 8-frame receptive field
+Two 1-D convolutions with kernel 4 and stride 2 give each code a 10-frame receptive field
+(4 + 3 x 2; the paper says "8-frame", and 10 frames are its "around 0.5 second" at 20 fps)
 and one code per 4 frames (``S = T // 4``, floor). The encoder does NOT see the 4 foot-contact
 features (the paper: "foot contacts ... are not given to the encoder"); the decoder predicts
 all ``D`` features, contacts included. Eq. 2 is ``autoencoder_loss``.

@@ -6,9 +6,10 @@ components have something to learn, not a saturated benchmark.  These knobs move
 
 * ``style_noise`` scales every per-motion style variation (tempo, amplitude, arm swing,
   posture, stance); 0 gives identical performers, 1 is the default spread, 2 is sloppy.
-* ``caption_specificity`` is the probability that a caption names each detail it could
-  name (side, count, direction, adverb, angle); lower values give vaguer captions, as human
-  annotators write, and make retrieval harder.
+* ``caption_specificity`` is the probability that a caption names each detail its chosen
+  phrasing has a slot for (side, count, direction, adverb, angle; some phrasings have none,
+  so 1.0 does not name everything); lower values give vaguer captions, as human annotators
+  write, and make retrieval harder.
 * ``vague_caption_rate`` is the probability that a caption is a deliberately unspecific
   summary ("a person moves around and then exercises").
 * ``max_actions`` / ``action_weights`` set how many primitives share one motion (1..4);

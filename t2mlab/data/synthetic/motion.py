@@ -194,7 +194,9 @@ def _shrink(actions: list[Action]) -> list[Action] | None:
 def layout(actions: list[Action], style: MotionStyle, rng: np.random.Generator, cfg: SynthConfig):
     """Frame spans of the actions (with natural jitter), shrinking the content to fit the length bounds.
 
-    Returns (planned actions, total frames T); the actions may have fewer repetitions than drawn.
+    Returns (planned actions, total frames T); the actions may have fewer repetitions than
+    drawn, a circle of 180 degrees instead of more, normal instead of slow speed, or lose the
+    last action (``_shrink``, one step at a time until the content fits).
     """
     lead_in = float(rng.uniform(0.15, 0.5))
     lead_out = float(rng.uniform(0.2, 0.6))
@@ -239,7 +241,13 @@ def render_motion(plan: list[PlannedAction], T: int, style: MotionStyle, rng: np
 
 def synthesize(rng: np.random.Generator, cfg: SynthConfig = SynthConfig(), actions: list[Action] | None = None,
                style: MotionStyle | None = None) -> SynthMotion:
-    """Sample (or take) the actions and the performer, lay them out, render.  Joints: (T, J, 3)."""
+    """Sample (or take) the actions and the performer, lay them out, render.  Joints: (T, J, 3).
+
+    Given ``actions`` are laid out like sampled ones: what does not fit ``cfg.max_frames`` is
+    shrunk (fewer repetitions, a smaller circle, normal instead of slow speed, or the last
+    action dropped; a 720-degree circle comes back as 180), so read the result's ``plan`` for what
+    was rendered.
+    """
     style = sample_style(rng, cfg.style_noise) if style is None else style
     actions = sample_plan(rng, cfg) if actions is None else list(actions)
     plan, T = layout(actions, style, rng, cfg)
