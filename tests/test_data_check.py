@@ -223,6 +223,16 @@ def test_lines_the_loaders_handle_are_warnings_not_problems(clean, old, new, fra
     assert cli_data_check(clean, stream=io.StringIO()) == 0
 
 
+def test_a_folder_a_killed_writer_left_incomplete_is_a_problem_as_for_every_reader(clean):
+    # audit: data check said "OK" on it while train refused it
+    (clean / ".t2mlab-incomplete").write_text("")
+    report = check_dataset(clean)
+    assert [p.file for p in report.problems] == [".t2mlab-incomplete"]
+    assert "incomplete: writing it stopped before the end" in report.problems[0].message
+    assert "data synth --out" in report.problems[0].message
+    assert cli_data_check(clean, stream=io.StringIO()) == 1
+
+
 def test_a_file_of_blank_lines_has_no_captions(clean):
     (clean / "texts/000001.txt").write_text("\n  \n")
     report = check_dataset(clean)

@@ -24,7 +24,8 @@ from typing import NamedTuple, TextIO
 import numpy as np
 
 from t2mlab.data.captions import UPOS_TAGS, parse_caption_line
-from t2mlab.data.humanml3d import DATASETS, NPY_MAGIC, SPLITS, is_hidden
+from t2mlab.data.humanml3d import DATASETS, INCOMPLETE_MARKER, NPY_MAGIC, SPLITS, incomplete_fix, is_hidden, \
+    is_incomplete
 from t2mlab.data.items import subclip_frames
 from t2mlab.data.normalize import feature_groups
 from t2mlab.errors import T2MLabError
@@ -125,6 +126,8 @@ class _Checker:
             self.problem(self.root, "dataset folder does not exist; pass a HumanML3D-layout folder "
                          "or create one with `python -m t2mlab data synth --out DIR`")
             return self.report
+        if is_incomplete(self.root):  # every reader refuses it; the rest is still checked
+            self.problem(self.root / INCOMPLETE_MARKER, f"the folder is incomplete: {incomplete_fix(self.root)}")
         infos = self.load_features()
         self.spec = DATASETS[self.decide_dataset(infos)]
         self.check_features(infos)
@@ -426,7 +429,7 @@ class _Checker:
         try:
             folder = HumanML3DFolder(self.root, dataset=self.spec.name)
         except T2MLabError:
-            return  # the layout itself is broken: the problems above say how
+            return  # the layout itself is broken (or the folder incomplete): the problems above say how
         items = {}
         for split in ("train", "val", "test"):
             if split not in split_ids:

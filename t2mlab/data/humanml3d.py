@@ -96,9 +96,7 @@ class HumanML3DFolder:
         if not self.root.is_dir():
             raise T2MLabError(f"dataset folder {self.root} does not exist; {LAYOUT_HINT}")
         if is_incomplete(self.root):
-            raise T2MLabError(f"dataset folder {self.root} is incomplete: writing it stopped before the end (it still "
-                              f"holds {INCOMPLETE_MARKER}); run the command that wrote it again (e.g. `python -m "
-                              f"t2mlab data synth --out {self.root}`), which replaces it")
+            raise T2MLabError(f"dataset folder {self.root} is incomplete: {incomplete_fix(self.root)}")
         for sub in ("new_joint_vecs", "texts"):
             if not (self.root / sub).is_dir():
                 raise T2MLabError(f"dataset folder {self.root} has no {sub}/ subfolder; {LAYOUT_HINT}")
@@ -242,6 +240,12 @@ DATASET_LAYOUT = ("new_joint_vecs", "new_joints", "texts", "Mean.npy", "Std.npy"
 #: present while ``write_dataset`` writes a folder, deleted after its last file: a folder that
 #: still holds it was left by a killed write (new files beside old ones, or missing ones)
 INCOMPLETE_MARKER = ".t2mlab-incomplete"
+
+
+def incomplete_fix(root: str | Path) -> str:
+    """What an incomplete folder is and how to mend it (the readers' and ``data check``'s words)."""
+    return (f"writing it stopped before the end (it still holds {INCOMPLETE_MARKER}); run the command that wrote "
+            f"it again (e.g. `python -m t2mlab data synth --out {root}`), which replaces it")
 
 
 def is_incomplete(root: str | Path) -> bool:
