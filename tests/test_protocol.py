@@ -459,6 +459,16 @@ def test_the_table_shows_an_undefined_interval_for_one_replication():
     assert "0.250 ±n/a" in table and "0.500 ±0.010" in table and "±0.000" not in table
 
 
+def test_an_eval_result_shows_as_its_table_not_its_records():
+    from t2mlab.eval.protocol import EvalResult
+
+    records = [{"variant": "m", "replication": k, "metric": "top1", "value": 0.25} for k in range(20)]
+    summary = [{"variant": "m", "metric": "top1", "mean": 0.25, "ci95": 0.01, "n": 20}]
+    shown = repr(EvalResult(records, summary, {"code_revision": "x" * 5000}, []))
+    assert shown.startswith("EvalResult(20 replications, 20 records in .records") and "0.250 ±0.010" in shown
+    assert len(shown) < 500
+
+
 @pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="needs a machine without CUDA")
 def test_a_run_trained_on_a_gpu_is_evaluated_here_with_device_cpu(setup, tmp_path):
     import shutil

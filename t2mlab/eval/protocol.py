@@ -226,6 +226,12 @@ class EvalResult:
     provenance: dict
     replications: list[dict]
 
+    def __repr__(self) -> str:
+        """The table and a line of what it covers (the dataclass default prints every record)."""
+        n = len({r["replication"] for r in self.records})
+        return (f"EvalResult({n} replication{'s' if n != 1 else ''}, {len(self.records)} records in .records, "
+                f"the rows below in .summary, where they came from in .provenance)\n{self.table()}")
+
     def to_dict(self) -> dict:
         return {"records": self.records, "summary": self.summary, "provenance": self.provenance,
                 "replications": self.replications}
