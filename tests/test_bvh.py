@@ -180,3 +180,75 @@ def test_a_folder_or_text_in_place_of_a_file_or_motion_is_a_clear_error(rng, tmp
         write_bvh(_random_motion(rng, T=5), tmp_path / "d.bvh")
     with pytest.raises(T2MLabError, match="numeric array"):
         write_bvh("hello", tmp_path / "m.bvh")
+
+
+# --------------------------------------------------------------------------------------- KIT-ML
+KIT = get_skeleton("kit")
+KIT_LENGTHS = np.array([0, .10, .15, .20, .15, .18, .28, .25, .18, .28, .25,
+                        .10, .42, .41, .06, .12, .10, .42, .41, .06, .12])  # metres, MMM-like proportions
+
+
+def _kit_motion(rng, T=25, rigid=True) -> np.ndarray:
+    """KIT-ML (21 joints) joints in metres by FK of smooth random locals; ``rigid`` keeps the root's
+    and BLN's children (1, 11, 16 and 4, 5, 8) rigid. Shapes: -> (T, 21, 3)"""
+    axis = rng.normal(size=(21, 3))
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = 0.5 * np.sin(np.linspace(0, 2 * np.pi, T)[:, None] + rng.uniform(0, 6, size=21))  # (T, 21)
+    quat = np.concatenate([np.cos(angle / 2)[..., None], np.sin(angle / 2)[..., None] * axis], -1)  # (T, 21, 4)
+    if rigid:
+        quat[:, [1, 11, 16, 4, 5, 8]] = [1.0, 0.0, 0.0, 0.0]
+    root = np.stack([np.linspace(0, 1.5, T), np.full(T, 0.9), np.zeros(T)], -1)
+    return forward_kinematics(quat, root, KIT.raw_offsets * KIT_LENGTHS[:, None], KIT, official_chains=False)
+
+
+def test_kit_joints_in_millimetres_are_written_in_metres_with_a_residual_in_metres(rng, tmp_path):
+    # KIT-ML ships millimetres; the file is documented as metres times scale, and residual_m as
+    # metres (the render command prints it in mm): before, both were 1000 times too large
+    metres = _kit_motion(rng, rigid=False)
+    a = write_bvh(metres, tmp_path / "m.bvh", skeleton="kit", offsets="mean")
+    b = write_bvh(metres * 1000.0, tmp_path / "mm.bvh", skeleton="kit", offsets="mean")
+    assert a["residual_m"] > 1e-3 and b["residual_m"] == pytest.approx(a["residual_m"], rel=1e-6)
+    np.testing.assert_allclose(bvh_to_joints(tmp_path / "mm.bvh", skeleton="kit"),
+                               bvh_to_joints(tmp_path / "m.bvh", skeleton="kit"), atol=2e-6)
+    assert a["input_units"] == "m" and b["input_units"] == "mm"
+    assert read_bvh(tmp_path / "mm.bvh").fps == pytest.approx(12.5)  # KIT-ML's frame rate: Frame Time 0.08
+    # a rigid KIT motion round-trips exactly; scale=1000 gives a file in millimetres
+    rigid = _kit_motion(rng, rigid=True) * 1000.0
+    write_bvh(rigid, tmp_path / "r.bvh", skeleton="kit", offsets="mean", scale=1000.0)
+    bvh = read_bvh(tmp_path / "r.bvh")
+    assert bvh.offsets[bvh.names.index("BT")][1] == pytest.approx(150.0, abs=1e-3)
+    np.testing.assert_allclose(bvh_to_joints(tmp_path / "r.bvh", skeleton="kit", scale=1000.0), rigid / 1000.0, atol=5e-6)
+
+
+def test_kit_rotation_features_round_trip_through_their_target_offsets(rng, tmp_path):
+    from t2mlab.representation import joints_to_features
+    from t2mlab.skeleton import offsets_from_joints
+
+    joints = _kit_motion(rng, T=30) * 1000.0  # millimetres, as KIT-ML
+    tgt = offsets_from_joints(joints[0], "kit")  # stands in for clip 03950's frame 0
+    feats = joints_to_features(joints, "kit", tgt_offsets=tgt, dtype=np.float64)  # (29, 251)
+    info = write_bvh(feats, tmp_path / "f.bvh", skeleton="kit", offsets=tgt)
+    want = np.asarray(features_to_joints_from_rotations(feats, "kit", tgt)) / 1000.0  # metres
+    np.testing.assert_allclose(bvh_to_joints(tmp_path / "f.bvh", skeleton="kit"), want, atol=1e-5)
+    assert info["source"] == "rot6d" and info["residual_m"] < 1e-5 and info["input_units"] == "mm"
+
+
+def test_kit_inputs_get_kit_fixes_in_their_errors(rng, tmp_path):
+    joints = _kit_motion(rng, T=5)
+    with pytest.raises(T2MLabError, match=r"got \(5, 21, 3\); that is the kit skeleton's size: pass skeleton='kit'"):
+        write_bvh(joints, tmp_path / "x.bvh")  # the default skeleton is t2m
+    with pytest.raises(T2MLabError, match=r"got \(5, 251\); that is the kit skeleton's size"):
+        write_bvh(np.zeros((5, 251)), tmp_path / "x.bvh")
+    with pytest.raises(T2MLabError, match=r"needs features \(T, 251\)"):
+        write_bvh(joints, tmp_path / "x.bvh", skeleton="kit", source="rot6d")
+    with pytest.raises(T2MLabError, match=r"'rigid' \(21 joints\)"):
+        write_bvh(joints, tmp_path / "x.bvh", skeleton="kit", offsets="mean", multi_child="x")
+    # KIT-ML ships no target skeleton: features need one, or the IK path with the clip's mean lengths
+    with pytest.raises(T2MLabError, match=r"offsets_from_joints\(target_clip\[0\], 'kit'\) \(its target clip: 03950\), "
+                                          r"or source='ik' with offsets='mean'"):
+        write_bvh(np.zeros((5, 251)), tmp_path / "x.bvh", skeleton="kit")
+    with pytest.raises(T2MLabError, match="add source='ik'"):
+        write_bvh(np.zeros((5, 251)), tmp_path / "x.bvh", skeleton="kit", offsets="mean")
+    write_bvh(joints, tmp_path / "k.bvh", skeleton="kit", offsets="mean")
+    with pytest.raises(T2MLabError, match="it holds the 'kit' joints: pass skeleton='kit'"):
+        bvh_to_joints(tmp_path / "k.bvh")

@@ -298,6 +298,53 @@ def test_a_kit_folder_is_checked_against_251_dims_and_21_joints(tmp_path):
     assert sum("is not (T, 263)" in p.message for p in report.problems) == 3
 
 
+def _kit_folder(root: Path, texts=None) -> Path:
+    rng = np.random.default_rng(1)
+    ids = ["00001", "00002", "00003"]
+    return write_dataset(
+        root,
+        features={i: rng.normal(size=(60, 251)).astype(np.float32) for i in ids},
+        joints={i: rng.normal(size=(60, 21, 3)).astype(np.float32) for i in ids},
+        texts=texts or {i: [WALK] for i in ids},
+        splits=make_splits(ids, 0, mirrors=False),
+    )
+
+
+def test_a_kit_folder_checked_as_t2m_says_to_check_it_as_kit_not_to_recompute_every_file(tmp_path):
+    # --dataset t2m on a whole KIT-ML folder: every file's fix is --dataset kit (or auto), not "recompute
+    # its features" or "restore Mean.npy from the download", which would send a KIT user after sound files
+    report = check_dataset(_kit_folder(tmp_path / "KIT-ML"), dataset="t2m")
+    shape_problems = [p for p in report.problems if "is not (T, 263)" in p.message or "is not (T, 22, 3)" in p.message
+                      or "is not (263,)" in p.message]
+    assert len(shape_problems) == 3 + 3 + 2  # features, joints, Mean and Std
+    for p in shape_problems:
+        assert "--dataset kit" in p.message and "recompute" not in p.message and "restore" not in p.message, p
+    assert check_dataset(tmp_path / "KIT-ML", dataset="kit").ok
+    # one stray 251-d file in a HumanML3D folder is that file's problem: it keeps the recompute fix
+    clean = write_clean(tmp_path / "ds")
+    _save(clean / "new_joint_vecs" / "000001.npy", np.zeros((60, 251), np.float32))
+    for dataset in ("auto", "t2m"):
+        [p] = [p for p in check_dataset(clean, dataset=dataset).problems if "000001.npy" in p.file]
+        assert "recompute" in p.message and "--dataset kit" not in p.message
+
+
+def test_kit_sub_clip_captions_warn_that_they_are_cut_at_20_fps(tmp_path):
+    # the official loader (and t2mlab, for parity) cuts motion[int(start*20):int(end*20)] also for
+    # KIT-ML's 12.5 fps motions; a KIT folder's report (headed "12.5 fps") says so once, with the factor
+    late = Caption("he waves.", ("he/PRON", "wave/VERB"), 5.0, 8.0)  # frame 100 at 20 fps, past the 60 frames
+    texts = {"00001": [WALK, WAVE], "00002": [WALK, late], "00003": [WALK]}
+    report = check_dataset(_kit_folder(tmp_path / "KIT-ML", texts))
+    assert report.ok
+    notes = [w for w in report.warnings if "at 20 fps" in w.message]
+    assert len(notes) == 1 and notes[0].file == "texts/00001.txt:2" and "12.5 fps" in notes[0].message
+    assert "2 sub-clip caption(s)" in notes[0].message and "1.6" in notes[0].message
+    past = [w for w in report.warnings if "past the motion" in w.message]
+    assert len(past) == 1 and "12.5 fps" in past[0].message
+    # HumanML3D folders (20 fps) get no such note
+    clean = write_clean(tmp_path / "ds")
+    assert not any("at 20 fps" in w.message for w in check_dataset(clean).warnings)
+
+
 def test_hidden_files_such_as_macos_metadata_are_only_noted(clean):
     # audit: one "._000001.npy" (macOS metadata of a copied file) gave 3 problems, one a bogus missing caption file
     from t2mlab.data import HumanML3DFolder

@@ -96,6 +96,31 @@ def test_cli_render_rejects_other_shapes_suffixes_and_missing_files(tmp_path):
     assert len(bvh_to_joints(tmp_path / "walk.bvh")) == 5 if cli_render(joints, tmp_path / "walk.bvh") == 0 else False
 
 
+def test_cli_render_names_the_kit_shapes_and_prints_a_kit_bvh_residual_in_millimetres(tmp_path, capsys):
+    # a KIT-ML motion in millimetres (as KIT-ML ships them) whose root children bend (a residual)
+    kit = get_skeleton("kit")
+    T = 10
+    quat = np.zeros((T, 21, 4))
+    quat[..., 0] = 1.0
+    bend = np.linspace(0.0, 0.6, T)
+    quat[:, 1] = np.stack([np.cos(bend / 2), 0 * bend, 0 * bend, np.sin(bend / 2)], -1)  # BP leans (about +Z)
+    root = np.stack([np.zeros(T), np.full(T, 0.9), np.linspace(0, 1, T)], -1)
+    metres = forward_kinematics(quat, root, kit.raw_offsets * 0.2, kit, official_chains=False)
+    np.save(tmp_path / "kit.npy", metres * 1000.0)
+    from t2mlab.viz.bvh import write_bvh
+
+    residual = write_bvh(metres, tmp_path / "m.bvh", skeleton="kit", offsets="mean")["residual_m"]
+    assert residual > 1e-3
+    assert cli_render(tmp_path / "kit.npy", tmp_path / "kit.bvh") == 0
+    out = capsys.readouterr().out
+    assert f"largest rigid-fit residual {residual * 1000:.2f} mm" in out  # not 1000 times that
+    assert "millimetres written as metres" in out and "Frame Time: 0.08000000" in (tmp_path / "kit.bvh").read_text()
+    bad = tmp_path / "bad.npy"
+    np.save(bad, np.zeros((10, 7)))
+    with pytest.raises(T2MLabError, match=r"joints \(T, 21, 3\) or features \(T, 251\) \(KIT-ML\)"):
+        cli_render(bad, tmp_path / "x.png")
+
+
 def test_cli_render_accepts_features(tmp_path, hml3d_fixture):
     feats = hml3d_fixture / "new_joint_vecs_012314.npy"
     assert cli_render(feats, tmp_path / "clip.bvh") == 0 and (tmp_path / "clip.bvh").read_text().startswith("HIERARCHY")

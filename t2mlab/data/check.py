@@ -105,6 +105,8 @@ class _Checker:
         self.feature_ids: set[str] = set()  # every id with a .npy in new_joint_vecs (readable or not)
         # (file:line, frames) of each sub-clip caption of a kept motion that the length filter drops
         self.short_subclips: list[tuple[str, int]] = []
+        self.detected: str | None = None  # the dataset the motions' sizes say (what --dataset auto picks)
+        self.first_subclip: str | None = None  # file:line of the first sub-clip caption (KIT-ML's 20 fps note)
 
     def problem(self, path: Path | str, message: str) -> None:
         self.report.problems.append(Problem(self._rel(path), message))
@@ -162,10 +164,25 @@ class _Checker:
         return infos
 
     def decide_dataset(self, infos: dict) -> str:
-        if self.dataset != "auto":
-            if self.dataset not in DATASETS:
-                raise T2MLabError(f"unknown dataset {self.dataset!r}; use 't2m', 'kit' or 'auto'")
-            return self.dataset
+        if self.dataset != "auto" and self.dataset not in DATASETS:
+            raise T2MLabError(f"unknown dataset {self.dataset!r}; use 't2m', 'kit' or 'auto'")
+        self.detected = self._detect(infos)
+        return self.detected if self.dataset == "auto" else self.dataset
+
+    def _other_dataset(self, size: int, attr: str) -> str:
+        """`` ...: check it with --dataset X`` when a file of ``size`` (``attr``: dim or joints_num) fits the
+        dataset the folder's motions are, but --dataset named another one; else ""."""
+        if self.dataset == "auto" or self.detected in (None, self.spec.name):
+            return ""
+        other = DATASETS[self.detected]
+        if getattr(other, attr) != size:
+            return ""
+        label = "KIT-ML" if other.name == "kit" else "HumanML3D"
+        return (f"; that is the {other.name} ({label}) size, which this folder's motions have, but the folder was "
+                f"checked as {self.spec.name} (--dataset {self.spec.name}): check it with --dataset {other.name} or auto "
+                f"(in Python dataset={other.name!r})")
+
+    def _detect(self, infos: dict) -> str:
         # the motions decide (their most common size), then Mean.npy: one damaged statistics file
         # is then one problem on that file, not a folder of "wrong" motions (as HumanML3DFolder)
         by_dim = {spec.dim: name for name, spec in DATASETS.items()}
@@ -187,9 +204,10 @@ class _Checker:
                 self.problem(path, f"dtype {dtype} is not floating point; save the features as float32")
                 continue
             if len(shape) != 2 or shape[1] != dim:
-                self.problem(path, f"shape {shape} is not (T, {dim}) for {self.spec.name}; wrong feature size: "
-                                  "recompute its features from its joints (`python -m t2mlab features`) or remove "
-                                  "the id from the split files")
+                other = self._other_dataset(shape[1], "dim") if len(shape) == 2 else ""
+                self.problem(path, f"shape {shape} is not (T, {dim}) for {self.spec.name}" + (other or (
+                    "; wrong feature size: recompute its features from its joints (`python -m t2mlab features`) or "
+                    "remove the id from the split files")))
                 continue
             if shape[0] == 0:
                 self.problem(path, "empty motion (0 frames)")
@@ -219,7 +237,8 @@ class _Checker:
                 self.problem(path, error)
                 continue
             if arr.ndim != 3 or arr.shape[1:] != shape:
-                self.problem(path, f"shape {arr.shape} is not (T, {shape[0]}, 3); wrong joints shape")
+                other = self._other_dataset(arr.shape[1], "joints_num") if arr.ndim == 3 and arr.shape[2] == 3 else ""
+                self.problem(path, f"shape {arr.shape} is not (T, {shape[0]}, 3)" + (other or "; wrong joints shape"))
                 continue
             if (message := _non_finite(arr)) is not None:  # as for features: legal, nothing trains on joints
                 self.warn(path, f"{message}; rendering this file would fail (training and evaluation use "
@@ -281,6 +300,14 @@ class _Checker:
                 self.check_caption(where, line, caption, n_frames)
             if n_ok == 0 and len(self.report.problems) == n_before:  # not already explained by a bad line
                 self.problem(path, "no captions; every motion needs at least one caption line")
+        n_sub = sum(1 for c in captions if not c.is_whole)
+        if n_sub and self.spec.fps != 20 and self.first_subclip is not None:
+            # official quirk, kept (t2mlab.data.items): motion[int(start*20):int(end*20)] whatever the frame rate
+            r = 20 / self.spec.fps
+            self.warn(self.first_subclip, f"{n_sub} sub-clip caption(s) in this {self.spec.name} folder (this is the first): "
+                      f"the loaders cut start#end seconds at 20 fps, as the official loader does also for "
+                      f"{self.spec.fps:g} fps motions, so seconds s to e become frames 20 s to 20 e, i.e. seconds {r:g} s "
+                      f"to {r:g} e of the motion; write the times as frame / 20, or 0.0#0.0 for the whole motion")
         return captions
 
     def check_caption(self, where: str, line: str, caption, n_frames: int | None) -> None:
@@ -299,12 +326,16 @@ class _Checker:
             self.warn(where, "NaN start/end; the official code reads it as 0")
         if caption.is_whole:
             return
+        if self.first_subclip is None:
+            self.first_subclip = where
+        at = ("20 fps" if self.spec.fps == 20 else
+              f"20 fps, as the official loader cuts sub-clips also for this folder's {self.spec.fps:g} fps motions")
         # legal but suspicious: the loaders (official and ours) drop such a sub-clip and keep the rest
         if caption.end <= caption.start:
             self.warn(where, f"sub-clip end {caption.end} s is not after its start {caption.start} s; the loaders "
                              "drop this sub-clip")
         elif n_frames is not None and int(caption.start * 20) >= n_frames:
-            self.warn(where, f"sub-clip starts at frame {int(caption.start * 20)} (20 fps), past the motion's "
+            self.warn(where, f"sub-clip starts at frame {int(caption.start * 20)} ({at}), past the motion's "
                              f"{n_frames} frames; the loaders drop this sub-clip")
         elif n_frames is not None and self.spec.min_len <= n_frames < 200:
             # legal and common (HumanML3D has many): counted in the summary, one line for all
@@ -373,9 +404,10 @@ class _Checker:
                 self.problem(path, error)
                 continue
             if arr.shape != (dim,) or arr.dtype.kind != "f":
-                self.problem(path, f"shape {arr.shape} dtype {arr.dtype} is not ({dim},) float for {self.spec.name}; "
-                                  "restore it from the dataset download, or recompute it from the training "
-                                  "features with t2mlab.data.normalize.mean_std")
+                other = self._other_dataset(arr.shape[0], "dim") if arr.ndim == 1 and arr.dtype.kind == "f" else ""
+                self.problem(path, f"shape {arr.shape} dtype {arr.dtype} is not ({dim},) float for {self.spec.name}" + (
+                    other or "; restore it from the dataset download, or recompute it from the training "
+                             "features with t2mlab.data.normalize.mean_std"))
                 continue
             if (message := _non_finite(arr)) is not None:
                 self.problem(path, f"{message}; recompute it (t2mlab.data.normalize.mean_std skips non-finite files)")

@@ -1,4 +1,4 @@
-"""BVH export of a motion on the HumanML3D skeleton, and a small BVH reader with its own FK.
+"""BVH export of a motion on the HumanML3D (or KIT-ML) skeleton, and a small BVH reader with its own FK.
 
 BVH (Biovision Hierarchy) is the motion format animation tools (Blender, MotionBuilder,
 Maya) open: a joint tree with fixed OFFSETs, then per frame the root position and one
@@ -44,6 +44,10 @@ but need not lower the mean over all joints; re-exporting the joints read back f
 "exact" file (constant lengths, same bone directions) separates the two sources.
 
 Units are metres times ``scale`` (``scale=100`` gives the centimetres some tools expect).
+A motion in millimetres (KIT-ML ships its joints, and so its features, in millimetres: a body
+more than ``style.MM_THRESHOLD`` units tall, the renderers' rule) is converted to metres first,
+so a KIT-ML file is in metres like a HumanML3D one and ``residual_m`` is in metres; pass
+``scale=1000`` for a file in millimetres.
 """
 
 from __future__ import annotations
@@ -57,7 +61,7 @@ from typing import Any
 import numpy as np
 
 from t2mlab.errors import T2MLabError
-from t2mlab.viz.style import atomic_output, check_fps
+from t2mlab.viz.style import MM_THRESHOLD, atomic_output, check_fps
 
 EULER_ORDER = "ZXY"  # channel order Zrotation Xrotation Yrotation (the common CMU layout)
 
@@ -112,7 +116,7 @@ def _kabsch(rest: np.ndarray, obs: np.ndarray) -> np.ndarray:
 
 
 def _global_rotations_from_features(features: np.ndarray, skel, offsets: np.ndarray):
-    """Per-bone global rotations and positions from 263-d features (official recover_from_rot).
+    """Per-bone global rotations and positions from features (official recover_from_rot).
 
     Shapes: features (T, D) -> G (T, J, 3, 3), positions (T, J, 3)
     """
@@ -153,6 +157,24 @@ def _global_rotations_from_joints(joints: np.ndarray, skel) -> np.ndarray:
     return G
 
 
+def _other_skeleton_hint(skel, shape) -> str:
+    """``"; that is the kit skeleton's ...: pass skeleton='kit'"`` when ``shape`` fits another skeleton."""
+    from t2mlab.skeleton import SKELETONS
+
+    for name, other in SKELETONS.items():
+        if name == skel.name:
+            continue
+        if (len(shape) == 2 and shape[1] == other.feature_dim) or (len(shape) == 3 and tuple(shape[1:]) == (other.num_joints, 3)):
+            return f"; that is the {name} skeleton's size: pass skeleton={name!r}"
+    return ""
+
+
+def _target_clip(skel) -> str:
+    from t2mlab.skeleton import KIT_TGT_SKEL_ID, T2M_TGT_SKEL_ID
+
+    return {"t2m": T2M_TGT_SKEL_ID, "kit": KIT_TGT_SKEL_ID}.get(skel.name, "?")
+
+
 def _check_scale(scale: Any) -> float:
     """The length factor of a BVH file: a finite number above 0, else a ``T2MLabError``."""
     if isinstance(scale, bool) or not isinstance(scale, (int, float, np.number)) or not np.isfinite(scale) or scale <= 0:
@@ -190,21 +212,26 @@ def write_bvh(
     multi_child: str = "rigid",
     kabsch_iterations: int = 3,
 ) -> dict:
-    """Write a motion as a BVH file on the HumanML3D skeleton (see the module docstring).
+    """Write a motion as a BVH file on the HumanML3D or KIT-ML skeleton (see the module docstring).
 
-    ``motion`` is features (T, 263) (``source="rot6d"``, the default for features) or joints
-    (T, 22, 3) (``source="ik"``). ``offsets`` is ``"target"`` (the skeleton's target
-    offsets), ``"mean"`` (the clip's mean bone lengths; IK only) or a (J, 3) array.
-    ``multi_child="rigid"`` (default) keeps the 22 joints and fits the pelvis and spine3 as
+    ``motion`` is features (T, D) (``source="rot6d"``, the default for features) or joints
+    (T, J, 3) (``source="ik"``): D = 263 and J = 22 for ``skeleton="t2m"``, 251 and 21 for
+    ``"kit"``. ``offsets`` is ``"target"`` (the skeleton's target offsets; KIT-ML ships none,
+    so pass ``offsets_from_joints(j03950[0], "kit")`` or use ``source="ik", offsets="mean"``),
+    ``"mean"`` (the clip's mean bone lengths; IK only) or a (J, 3) array. Joints in millimetres
+    are written in metres (module docstring, last paragraph).
+    ``multi_child="rigid"`` (default) keeps the J joints and fits the multi-child joints (t2m:
+    the pelvis and spine3; kit: the root and BLN) as
     rigid bodies; ``"exact"`` adds a zero-length helper joint ``<child>_base`` under each of
     their 6 child bones, so every bone points along the source bone even when the source
     pelvis or chest deforms, at the price of 6 extra joints in the file. Positions are then
     exact only if the source bone lengths are constant (real clips, FK motions); bone
     lengths that vary per frame (generated motions) still leave an error that grows down
     the chains, and it can be larger than in "rigid" mode (module docstring, Limits).
-    Returns ``{"path", "frames", "source", "residual_m"}`` where ``residual_m`` is the
+    Returns ``{"path", "frames", "source", "residual_m", "input_units"}`` where ``residual_m`` is the
     largest distance between a rigidly fitted and an observed child of a multi-child joint
-    (0 in "exact" mode; bone-length errors are not in it). ``fps`` (0.1 to 500) defaults to
+    (0 in "exact" mode; bone-length errors are not in it) and ``"input_units"`` ("m", or "mm"
+    when the motion was converted from millimetres). ``fps`` (0.1 to 500) defaults to
     the skeleton's; ``scale`` (finite, > 0) multiplies every length (100: centimetres). Bad
     arguments are a ``T2MLabError`` before anything is written.
 
@@ -231,19 +258,22 @@ def write_bvh(
     is_joints = arr.ndim == 3 and arr.shape[1:] == (skel.num_joints, 3)
     if not (is_features or is_joints):
         raise T2MLabError(
-            f"motion must be features (T, {skel.feature_dim}) or joints (T, {skel.num_joints}, 3) for skeleton {skel.name!r}; got {arr.shape}."
+            f"motion must be features (T, {skel.feature_dim}) or joints (T, {skel.num_joints}, 3) for skeleton {skel.name!r}; "
+            f"got {arr.shape}{_other_skeleton_hint(skel, arr.shape)}."
         )
     if source == "auto":
         source = "rot6d" if is_features else "ik"
     if source not in ("rot6d", "ik"):
         raise T2MLabError(f"unknown source {source!r}; use 'rot6d' (features), 'ik' (joints or features) or 'auto'.")
     if source == "rot6d" and not is_features:
-        raise T2MLabError("source='rot6d' needs features (T, 263); for joints use source='ik'.")
+        raise T2MLabError(f"source='rot6d' needs features (T, {skel.feature_dim}); for joints use source='ik'.")
     if arr.shape[0] < 1:
         raise T2MLabError("motion has no frames; pass at least one frame.")
 
     if multi_child not in ("rigid", "exact"):
-        raise T2MLabError(f"unknown multi_child {multi_child!r}; use 'rigid' (22 joints) or 'exact' (adds 6 zero-length helper joints).")
+        helpers = sum(len(k) for k in _children(skel.parents) if len(k) > 1)
+        raise T2MLabError(f"unknown multi_child {multi_child!r}; use 'rigid' ({skel.num_joints} joints) or 'exact' (adds "
+                          f"{helpers} zero-length helper joints).")
     if source == "ik" and is_features:
         from t2mlab.representation import features_to_joints
 
@@ -252,11 +282,16 @@ def write_bvh(
     if isinstance(offsets, str):
         if offsets == "target":
             if skel.tgt_offsets is None:
-                raise T2MLabError(f"skeleton {skel.name!r} has no target offsets; pass offsets='mean' or a ({skel.num_joints}, 3) array.")
+                fix = (f"pass offsets='mean' (the clip's mean bone lengths) or a ({skel.num_joints}, 3) array" if is_joints
+                       else f"pass its target skeleton as offsets=t2mlab.skeleton.offsets_from_joints(target_clip[0], "
+                            f"{skel.name!r}) (its target clip: {_target_clip(skel)}), or source='ik' with offsets='mean' (the "
+                            "clip's mean bone lengths, what `python -m t2mlab render` uses)")
+                raise T2MLabError(f"skeleton {skel.name!r} has no built-in target offsets; {fix}.")
             off = np.asarray(skel.tgt_offsets, dtype=np.float64)
         elif offsets == "mean":
             if not is_joints:
-                raise T2MLabError("offsets='mean' needs source='ik' (joints); with source='rot6d' use offsets='target' or an array.")
+                raise T2MLabError("offsets='mean' needs source='ik' (joints); add source='ik' (features are then decoded to "
+                                  "joints), or with source='rot6d' use offsets='target' or an array.")
             off = np.asarray(skel.raw_offsets, float) * np.asarray(bone_lengths(arr, skel)).mean(0)[:, None]
         else:
             raise T2MLabError(f"unknown offsets {offsets!r}; use 'target', 'mean' or a (J, 3) array.")
@@ -279,6 +314,11 @@ def write_bvh(
     else:
         pos = arr
         G = _global_rotations_from_joints(pos, skel)
+    # Millimetres (KIT-ML): the file is in metres times scale as documented, and so is residual_m
+    # (the renderers' rule, style.as_joints: a body more than MM_THRESHOLD units tall).
+    millimetres = bool(np.ptp(pos[..., 1]) > MM_THRESHOLD)
+    if millimetres:
+        pos, off = pos / 1000.0, off / 1000.0
     T, J = pos.shape[:2]
     parents = list(skel.parents)
     kids = _children(parents)
@@ -366,7 +406,8 @@ def write_bvh(
         lines.append(" ".join(f"{v:.6f}" for v in vals))
     with atomic_output(path) as tmp:
         tmp.write_text("\n".join(lines) + "\n")
-    return {"path": str(path), "frames": T, "source": source, "residual_m": residual}
+    return {"path": str(path), "frames": T, "source": source, "residual_m": residual,
+            "input_units": "mm" if millimetres else "m"}
 
 
 def read_bvh(path: str | os.PathLike) -> BvhData:
@@ -490,5 +531,9 @@ def bvh_to_joints(path: str | os.PathLike, *, scale: float = 1.0, skeleton: Any 
     try:
         idx = [bvh.names.index(n) for n in skel.joint_names]
     except ValueError:
-        raise T2MLabError(f"{path} does not hold the {skel.name!r} joints ({', '.join(skel.joint_names[:3])}, ...); read it with read_bvh.") from None
+        from t2mlab.skeleton import SKELETONS
+
+        other = [k for k, s in SKELETONS.items() if k != skel.name and set(s.joint_names) <= set(bvh.names)]
+        fix = f"it holds the {other[0]!r} joints: pass skeleton={other[0]!r}" if other else "read it with read_bvh"
+        raise T2MLabError(f"{path} does not hold the {skel.name!r} joints ({', '.join(skel.joint_names[:3])}, ...); {fix}.") from None
     return pos[:, idx]  # (T, J, 3)

@@ -351,10 +351,12 @@ def render_motion(
 ) -> dict:
     """Render a motion (or several side by side) to ``out`` (.png, .gif or .mp4), off-screen.
 
-    ``motion`` is joints (T, 22, 3), features (T, 263) (decoded with
-    ``features_to_joints``), or a list of those (side by side, one caption each). A PNG shows
+    ``motion`` is joints (T, 22, 3) / (T, 21, 3), features (T, 263) / (T, 251) (decoded with
+    ``features_to_joints``; KIT-ML's millimetres are shown in metres), or a list of those (side
+    by side, one caption each). A PNG shows
     frame ``frame`` (default: the middle one; a GIF or MP4 has every frame, so ``frame`` is an
-    error there). ``fps`` (0.1 to 500; a GIF at most 100) defaults to the skeleton's (20 for HumanML3D);
+    error there). ``fps`` (0.1 to 500; a GIF at most 100) defaults to the skeleton's (20 for HumanML3D,
+    12.5 for KIT-ML);
     a PNG has no playback rate, so ``fps`` is an error there too.
     ``renderer="raster"`` uses ``t2mlab.viz.raster`` (no OpenGL needed).
     Returns ``{"path", "frames", "seconds", "frames_per_second"}`` (output frames per
@@ -457,8 +459,9 @@ def cli_render(
     kind = 3 if shape[-2:] in ((22, 3), (21, 3)) else 2 if shape and shape[-1] in (263, 251) else 0
     if kind == 0 or len(shape) not in (kind, kind + 1):
         raise T2MLabError(
-            f"{motion_path} holds an array of shape {shape}; render needs joints (T, 22, 3) or features (T, 263), "
-            "or a batch of them (n, T, 22, 3) / (n, T, 263) as generate writes."
+            f"{motion_path} holds an array of shape {shape}; render needs joints (T, 22, 3) or features (T, 263) "
+            "(HumanML3D), joints (T, 21, 3) or features (T, 251) (KIT-ML), or a batch of them (n, T, J, 3) / (n, T, D) "
+            "as generate writes."
         )
     motions = pick_motions(motion, motion_path, kind, index, what="render")
     if bvh:
@@ -470,7 +473,9 @@ def cli_render(
         kit = shape[-1] == 251 or (kind == 3 and shape[-2] == 21)
         # KIT has no shipped target skeleton: its BVH uses the clip's mean bone lengths (IK).
         info = write_bvh(motions[0], out, skeleton="kit" if kit else "t2m", fps=fps, **({"source": "ik", "offsets": "mean"} if kit else {}))
-        print(f"wrote {info['path']}: {info['frames']} frames from {info['source']} (largest rigid-fit residual {info['residual_m'] * 1000:.2f} mm)")
+        units = " (the motion's millimetres written as metres)" if info.get("input_units") == "mm" else ""
+        print(f"wrote {info['path']}: {info['frames']} frames from {info['source']}{units} (largest rigid-fit residual "
+              f"{info['residual_m'] * 1000:.2f} mm)")
         return 0
     info = render_motion(motions if len(motions) > 1 else motions[0], out, caption, fps=fps, frame=frame, renderer=renderer)
     print(f"wrote {info['path']}: {len(motions)} motion(s), {info['frames']} frame(s) in {info['seconds']:.2f} s "

@@ -172,9 +172,9 @@ def corpus_stats(root: str | os.PathLike | HumanML3DFolder, split: str = "all") 
     """Length distribution and caption statistics of a dataset folder, for plots and reports.
 
     Returns a dict with ``lengths`` (frames per motion, np.ndarray), ``seconds`` (the same at
-    20 fps), ``caption_words`` (words per caption), ``captions_per_motion``, ``vocabulary``
-    (distinct token words), ``word_counts`` (Counter), ``pos_counts`` (Counter of UPOS tags),
-    ``n_motions``, ``n_captions`` and ``hours``.
+    the folder's frame rate: 20 fps, KIT-ML 12.5), ``caption_words`` (words per caption),
+    ``captions_per_motion``, ``vocabulary`` (distinct token words), ``word_counts`` (Counter),
+    ``pos_counts`` (Counter of UPOS tags), ``n_motions``, ``n_captions`` and ``hours``.
     """
     folder = root if isinstance(root, HumanML3DFolder) else HumanML3DFolder(root)
     ids = folder.split_ids(split)
