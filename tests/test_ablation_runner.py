@@ -425,6 +425,23 @@ def test_length_plots_give_seconds_at_the_datasets_frame_rate(clean, tmp_path, m
     assert seen and set(seen) == {12.5}
 
 
+def test_a_kit_grids_report_says_the_papers_ablation_is_on_humanml3d(clean, tmp_path, monkeypatch):
+    """The paper's Table 4 is HumanML3D's; set beside a KIT-ML grid it is a direction, not a target."""
+    import dataclasses
+
+    out = tmp_path / "out"
+    shutil.copytree(clean["out"] / "cells", out / "cells")
+    plan = make_plan(clean["spec"], out=out, work=clean["work"], data=clean["outcome"].plan.data)
+    write_report(plan)
+    assert "Table 4) is on the HumanML3D test set only" not in (out / "report.md").read_text()
+    cfg = clean["spec"].base_config()
+    kit = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, dataset="kit"))
+    monkeypatch.setattr(type(plan.spec), "base_config", lambda self: kit)
+    write_report(plan)
+    assert "Table 4) is on the HumanML3D test set only; this grid is on KIT-ML" in (out / "report.md").read_text()
+    assert "KIT-ML" in json.loads((out / "paper.json").read_text())["note"]
+
+
 def _say_scored_by(cells_dir: Path, checksum: str, only: str | None = None) -> None:
     for f in cells_dir.glob("*.json"):
         if only is None or f.stem == only:

@@ -423,6 +423,11 @@ def test_protocol_sizes_are_checked_together_before_the_evaluator_is_trained(set
     assert f"--batch-size {n}" in msg and f"batch_size={n}" in msg  # the smaller sizes, CLI and Python
     # the relation of motions to test items holds for a generated corpus: 40 motions give n, no more
     assert P.synth_motions_for(n) <= 40 < P.synth_motions_for(n + 1)
+    # a real dataset folder (no synth.json) is not told to run data synth, which writes the embedded corpus
+    with pytest.raises(T2MLabError) as err:
+        P.check_protocol_sizes(n, "KIT-ML", pool=32, mm_n=100, mm_k=30, diversity_times=300, mm_times=10,
+                               synthetic=False)
+    assert "a test split of at least 320 items" in str(err.value) and "data synth" not in str(err.value)
     # MultiModality's own pair: reported before any work too
     with pytest.raises(T2MLabError, match="mm_num_repeats=4"):
         P.evaluate(setup["run"], setup["corpus"], None, replications=1, **{**SMALL, "mm_times": 4})

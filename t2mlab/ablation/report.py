@@ -390,7 +390,14 @@ def write_report(plan, *, progress: bool = False) -> dict:
     has_samples = _write_posterior_samples(out / POSTERIOR_SAMPLES, comps)
     by_pair = {(c["variant"], c["metric"]): c for c in comps if "error" not in c}
     paper_rows, paper_md = paper_comparison(summary, spec.variant_names, labels, spec.reference, by_pair)
-    write_json(out / "paper.json", {"rows": paper_rows, "note": "top-1 R-precision differences in points (x100)"})
+    # the paper's Table 4 is HumanML3D's; a grid on KIT-ML can compare directions with it, not numbers
+    other_dataset = spec.base_config().data.dataset != "t2m"
+    paper_note = ("The paper's ablation (Table 4) is on the HumanML3D test set only; this grid is on KIT-ML, so "
+                  "set its changes beside the paper's for their direction and size, not as numbers to match (the "
+                  "paper's KIT-ML results are its Table 3: real motions top-1 0.424, FID 0.031; T2M 0.361, FID "
+                  "3.022).") if other_dataset else None
+    write_json(out / "paper.json", {"rows": paper_rows, "note": "top-1 R-precision differences in points (x100)"
+                                    + (f"; {paper_note}" if paper_note else "")})
 
     figures, dpi = [], spec.plots["dpi"]
     label_rows = [dict(r, variant=labels.get(r["variant"], "Real motions" if r["variant"] == GT_NAME else r["variant"]))
@@ -468,7 +475,8 @@ def write_report(plan, *, progress: bool = False) -> dict:
              *([f"- not in this report: {len(left_out)} stored cells of variants or seeds the spec no longer "
                 f"lists ({', '.join(left_out[:6])}{', ...' if len(left_out) > 6 else ''}; in `cells/`)"]
                if left_out else []), "",
-             "## Table", "", md, "", "## The paper's numbers", "", paper_table(rows),
+             "## Table", "", md, "", "## The paper's numbers", "", *([paper_note, ""] if paper_note else []),
+             paper_table(rows),
              f"## Drop in top-1 R-precision relative to {ref_label}: ours vs the paper", "",
              "Points of R-precision (×100); the credible interval is the Bayesian one of the difference, with "
              "its posterior mean (the paired model's estimate, which can differ from the raw difference of "

@@ -417,7 +417,7 @@ def _check_data(where: str, spec: AblationSpec) -> None:
             raise _fail(where, f"[data] path: {err}") from None
         what = spec.data_path
     try:
-        check_protocol_sizes(n, what, **sizes)
+        check_protocol_sizes(n, what, **sizes, synthetic=spec.data_path is None)
     except T2MLabError as err:
         raise _fail(where, f"[protocol]: {err}") from None
 

@@ -62,6 +62,7 @@ import torch
 from t2mlab.config import to_dict
 from t2mlab.data.humanml3d import HumanML3DFolder
 from t2mlab.data.items import items_for
+from t2mlab.data.synthetic.corpus import SYNTH_RECORD
 from t2mlab.errors import T2MLabError
 from t2mlab.eval import journal as J
 from t2mlab.eval import metrics as M
@@ -313,13 +314,15 @@ def synth_motions_for(test_items: int) -> int | None:
 
 
 def check_protocol_sizes(n_items: int, where, *, pool: int, mm_n: int, mm_k: int, diversity_times: int,
-                         mm_times: int, spec: bool = False) -> None:
+                         mm_times: int, spec: bool = False, synthetic: bool = True) -> None:
     """Every size of the protocol against the test split, at once, before any work.
 
     One ``T2MLabError`` lists every unmet requirement with the minimum number of test items
     and both fixes: a bigger corpus (how many ``data synth`` motions give it) or sizes that
     fit this split, as CLI flags and as Python arguments -- or, with ``spec=True`` (an
-    ablation spec), as its ``[data] motions`` and ``[protocol]`` keys.
+    ablation spec), as its ``[data] motions`` and ``[protocol]`` keys. ``synthetic=False`` (a real
+    dataset folder, or a spec's ``[data] path``): a bigger corpus is a bigger test split, not a
+    ``data synth`` command, which writes the embedded corpus.
     """
     if mm_k <= mm_times:
         raise T2MLabError(f"MultiModality needs more than mm_times={mm_times} samples per text, but "
@@ -335,8 +338,10 @@ def check_protocol_sizes(n_items: int, where, *, pool: int, mm_n: int, mm_k: int
     if not unmet:
         return
     need = min_test_items(pool, mm_n, diversity_times)
-    motions = synth_motions_for(need)
-    if motions is None:
+    motions = synth_motions_for(need) if synthetic else None
+    if not synthetic:
+        bigger = f"a test split of at least {need} items"
+    elif motions is None:
         bigger = "a bigger corpus"
     elif spec:
         bigger = f"a bigger corpus ([data] motions = {motions} gives {need} test items)"
@@ -583,7 +588,7 @@ def evaluate(run_or_generator, folder, evaluator=None, *, replications: int = 20
     # every size against the test split before any work (the evaluator may take minutes to train)
     items = items_for(folder, "test", cfg0.data)
     check_protocol_sizes(len(items), folder.root, pool=pool, mm_n=mm_n, mm_k=mm_k, diversity_times=diversity_times,
-                         mm_times=mm_times)
+                         mm_times=mm_times, synthetic=(folder.root / SYNTH_RECORD).is_file())
     fingerprint = data_fingerprint(folder.root)  # the test data's, recorded and compared
     if evaluator is None:
         evaluator = train_evaluator(cfg0, folder, cache_root, progress=progress)
