@@ -117,6 +117,11 @@ def test_load_official_models_reads_the_whole_folder_and_meta(official_root):
     assert mean.shape == std.shape == (263,)
     with pytest.raises(T2MLabError, match="not a folder"):
         load_official_models(root / "nowhere")
+    # a checkpoints/kit folder read as t2m (the default) names the dataset to pass
+    kit = root.parent / "kit_layout"
+    (kit / "Comp_v6_KLD005").mkdir(parents=True)
+    with pytest.raises(T2MLabError, match=r"no Comp_v6_KLD01/ but Comp_v6_KLD005/, the kit generator; pass dataset='kit'"):
+        load_official_models(kit)
 
 
 def test_renamed_or_reshaped_key_is_a_clear_error(official_root, tmp_path):
