@@ -1,13 +1,19 @@
-"""The one exception type for a user's mistake.
+"""The one exception type for a user's mistake, and how the library warns.
 
 A ``T2MLabError`` carries one sentence that names the problem and the fix. It is raised at
 the boundary (a path, a caption, an array, a config key) so users never see a traceback
 from deep inside numpy or torch; the command line prints its message and exits with 2.
 It subclasses ``ValueError`` so ordinary ``except ValueError`` code keeps working.
+``warn`` issues the library's warnings against the user's own line (a notebook cell, a
+script), not the library line that noticed the problem.
 """
 
 
 import sys
+import warnings
+from pathlib import Path
+
+_PACKAGE = str(Path(__file__).resolve().parent)
 
 
 class T2MLabError(ValueError):
@@ -18,3 +24,18 @@ def one_line_warning(message, category, filename, lineno, file=None, line=None) 
     """A ``warnings.showwarning`` that prints ``warning: ...`` as one line on stderr (not
     Python's file:line + source form); the command line and the ablation workers use it."""
     print(f"warning: {message}", file=sys.stderr if file is None else file)
+
+
+def _outside_package_level() -> int:
+    """The ``stacklevel`` (for a ``warnings.warn`` called in ``warn``) of the first frame outside
+    the t2mlab package: the user's call, whatever chain of library calls led to the warning."""
+    level, frame = 2, sys._getframe(2)  # 2: warn's caller, a library line
+    while frame is not None and str(Path(frame.f_code.co_filename).resolve()).startswith(_PACKAGE):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
+def warn(message: str, category: type[Warning] = UserWarning) -> None:
+    """``warnings.warn`` attributed to the user's line: Python then shows the cell or script line
+    that called t2mlab under the message, not a library source line."""
+    warnings.warn(message, category, stacklevel=_outside_package_level())

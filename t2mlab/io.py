@@ -12,14 +12,13 @@ import os
 import re
 import socket
 import tempfile
-import warnings
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
 
-from t2mlab.errors import T2MLabError
+from t2mlab.errors import T2MLabError, warn
 
 
 #: this machine in temporary-file names ("-" and "." would make the names ambiguous)
@@ -323,7 +322,7 @@ def pick_motions(array: np.ndarray, path: str | os.PathLike, single_ndim: int, i
         raise T2MLabError(f"--index {index} is outside the batch in {path} ({n} motions); pick 0 to {n - 1}.")
     lengths = generation_lengths(path, n, T)
     if lengths is None:  # a batch padded to its longest motion: the padding would be drawn as motion
-        warnings.warn(f"{path} is a batch of {n} motions but has no lengths file beside it (generate writes "
-                      f"<name>_lengths.npy), so every motion is used with all {T} frames, padding included", stacklevel=2)
+        warn(f"{path} is a batch of {n} motions but has no lengths file beside it (generate writes "
+                      f"<name>_lengths.npy), so every motion is used with all {T} frames, padding included")
     motions = [array[k, : lengths[k]] if lengths is not None else array[k] for k in range(n)]
     return motions if index is None else [motions[int(index)]]

@@ -233,6 +233,26 @@ def test_a_folder_a_killed_writer_left_incomplete_is_a_problem_as_for_every_read
     assert cli_data_check(clean, stream=io.StringIO()) == 1
 
 
+def test_library_warnings_point_at_the_users_line_not_the_librarys(clean):
+    """t2mlab.errors.warn: a notebook shows the cell's line under a warning, however deep the
+    library call that noticed the problem (here items_for -> build_items)."""
+    import warnings
+
+    from t2mlab.config import preset
+    from t2mlab.data import HumanML3DFolder
+    from t2mlab.data.items import items_for
+
+    for motion_id in ("000001", "M000001"):
+        _replace_line(clean / f"texts/{motion_id}.txt", "#a/DET man/NOUN walk/VERB forward/ADV#", "##")
+    folder = HumanML3DFolder(clean)
+    split = next(k for k in ("train", "val", "test") if "000001" in folder.split_ids(k))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        items_for(folder, split, preset("smoke").data)
+    hits = [w for w in caught if "empty tokens field" in str(w.message)]
+    assert hits and all(w.filename == __file__ for w in hits), [(w.filename, w.lineno) for w in hits]
+
+
 def test_a_file_of_blank_lines_has_no_captions(clean):
     (clean / "texts/000001.txt").write_text("\n  \n")
     report = check_dataset(clean)

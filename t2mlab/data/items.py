@@ -34,7 +34,6 @@ length (``random_crop``).
 
 from __future__ import annotations
 
-import warnings
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +42,7 @@ import numpy as np
 
 from t2mlab.data.captions import Caption
 from t2mlab.data.humanml3d import HumanML3DFolder
-from t2mlab.errors import T2MLabError
+from t2mlab.errors import T2MLabError, warn
 
 SUBCLIP_PREFIXES = "ABCDEFGHIJKLMNOPQRSTUVW"  # official: random.choice('ABCDEFGHIJKLMNOPQRSTUVW')
 
@@ -89,11 +88,10 @@ def report_nonfinite(who: str, split: str, root, skipped: list[str], *, kept: bo
             f"split {split!r} of {root} has no usable {unit}: all {len(skipped)} {pool} hold NaN or inf features "
             f"(first: new_joint_vecs/{skipped[0]}.npy), which would train a NaN model; fix or regenerate them "
             f"(`python -m t2mlab data check {root}` lists every one)")
-    warnings.warn(
+    warn(
         f"{who} skipped {len(skipped)} ids of split {split!r} whose features hold NaN or inf "
         f"({', '.join(skipped[:4])}{', ...' if len(skipped) > 4 else ''}), which would train a NaN model; "
-        f"`python -m t2mlab data check {root}` lists them",
-        stacklevel=3,
+        f"`python -m t2mlab data check {root}` lists them"
     )
 
 
@@ -176,17 +174,15 @@ def build_items(
         if whole:
             items.append(MotionItem(motion_id, motion_id, 0, n_frames, tuple(whole)))
     if unreadable:
-        warnings.warn(
+        warn(
             f"build_items skipped {len(unreadable)} ids of split {split!r} whose features or captions are missing or "
-            f"unreadable (first: {unreadable[0]}); run `python -m t2mlab data check {folder.root}`",
-            stacklevel=2,
+            f"unreadable (first: {unreadable[0]}); run `python -m t2mlab data check {folder.root}`"
         )
     if untokenised:
-        warnings.warn(
+        warn(
             f"build_items skipped {len(untokenised)} captions of split {split!r} with an empty tokens field "
             f"(first: {untokenised[0]}; the caption has no word/POS tokens to encode); tokenise them as HumanML3D "
-            f"does or delete those lines (`python -m t2mlab data check {folder.root}` lists them)",
-            stacklevel=2,
+            f"does or delete those lines (`python -m t2mlab data check {folder.root}` lists them)"
         )
     report_nonfinite("build_items", split, folder.root, nonfinite, kept=bool(items), unit="item",
                      pool="motions that pass the length filter")

@@ -23,12 +23,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import warnings
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from t2mlab.errors import warn
 from t2mlab.io import write_json
 from t2mlab.provenance import state_sha256
 
@@ -76,8 +76,8 @@ def read_journal(path: str | os.PathLike | None, key: dict, *, quiet: bool = Fal
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
         if quiet:
             return {}
-        warnings.warn(f"the evaluation journal {path} is unreadable ({err}); it is deleted and its replications "
-                      "are run again", stacklevel=3)
+        warn(f"the evaluation journal {path} is unreadable ({err}); it is deleted and its replications "
+                      "are run again")
         path.unlink(missing_ok=True)
         return {}
     if data.get("key") != key:
@@ -85,9 +85,8 @@ def read_journal(path: str | os.PathLike | None, key: dict, *, quiet: bool = Fal
             return {}
         changed = sorted(k for k in set(key) | set(data.get("key") or {})
                          if (data.get("key") or {}).get(k) != key.get(k))
-        warnings.warn(f"the evaluation journal {path} belongs to another evaluation (it differs in "
-                      f"{', '.join(changed)}); its {len(done)} replication(s) are not reused and it is deleted",
-                      stacklevel=3)
+        warn(f"the evaluation journal {path} belongs to another evaluation (it differs in "
+                      f"{', '.join(changed)}); its {len(done)} replication(s) are not reused and it is deleted")
         path.unlink(missing_ok=True)
         return {}
     return done

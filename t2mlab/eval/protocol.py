@@ -52,7 +52,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -63,7 +62,7 @@ from t2mlab.config import to_dict
 from t2mlab.data.humanml3d import HumanML3DFolder
 from t2mlab.data.items import items_for
 from t2mlab.data.synthetic.corpus import SYNTH_RECORD
-from t2mlab.errors import T2MLabError
+from t2mlab.errors import T2MLabError, warn
 from t2mlab.eval import journal as J
 from t2mlab.eval import metrics as M
 from t2mlab.eval.metrics import DIRECTION, GT_NAME, LABELS, METRICS
@@ -701,8 +700,8 @@ def _warn_other_data(what: str, data, fingerprint, folder: HumanML3DFolder, here
     holds: its data fingerprint differs from the test data's ``here``. Silent when nothing is
     recorded (an official checkpoint)."""
     if fingerprint and fingerprint != here:
-        warnings.warn(f"{what} was trained on other data ({data or 'a folder'}, fingerprint {str(fingerprint)[:12]}) "
-                      f"than the test data {folder.root} (fingerprint {here[:12]}); {advice}", stacklevel=3)
+        warn(f"{what} was trained on other data ({data or 'a folder'}, fingerprint {str(fingerprint)[:12]}) "
+                      f"than the test data {folder.root} (fingerprint {here[:12]}); {advice}")
 
 
 def _journal_key(setup: _Setup, folder: HumanML3DFolder, fingerprint: str, weights: dict, ev_vectors, ev_mean, ev_std,

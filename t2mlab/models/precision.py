@@ -16,12 +16,11 @@ there (``bf16_units``). ``python -m t2mlab bench`` times both in one run.
 from __future__ import annotations
 
 import contextlib
-import warnings
 
 import torch
 
 from t2mlab.config import PRECISIONS
-from t2mlab.errors import T2MLabError
+from t2mlab.errors import T2MLabError, warn
 from t2mlab.provenance import cpuinfo
 
 
@@ -53,10 +52,10 @@ def precision_context(precision: str = "float32", device="cpu"):
     device_type = torch.device(device).type
     if device_type == "cpu" and not _warned["emulated_bf16"] and not bf16_units():
         _warned["emulated_bf16"] = True
-        warnings.warn("train.precision=bf16 on a CPU without bf16 matrix units (AVX512-BF16 or AMX) "
+        warn("train.precision=bf16 on a CPU without bf16 matrix units (AVX512-BF16 or AMX) "
                       "runs emulated bf16 products, far slower than float32 (an 18x slower "
                       "paper-size training step measured on an AMD EPYC); use --set "
-                      "train.precision=float32 (the default) here.", stacklevel=2)
+                      "train.precision=float32 (the default) here.")
     return torch.autocast(device_type, dtype=torch.bfloat16)
 
 

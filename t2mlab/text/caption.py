@@ -26,13 +26,12 @@ then adds only its bias, the same for every word, which carries no POS informati
 from __future__ import annotations
 
 import numbers
-import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 
-from t2mlab.errors import T2MLabError
+from t2mlab.errors import T2MLabError, warn
 from t2mlab.text.pos import POS_DIM, pos_index
 from t2mlab.text.tokenize import check_caption, surface_tokens, tagged_tokens
 from t2mlab.text.vectors import WordVectors
@@ -174,11 +173,10 @@ def encode_text(
     missing = [(w, t.split("/")[0]) for w, t in pairs if t.split("/")[0] not in vectors]
     unknown, written = [k for _, k in missing], [w for w, _ in missing]
     if unknown and warn_unknown:
-        warnings.warn(f"words not in the vocabulary, encoded as 'unk': {describe_unknown(unknown, written)}",
-                      stacklevel=2)
+        warn(f"words not in the vocabulary, encoded as 'unk': {describe_unknown(unknown, written)}")
     if dropped and warn_unknown:
-        warnings.warn(f"words dropped because they are not purely alphabetic (as in HumanML3D): {', '.join(dropped)}; "
-                      f"{DROPPED_FIX}", stacklevel=2)
+        warn(f"words dropped because they are not purely alphabetic (as in HumanML3D): {', '.join(dropped)}; "
+                      f"{DROPPED_FIX}")
     word_emb, pos_onehot, cap_len = encode_caption(tokens, vectors, max_text_len=max_text_len, pos_tags=pos_tags)
     return EncodedText(word_emb, pos_onehot, cap_len, tokens, unknown, cropped=len(tokens) > max_text_len,
                        dropped_words=dropped, unknown_as_written=written)

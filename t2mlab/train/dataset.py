@@ -28,7 +28,6 @@ Batches are dicts (``collate``) sorted by ``cap_len``, longest first, as the off
 from __future__ import annotations
 
 import hashlib
-import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -39,7 +38,7 @@ from torch.utils.data import DataLoader, Dataset, Sampler
 from t2mlab.data.humanml3d import HumanML3DFolder
 from t2mlab.data.items import MotionItem, crop_length, item_features, motion_is_finite, random_caption, report_nonfinite
 from t2mlab.data.normalize import training_std
-from t2mlab.errors import T2MLabError
+from t2mlab.errors import T2MLabError, warn
 from t2mlab.text.caption import encode_caption, frame_tokens
 from t2mlab.text.vectors import WordVectors
 from t2mlab.train.loop import mix_seed
@@ -167,10 +166,9 @@ class MotionWindowDataset(Dataset):
             self.ids.append(motion_id)
             counts.append(n_frames - self.window)
         if unreadable:  # as build_items: skipped like the official loader, but not silently
-            warnings.warn(
+            warn(
                 f"MotionWindowDataset skipped {len(unreadable)} ids of split {split!r} whose features are missing or "
-                f"unreadable (first: {unreadable[0]}); run `python -m t2mlab data check {folder.root}`",
-                stacklevel=2,
+                f"unreadable (first: {unreadable[0]}); run `python -m t2mlab data check {folder.root}`"
             )
         self.cumsum = np.cumsum([0] + counts)  # (N + 1,)
         report_nonfinite("MotionWindowDataset", split, folder.root, nonfinite, kept=self.cumsum[-1] > 0,

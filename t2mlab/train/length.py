@@ -80,7 +80,7 @@ def train_length_estimator(cfg, folder, run_dir, *, progress: bool | str = True,
     @torch.no_grad()
     def validate(epoch):
         val = ds.get("val")
-        if not check.usable(val, "no validation losses are logged (give the dataset val captions, or lower "
+        if not check.usable(val, "no validation losses are logged (give the val split more clips, or lower "
                             "length.batch_size)", ds.get("val_error")):
             return None
         estimator.eval()

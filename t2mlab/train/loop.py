@@ -24,7 +24,6 @@ import io
 import math
 import random
 import time
-import warnings
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -33,7 +32,7 @@ import numpy as np
 import torch
 
 from t2mlab.checkpoint import load_checkpoint, save_checkpoint, train_command
-from t2mlab.errors import T2MLabError
+from t2mlab.errors import T2MLabError, warn
 from t2mlab.io import write_text
 
 CHECKPOINT_FORMAT = "t2mlab-stage-1"
@@ -362,8 +361,8 @@ def done_hash(run_dir: Path, stage: str, *, remove_stale: bool = True) -> str | 
         if not remove_stale:
             return None
         path.unlink()
-        warnings.warn(f"{path} was there but {ckpt} is missing, so the stale marker was "
-                      f"removed and the {stage} stage counts as not trained (it trains again)", stacklevel=2)
+        warn(f"{path} was there but {ckpt} is missing, so the stale marker was "
+                      f"removed and the {stage} stage counts as not trained (it trains again)")
         return None
     return info.get("hash")
 
@@ -618,7 +617,7 @@ class ValidationCheck:
             self.warned = True
             have = (f"no val set ({reason})" if reason else "no val set") if ds is None else \
                 f"the val set has {len(ds)} items{where}, fewer than one batch of {self.batch_size}"
-            warnings.warn(f"the {self.stage} stage cannot validate: {have}; {consequence}", stacklevel=2)
+            warn(f"the {self.stage} stage cannot validate: {have}; {consequence}")
         return False
 
 
@@ -633,10 +632,10 @@ def threads_so_far(history, what: str, step: int) -> list[int]:
     now = torch.get_num_threads()
     if history and now not in history:
         first = history[0]
-        warnings.warn(f"{what} resumes at step {step} with {now} torch threads, but it ran with "
+        warn(f"{what} resumes at step {step} with {now} torch threads, but it ran with "
                       f"{', '.join(map(str, history))} so far, so its numbers will differ in rounding from an "
                       f"uninterrupted run; for those, resume with {first} thread{'s' if first > 1 else ''} "
-                      f"(--threads {first} where the command has it, else OMP_NUM_THREADS={first})", stacklevel=3)
+                      f"(--threads {first} where the command has it, else OMP_NUM_THREADS={first})")
     return history + ([now] if now not in history else [])
 
 

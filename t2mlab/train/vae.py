@@ -7,7 +7,8 @@ Official training scheme (official-t2m-code.md §4, §5), kept:
   (``reset_max_len``) and crops them to 4L frames with the official quirks (§8 items 11-13,
   ``TextMotionDataset``); up to ``vae.max_sub_epoch`` epochs per length; after each epoch a
   validation pass (posterior z, no teacher forcing, no gradients) whose summed loss is divided
-  by ``len(val_loader) + 1`` (an official quirk, kept: it scales the 0.1 threshold below).
+  by the number of batches used + 1 (official: ``len(val_loader) + 1``, a quirk kept: it scales
+  the 0.1 threshold below; with a step budget at most ``VAL_BATCHES`` + 1).
   Early stopping: a new minimum resets the counter; otherwise the counter grows up to
   ``vae.patience`` and the next non-improving epoch ends the length; the length also ends when
   ``val - min >= 0.1``. Then L += 1. Optimisers are not reset between lengths; no LR schedule.
@@ -232,7 +233,7 @@ def train_vae(cfg, folder, run_dir, *, progress: bool | str = True, ctx=None, ch
             for k, x in losses.items():
                 sums[k] = sums.get(k, 0.0) + float(x)
             n += 1
-        return {k: x / (n + 1) for k, x in sums.items()}  # official divides by len(val_loader) + 1
+        return {k: x / (n + 1) for k, x in sums.items()}  # official: len(val_loader) + 1 (n batches used here)
 
     require_a_full_batch(cfg, train_ds)
     budgeted = t.vae_max_steps > 0 or t.vae_max_steps_per_stage > 0
@@ -350,4 +351,5 @@ def load_vae(cfg, run_dir, device: str = "cpu"):
     return vae.to(device).eval(), decoder
 
 
-__all__ = ["train_vae", "load_vae", "teacher_force_coin", "early_stopping", "vae_networks", "curriculum_datasets", "VAL_BATCHES"]
+__all__ = ["train_vae", "load_vae", "teacher_force_coin", "early_stopping", "vae_networks", "curriculum_datasets", "VAL_BATCHES",
+           "require_a_full_batch"]
