@@ -506,14 +506,16 @@ if REAL_DIR:
     folder = HumanML3DFolder(REAL_DIR)
     first = folder.split_ids("all")[0]
     real = (first, folder.features(first, mmap=False), folder.joints(first) if folder.has_joints else None)
+    real_skel = get_skeleton(folder.dataset)        # a KIT-ML folder: 21 joints, 251 features
 elif (FIXTURE / "new_joint_vecs_012314.npy").is_file():
     real = ("012314", np.load(FIXTURE / "new_joint_vecs_012314.npy"), np.load(FIXTURE / "new_joints_012314.npy"))
+    real_skel = skel
 print("real clip:", "none found (fixture absent and T2MLAB_HUMANML3D unset)" if real is None else real[0])
 
 # %%
 if real is not None:
     name, real_feats, real_joints = real
-    decoded = features_to_joints(real_feats, skel)
+    decoded = features_to_joints(real_feats, real_skel)
     if real_joints is not None:
         gap = np.abs(decoded - real_joints).max()
         print(f"clip {name}: {len(real_feats)} frames; |recover_from_ric(features) - new_joints| = {gap:.1e}")
@@ -525,7 +527,7 @@ if real is not None:
         for slice_name, sl in lay.slices.items():
             print(f"  {slice_name:12s} max |ours - shipped| = {np.abs(ours[:, sl] - real_feats[:, sl]).max():.1e}")
         assert np.abs(ours[:, lay.rot6d] - real_feats[:, lay.rot6d]).max() < 1e-3
-    real_strip = filmstrip(decoded, n_keyframes=6, captions=f"HumanML3D clip {name}")
+    real_strip = filmstrip(decoded, n_keyframes=6, captions=f"{'KIT-ML' if real_skel.name == 'kit' else 'HumanML3D'} clip {name}")
     real_std = (real_feats - real_feats.mean(0)) / (real_feats.std(0) + 1e-8)
     fig = Figure(figsize=(9, 4.5), layout="constrained")
     fig.add_subplot(2, 1, 1).imshow(real_strip)

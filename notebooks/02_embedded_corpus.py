@@ -334,8 +334,8 @@ assert not bad.ok and {Path(p.file.split(":")[0]).name for p in bad.problems} >=
 # python -m t2mlab train --data /path/to/HumanML3D --out runs/real --preset lab
 # ```
 #
-# In Python, `HumanML3DFolder("/path/to/HumanML3D")` reads it (KIT-ML is detected from its
-# 251-d `Mean.npy`). Set `T2MLAB_HUMANML3D` before starting Jupyter to run the next cell on it.
+# In Python, `HumanML3DFolder("/path/to/HumanML3D")` reads it (KIT-ML is detected from the
+# size of its feature files, 251 columns, and then of its `Mean.npy`). Set `T2MLAB_HUMANML3D` before starting Jupyter to run the next cell on it.
 
 # %%
 if REAL_DIR:
@@ -343,7 +343,8 @@ if REAL_DIR:
     real_report = check_dataset(real.root)
     print(format_report(real_report))
     real_stats = corpus_stats(real)
-    display(plot_length_histogram(real_stats["lengths"], title=f"{real.root.name}: {real_stats['n_motions']} motions"))
+    display(plot_length_histogram(real_stats["lengths"], fps=real.fps,  # KIT-ML: 12.5 fps
+                                  title=f"{real.root.name}: {real_stats['n_motions']} motions"))
 else:
     print("T2MLAB_HUMANML3D is not set: skipping the real-data check (everything above used the embedded corpus).")
 

@@ -2,7 +2,7 @@
 
 Dimension letters used in every ``Shapes:`` docstring and ``# (...)`` comment:
 
-    B  batch                      T  frames (20 fps)           S  snippets (T // 4)
+    B  batch                      T  frames (20 fps; KIT 12.5) S  snippets (T // 4)
     L  caption tokens             D  pose features (263; 251 for KIT)
     J  joints (22; 21 for KIT)    E  word-vector size (300)    P  POS one-hot size (15)
     H  hidden size                C  snippet-code size         Z  latent size

@@ -40,7 +40,7 @@ def _one_motion(array, path, single_ndim: int, index: int | None, command: str):
 
     if command == "joints" and array.ndim == 3 and array.shape[-1] == 3 and array.shape[-2] in (21, 22):
         raise T2MLabError(f"{path} holds joint positions {tuple(array.shape)} (T, J, 3), not features; `joints` "
-                          "turns features (T, 263) into joints: to get features from these joints use "
+                          "turns features (T, 263), or (T, 251) for KIT-ML, into joints: to get features from these joints use "
                           f"`python -m t2mlab features {path} --out OUT.npy`.")
     if array.ndim == single_ndim + 1 and index is None:
         raise T2MLabError(f"{path} holds a batch of {array.shape[0]} motions {tuple(array.shape)}; `{command}` converts "
