@@ -6,8 +6,9 @@
 # [06 the temporal VAE](06_temporal_vae.ipynb) built the networks. The official trainer
 # (`CompTrainerV6`; paper Sec. 3.3, "Training Scheme") trains them with two tricks:
 #
-# * a **curriculum** over motion length: first only 10 snippets (40 frames) of every motion,
-#   then 11, 12, ... up to 49, moving on when the validation loss stops improving;
+# * a **curriculum** over motion length: first only the first 10 snippets (40 frames) of every
+#   motion at least that long, then 11, 12, ... up to 49, moving on when the validation loss
+#   stops improving;
 # * **scheduled sampling**: per batch, a coin with p = 0.4 decides whether the generator is fed
 #   the true previous code (teacher forcing) or its own previous output, as at test time.
 #
@@ -29,7 +30,8 @@ from t2mlab.paths import cache_dir, embedded_corpus
 from t2mlab.train import collate, read_losses, train_run
 from t2mlab.train.autoencoder import load_autoencoder
 from t2mlab.train.runner import prepare_run
-from t2mlab.train.vae import build_vae_for_training, curriculum_datasets, early_stopping, load_vae, teacher_force_coin
+from t2mlab.train.vae import (build_vae_for_training, curriculum_datasets, early_stopping, load_vae,
+                              require_a_full_batch, teacher_force_coin)
 from t2mlab.viz.plots import plot_loss_curves
 
 select_figure_formats(get_ipython(), {"png"})  # show matplotlib Figures inline (no pyplot, any backend)
@@ -40,6 +42,7 @@ import os
 SMOKE = os.environ.get("T2MLAB_SMOKE") == "1"   # the tests set this; same code, smaller numbers
 PRESET = "smoke" if SMOKE else "lab"
 MOTIONS = 60 if SMOKE else None                 # None = the default corpus size (generated once: about 40 s)
+# 60 motions and their 60 mirrored copies: 96 train, 6 val and 18 test clips (default corpus: 3000 motions)
 # smoke: larger steps and a few dozen steps per stage so the curves move (about 10 s of training);
 # lab: the preset's step budgets for the three stages, about 10 minutes in all on the project's 2-core
 # Intel Xeon (times in this series are from the Xeon; its 2-core AMD EPYC (Zen 2) takes about 2-3x as long).
@@ -73,8 +76,9 @@ for T_cur in full_range:
     train_ds.reset_max_len(T_cur * unit)
     n_items.append(len(train_ds))
 T_cur = v.curriculum_start
+require_a_full_batch(cfg, train_ds)   # the VAE stage's own check: its first length must fill one batch
 train_ds.reset_max_len(T_cur * unit)
-sample = train_ds[0]
+sample = train_ds[0]                  # motion (4 T_cur, D) normalised, m_len an int (frames)
 print(f"T_cur = {T_cur}: {len(train_ds)} training items, motion crop {sample['motion'].shape}, "
       f"m_len {sample['m_len']} frames")
 assert sample["motion"].shape == (T_cur * unit, cfg.data.dim_pose) and sample["m_len"] >= T_cur * unit
@@ -91,7 +95,9 @@ fig
 # **Moving on.** After each epoch a validation pass (posterior z, no teacher forcing) decides
 # whether to stay at T_cur. A new minimum resets a counter; otherwise the counter grows up to
 # `patience` and the next non-improving epoch ends the length; a loss 0.1 above the minimum
-# also ends it. Written out, and checked against `early_stopping` on a made-up series:
+# also ends it. That is the official rule (the paper: "as long as the reconstruction loss on
+# the validation starts raising"); section 4 shows what ends the lengths of this notebook's
+# runs. Written out, and checked against `early_stopping` on a made-up series:
 
 # %%
 def my_early_stopping(val_losses, patience):
@@ -138,10 +144,12 @@ assert abs(coins.mean() - v.tf_ratio) < 0.04
 # %% [markdown]
 # ## 3. The loss (Eq. 6), by hand
 #
-# The paper writes L1 terms; the official trainer uses SmoothL1 means: on the decoded frames,
-# on the snippet codes, plus λ_KL = 0.01 times the KL to the learned prior of
-# [06](06_temporal_vae.ipynb). We compute it on one batch with the autoencoder of stage 1 and a
-# fresh VAE (the library trains them next).
+# The paper writes L = L_rec^code + λ_mot L_rec^mot + λ_KL L_KL with L1 sums; the official
+# trainer uses SmoothL1 means: on the decoded frames, on the snippet codes (λ_mot = 1, both
+# `vae.lambda_rec_mot` and `vae.lambda_rec_code` are 1), plus λ_KL = 0.01 times the KL to the
+# learned prior of [06](06_temporal_vae.ipynb) (summed over Z, averaged over the B·S steps).
+# We compute it on one batch with the autoencoder of stage 1 and a fresh VAE (the library
+# trains them next).
 
 # %%
 summary_ae = train_run(cfg, DATA, RUN, stages=("autoencoder",), progress=not SMOKE)["autoencoder"]
@@ -154,6 +162,7 @@ with torch.no_grad():
 
 vae, _, _ = build_vae_for_training(cfg, RUN, "cpu")            # start code = the encoder's code of the mean pose
 out = vae(word_emb, pos_onehot, cap_len, codes, m_len, teacher_force=False, generator=torch.Generator().manual_seed(0))
+# out.codes (B, S, C); out.mu_post, out.logvar_post, out.mu_pri, out.logvar_pri (B, S, Z)
 fake_motion = decoder(out.codes)                               # (B, T, D)
 
 
@@ -175,6 +184,18 @@ print({k: round(float(x.detach()), 4) for k, x in lib.items()})
 # `RUN/<stage>/{checkpoint.pt, losses.csv, DONE}`; a second call with the same config reuses
 # everything. In smoke mode this takes seconds and the curriculum runs over lengths
 # 2..4 snippets; with the `lab` preset about 10 minutes on the Xeon.
+#
+# Two things the output shows. In smoke mode the **length stage warns** that it cannot
+# validate: the smoke corpus's val split has 6 clips, fewer than its batch of 32
+# (`length.batch_size=32` in the smoke overrides), so text2length trains on its step budget
+# without validation losses ([05](05_text2length.ipynb)); the VAE's batch of 4 fills one
+# validation batch. And every length here ends **by its step budget**, not by early stopping:
+# `train.vae_max_steps_per_stage` (20 in smoke mode, 25 with `lab`; the official code has
+# none) runs out inside the first epoch (smoke: 96 items, 24 batches of 4). With `lab`,
+# lengths 10-45 have more than 25 batches of 32, so each ends on its budget within one epoch;
+# 46 and 47 need a second epoch to spend it, and 48 (five batches) runs three epochs and ends
+# by early stopping on the loss of 0 that a validation split without a full batch counts
+# (below): 36 x 25 + 25 + 25 + 15 = 965 VAE steps, the README's count.
 
 # %%
 summaries = train_run(cfg, DATA, RUN, progress=not SMOKE)
@@ -186,6 +207,15 @@ rows = read_losses(RUN / "vae" / "losses.csv")
 plot_loss_curves(rows, columns=["loss", "rec_mot", "rec_code", "kl"], group="split", logy=True)
 
 # %% [markdown]
+# **Why the val curve sits below the train curve.** The validation loss is the sum over its
+# batches divided by the number of batches + 1 (official: `len(val_loader) + 1`, a quirk kept
+# for parity; with a step budget, as here, at most 5 batches are used, so n + 1 with n ≤ 5).
+# The smoke run validates on one batch, so its val losses are half a batch mean: it is not
+# doing better on unseen data. With `lab` the divisor is 6 (5 batches) at short lengths and 2
+# at lengths 44-46 (only one batch of the 300 val items is that long); at 47 and 48 no val
+# batch is left: the stage says it cannot validate, and the loss counts as 0 / (0 + 1) = 0,
+# as in the official code.
+#
 # The training rows are means over `log_every` steps; the `teacher_force` column is the share
 # of teacher-forced batches in each window, and the `length` column is the curriculum:
 
@@ -219,7 +249,7 @@ fig
 # without (generation, which knows nothing of the target).
 
 # %%
-trained, trained_decoder = load_vae(cfg, RUN)
+trained, _ = load_vae(cfg, RUN)                                # the trained TemporalVAE (no decoder needed)
 val_ds = datasets["val"]
 val_ds.reset_max_len(0)
 enough = min(8, len(val_ds))                                   # validation motions wanted in the batch
@@ -237,6 +267,7 @@ with torch.no_grad():
         o = trained(*args, codes_val, val_batch["m_len"], teacher_force=tf, generator=torch.Generator().manual_seed(1))
         errors[name] = (o.codes - codes_val).abs().mean((0, 2))  # (S,) per step
     g = trained.generate(*args, val_batch["m_len"], generator=torch.Generator().manual_seed(1))
+    # g.codes (B, max(m_len) // 4, C): every row has at least S_eval valid steps (m_len >= 4 S_eval)
     errors["prior z (generation)"] = (g.codes[:, :S_eval] - codes_val).abs().mean((0, 2))
 for name, e in errors.items():
     print(f"{name:30s} mean |code error| {float(e.mean()):.3f}")
@@ -267,7 +298,9 @@ fig
 #
 # * The curriculum trains on 4·T_cur-frame crops of motions at least 4·T_cur frames long,
 #   T_cur growing when the validation loss stalls (`early_stopping`, which our version
-#   reproduces).
+#   reproduces) or, in the smoke and `lab` runs, when the per-length step budget is spent.
+# * The validation loss is divided by its batch count + 1 (an official quirk): the smoke val
+#   curve is half a batch mean.
 # * Scheduled sampling throws one seeded coin per batch (p = 0.4 teacher forcing).
 # * Eq. 6 is two SmoothL1 reconstructions (frames, codes) plus 0.01 x KL; ours equals `vae_losses`.
 # * `train_run` wrote `losses.csv` per stage; the per-step code error with and without teacher
@@ -277,11 +310,14 @@ fig
 # ## Exercises
 #
 # 1. Set `vae.tf_ratio=1.0` (always teacher forcing) in `OVERRIDES`, retrain, and redo the plot of
-#    section 5. Then `vae.tf_ratio=0.0`. Which gives the lowest *generation* error?
+#    section 5. Then `vae.tf_ratio=0.0`. Which gives the lowest *generation* error? (Do it with
+#    the `lab` preset, about 10 minutes per run: smoke models are too young for the curves to
+#    separate.)
 # 2. Start the curriculum at the end (`vae.curriculum_start` equal to `vae.curriculum_end`): how do
 #    the loss curves change, and how many items does the first length keep? (With the `lab`
 #    preset use 48, not its end of 49: the embedded corpus has no 196-frame clip, so at 49 no
-#    item is kept and the stage refuses to train; read that error too.)
+#    item is kept and section 1 stops with the error the VAE stage would raise; read it too.)
 # 3. Make `lambda_kld` 10x larger (`vae.lambda_kld=0.1`): watch the kl and rec columns of the CSV.
-# 4. The validation loss is divided by `len(val_loader) + 1` (an official quirk). How does that
-#    change the meaning of the 0.1 threshold in `early_stopping` for a small validation set?
+# 4. The validation loss is divided by the number of validation batches + 1 (an official quirk,
+#    section 4). How does that change the meaning of the 0.1 threshold in `early_stopping` for a
+#    small validation set, say one batch?

@@ -15,6 +15,7 @@ import torch
 from IPython.core.pylabtools import select_figure_formats
 from IPython.display import display
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES, NOTEBOOK_SMOKE_OVERRIDES, config_hash, preset
 from t2mlab.data import HumanML3DFolder
@@ -25,6 +26,7 @@ from t2mlab.eval.protocol import embed_generated, evaluate
 from t2mlab.generate import MotionGenerator
 from t2mlab.paths import cache_dir, embedded_corpus
 from t2mlab.train import collate, read_losses, text_datasets, train_run
+from t2mlab.viz.plots import plot_metric_bars
 
 select_figure_formats(get_ipython(), {"png"})  # show matplotlib Figures inline (no pyplot, any backend)
 
@@ -46,7 +48,9 @@ REPLICATIONS = 3 if SMOKE else 20               # the paper reports 20; lab: abo
 # Official `text_mot_match`: a BiGRU over word vectors + POS one-hots, and a BiGRU over the
 # snippet codes of a frozen movement encoder, both ending in a co-embedding of size H; the
 # Hadsell contrastive loss pulls matched pairs together and pushes a shifted (mismatched)
-# pair at least margin 10 apart.
+# pair at least margin 10 apart: `mean(d_pos²) + mean(max(0, 10 − d_neg)²)`. The loss is in
+# squared distance units, so a val loss near 50 (smoke) means matched and mismatched pairs
+# are both about 5 apart (5² + (10 − 5)²): the evaluator has hardly begun to separate them.
 
 # %%
 eval_cfg = preset(PRESET, EVAL_OVERRIDES)
@@ -54,8 +58,10 @@ DATA = embedded_corpus(MOTIONS)
 folder = HumanML3DFolder(DATA)
 ev = train_evaluator(eval_cfg, DATA, cache_dir() / "evaluators", progress=not SMOKE)
 log = ev.info.get("train_log", {})
+best = log.get("best_val_loss")
 print(f"evaluator {ev.checksum[:12]} ({ev.source}), co-embedding H = {ev.coemb}; "
-      f"best val loss {log.get('best_val_loss')} at step {log.get('best_step')}")
+      f"best val loss {'?' if best is None else f'{best:.2f}'} at step {log.get('best_step')} "
+      f"(the checkpoint kept, as the official finest.tar)")
 assert ev.coemb == eval_cfg.evaluator.coemb
 
 # %% [markdown]
@@ -63,8 +69,9 @@ assert ev.coemb == eval_cfg.evaluator.coemb
 #
 # The protocol draws, per item, a random caption and a random crop rounded to whole snippets
 # (official `Text2MotionDatasetV2`), motions zero-padded to 196 frames. The smoke corpus's
-# test split is small (a pool needs 32 pairs), so the metric checks below use the split with
-# enough items.
+# test split is small (18 clips; a pool needs 32 pairs), so the metric checks below use the
+# split with enough items: in smoke mode the train split, which the evaluator was trained on
+# (its numbers there flatter it); with `lab` the test split.
 
 # %%
 d = eval_cfg.data
@@ -78,6 +85,7 @@ def embed_pass(epoch):
     """One pass over the split: random captions and crops of this epoch -> (text, motion) embeddings."""
     ds.set_epoch(epoch)
     batch = collate([ds[i] for i in range(len(ds))])           # sorted by caption length, longest first
+    # batch: word_emb (N, L, E), pos_onehot (N, L, P), cap_len (N,), motion (N, 196, D), m_len (N,) frames
     text_emb = ev.embed_texts(batch["word_emb"], batch["pos_onehot"], batch["cap_len"])   # (N, H)
     motion_emb = ev.embed_motions(batch["motion"], batch["m_len"])                       # (N, H)
     return text_emb, motion_emb, batch
@@ -229,11 +237,13 @@ ax.set_xlabel("motion in the pool")
 ax.set_ylabel("text in the pool")
 ax.set_title("distances in one pool of 32")
 fig.colorbar(im, ax=ax)
+fig.axes[-1].set_ylabel("Euclidean distance")                 # the colour bar
 ax = fig.add_subplot(1, 2, 2)
 ranks = (dist < np.diag(dist)[:, None]).sum(1)                 # rank of each text's own motion (0 = best)
 ax.hist(ranks, bins=np.arange(M.POOL_SIZE + 1) - 0.5, color="#4c72b0")
 ax.set_xlabel("rank of the matched motion (0 = nearest)")
 ax.set_ylabel("texts")
+ax.yaxis.set_major_locator(MaxNLocator(integer=True))
 ax.set_title("where the right motion lands")
 fig
 
@@ -252,7 +262,10 @@ fig
 # A data-only measure: call two clips near-duplicates when their captions use the same set of
 # verbs. Even an evaluator that understood every caption perfectly, but could not tell
 # near-duplicates apart, would pick the right one of the tied clips only by chance:
-# its top-1 is at most the mean of 1 / (1 + near-duplicates in the pool).
+# its top-1 is at most the mean of 1 / (1 + near-duplicates in the pool). The rule is crude:
+# it ignores directions, body parts and repetitions, so it also pairs captions that say more
+# than their twin (the printed pair may show one), and it misses paraphrases with other verbs
+# ("jogs" and "trots").
 
 # %%
 captions = [str(c) for c in batch["caption"]]
@@ -294,32 +307,39 @@ for i, j in misses[:2]:
 # `evaluate(run, data, evaluator)` does all of it per replication, as the official
 # `final_evaluations.py`: a generation pass over the test split (lengths from text2length),
 # the MultiModality set, two real passes, pools of 32, and `mean ± 1.96 std / sqrt(R)` over R
-# replications (20 in the paper). Smoke mode: 3 replications with pools of 8 on an 18-clip
-# test split, so the numbers mean little; lab: about 15 s per replication on the project's
-# 2-core Intel Xeon (measured: 6 minutes for the whole notebook with the run and the evaluator
-# cached).
+# replications (20 in the paper; population std, as the official code). We name the run "Ours"
+# (`evaluate` takes a `{name: run}` dict; a bare run folder is named after the folder).
+# Smoke mode: 3 replications with pools of 8 on an 18-clip test split, so the numbers mean
+# little; lab: about 15 s per replication on the project's 2-core Intel Xeon (measured: 6
+# minutes for the whole notebook with the run and the evaluator cached).
 
 # %%
 n_test = len(items["test"])
 pool = M.POOL_SIZE if n_test >= 2 * M.POOL_SIZE else 8
-result = evaluate(RUN, DATA, ev, replications=REPLICATIONS, batch_size=pool,
+result = evaluate({"Ours": RUN}, DATA, ev, replications=REPLICATIONS, batch_size=pool,
                   mm_num_samples=min(100, n_test), mm_num_repeats=K, mm_times=MM_TIMES,
                   diversity_times=min(M.DIVERSITY_TIMES, n_test // pool * pool - 1), progress=not SMOKE, seed=0)
 print(result.table())
+for model in ("real motions", "Ours"):
+    per_rep = [round(r["value"], 4) for r in result.records if r["variant"] == model and r["metric"] == "top1"]
+    print(f"{model} top-1 per replication: {per_rep}")
 top1_real, ci_real = result.value("real motions", "top1")
 assert 0 <= top1_real <= 1 and len({r["replication"] for r in result.records}) == REPLICATIONS
 
+# %% [markdown]
+# **Reading the smoke table.** Two pools of 8 hold 16 of the 18 test texts, so top-1 moves in
+# steps of 1/16 = 0.0625 and chance is 1/8 = 0.125: the real motions hit exactly 2 of 16 in
+# every replication (the per-replication values above), hence "± 0.000", an evaluator at
+# chance, not a precise one. The real-vs-real FID (about 0.2) is far above section 3's 0.002
+# because each Gaussian is now fitted to 16 embeddings instead of 96 (exercise 5). And the
+# smoke generator's Diversity and MultiModality (below 0.1, against the real motions'
+# Diversity of about 1.4) say that after a few dozen steps it makes nearly the same motion
+# for every caption. With `lab` (20 replications on the 900-clip test split, pools of 32) the
+# README (Evaluation) reports real motions top-1 0.566 ± 0.006 and the run's 0.255 ± 0.005.
+
 # %%
-models = list(dict.fromkeys(r["variant"] for r in result.summary))
-fig = Figure(figsize=(10, 3), layout="constrained")
-for k, metric in enumerate(("top1", "fid", "diversity")):
-    ax = fig.add_subplot(1, 3, k + 1)
-    vals = [result.value(m, metric) for m in models]
-    ax.bar(range(len(models)), [x[0] for x in vals], yerr=[x[1] or 0 for x in vals], capsize=4,
-           color=["#8c8c8c", "#4c72b0"][: len(models)])
-    ax.set_xticks(range(len(models)), models, fontsize=8)
-    ax.set_title(metric)
-fig
+# the library's bars (t2mlab.viz.plots): from zero, the metric's arrow in the y label, 95% intervals
+plot_metric_bars(result.summary, metrics=["top1", "fid", "diversity"], reference=None)
 
 # %% [markdown]
 # ## Summary

@@ -25,7 +25,7 @@ from scipy.stats import t as student_t
 from t2mlab.ablation import VARIANTS, load_spec, make_plan, parse_spec, run_ablation
 from t2mlab.ablation.registry import PAPER_TABLE4
 from t2mlab.ablation.report import load_posteriors
-from t2mlab.ablation.tables import covers_sentence, markdown_table, paper_comparison, paper_table, table_rows
+from t2mlab.ablation.tables import converged, covers_sentence, markdown_table, paper_comparison, paper_table, table_rows
 from t2mlab.config import NOTEBOOK_SMOKE_EVAL_OVERRIDES
 from t2mlab.eval.stats import ci95, summarize, t_interval
 from t2mlab.paths import cache_dir
@@ -60,8 +60,8 @@ assert VARIANTS["full"].overrides == () and set(PAPER_TABLE4) <= set(VARIANTS)
 #
 # A spec can be a TOML file or the same dictionary in Python (`parse_spec`). Smoke mode: four
 # rows at the `smoke` preset on the 60-motion corpus, 3 replications, protocol pools of 8
-# (the test split has 18 clips), a short emcee chain. The results go to a cache folder, never
-# into the repository.
+# (the test split has 18 clips, so two pools of 8: top-1 moves in steps of 1/16 and chance is
+# 1/8), a short emcee chain. The results go to a cache folder, never into the repository.
 
 # %%
 if SMOKE:
@@ -97,8 +97,10 @@ for task in plan.tasks.values():
     kinds.setdefault(task.kind, []).append(task.key)
 for kind, keys in kinds.items():
     print(f"{kind:12s} {len(keys)}: {', '.join(k[:22] for k in keys)}")
-if SMOKE:
-    assert len(kinds["vae"]) == 3 and len(kinds["autoencoder"]) == 1 and len(kinds["cell"]) == 4
+n_seeds, names = len(spec.training_seeds), spec.variant_names
+assert len(kinds["cell"]) == len(names) * n_seeds                 # a cell per (variant, training seed)
+assert len(kinds["autoencoder"]) == n_seeds                       # shared by every row of a seed
+assert len(kinds["vae"]) == (len(names) - ("real_length" in names and "full" in names)) * n_seeds
 
 # %% [markdown]
 # **Run it.** `run_ablation` resumes by default: a finished stage or cell (marked by a file
@@ -163,29 +165,36 @@ display(Markdown(markdown_table(rows, f"{spec.name} ({spec.preset} preset); best
                                       + covers_sentence(summary, spec.variant_names))))  # what ± covers
 
 # %%
-plot_metric_bars([dict(r, variant=labels.get(r["variant"], r["variant"])) for r in summary],
-                 metrics=["top1", "top3", "fid", "diversity"], reference="Ours")
+fig = plot_metric_bars([dict(r, variant=labels.get(r["variant"], r["variant"])) for r in summary],
+                       metrics=["top1", "top3", "fid", "diversity"], reference="Ours")
+fig                                                               # y labels: each metric with its arrow
 
 # %% [markdown]
-# With one trained model per variant (the smoke grid), these intervals cover **evaluation
-# noise only** (replications of the protocol on the same weights), not the spread between
-# training runs; `training_seeds = [0, 1, 2]` adds that, and the comparison below adds a seed
-# level to its model. The reference run has six seeds: compare the per-seed intervals
-# above with the interval over seeds.
+# The dashed line in each panel is "Ours". In smoke mode the real motions' top-1 is 2 of 16
+# texts in every replication (an evaluator at chance, 1/8), hence its "± 0.000". With one
+# trained model per variant (the smoke grid), these intervals cover **evaluation noise only**
+# (replications of the protocol on the same weights), not the spread between training runs;
+# `training_seeds = [0, 1, 2]` adds that, and the comparison below adds a seed level to its
+# model. The reference run has six seeds: compare the per-seed intervals above with the
+# interval over seeds.
 #
 # ## 4. The Bayesian comparison
 #
 # "Is w/o Att worse than Ours?" Intervals that overlap do not answer it. For each variant and
 # metric the report samples (emcee) the posterior of `mean(variant) − mean(Ours)` and reports
-# its 95% credible interval and P(worse). The model is **paired**: a variant's cell and Ours'
-# cell of the same training seed share every stage the variant leaves alone (the autoencoder,
-# the length estimator; "w/ real length" is the very same model), and replication r of both
-# uses the same evaluation draws. Model P (`stats.compare_paired`) gives each row a seed
-# spread τ and an evaluation noise σ, and the two rows correlations ρ at both levels, with
-# weakly informative priors; what a pair shares then cancels in the difference instead of
-# being counted twice. A closed-form cross-check: with a flat prior, the mean of the paired
-# differences (per replication with one training seed, per seed with several) has a scaled
-# Student-t posterior, `dbar + s/sqrt(n) · t(n−1)`.
+# its 95% credible interval and **P(worse)**: the share of posterior draws in which the
+# variant's mean is worse than Ours' in the metric's direction (lower top-1, higher FID; for
+# Diversity, farther from the real motions): 0.5 is no evidence either way, and the 95%
+# interval leaves out 0 only when P(worse) is above 0.975 (or below 0.025: credibly better).
+# The model is **paired**: a variant's cell and Ours' cell of the same training seed share
+# every stage the variant leaves alone (the autoencoder, the length estimator; "w/ real
+# length" is the very same model), and replication r of both uses the same evaluation draws.
+# Model P (`stats.compare_paired`) gives each row a seed spread τ and an evaluation noise σ,
+# and the two rows correlations ρ at both levels, with weakly informative priors; what a pair
+# shares then cancels in the difference instead of being counted twice. A closed-form
+# cross-check: with a flat prior, the mean of the paired differences (per replication with one
+# training seed, per seed with several) has a scaled Student-t posterior,
+# `dbar + s/sqrt(n) · t(n−1)`.
 
 # %%
 def paired_t_difference(variant, metric, reference="full", n=40000, seed=0):
@@ -205,28 +214,37 @@ ok = [c for c in comparisons if "error" not in c]
 for c in comparisons:
     if "error" in c and c["metric"] in ("top1", "fid"):
         print(f"{c['variant']} {c['metric']}: not compared ({c['error']})")
-print(f"{'variant':12s} {'metric':9s} {'emcee 95% CrI':>22s}  {'P(worse)':>8s}  {'paired t 95%':>22s}")
+print(f"{'variant':12s} {'metric':9s} {'emcee 95% CrI':>22s}  {'P(worse)':>8s}  {'paired t 95%':>22s}  chain")
 for c in ok:
     if c["metric"] not in ("top1", "fid"):
         continue
     lo, med, hi = paired_t_difference(c["variant"], c["metric"])
     print(f"{c['variant']:12s} {c['metric']:9s} [{c['delta_ci95'][0]:+8.3f}, {c['delta_ci95'][1]:+8.3f}]  "
-          f"{c['p_worse']:8.2f}  [{lo:+8.3f}, {hi:+8.3f}]")
+          f"{c['p_worse']:8.2f}  [{lo:+8.3f}, {hi:+8.3f}]  {'converged' if converged(c) else 'TOO SHORT'}")
     assert c["delta_ci95"][0] <= hi and lo <= c["delta_ci95"][1]      # the two intervals overlap
 
 # %% [markdown]
-# With 3 replications (smoke mode) both intervals are rough, and either can be the wider:
-# the flat-prior t has 2 degrees of freedom (heavy tails), while emcee must also estimate the
-# two rows' noise and their correlation from three pairs, and its weakly informative priors
-# can leave that wide (in the smoke grid its FID intervals are several times the t ones). A
-# pair whose values are identical (a variant that changes nothing the metric sees) cannot
-# be fitted and is listed above with the reason. With six training seeds (the reference run) the t cross-check works on the six
-# per-seed differences; it is a little narrower than the emcee interval, which must also
-# estimate the two rows' seed spreads and their correlation from six pairs (w/o PoS, top-1:
-# t [−0.072, −0.001], emcee [−0.076, +0.003]). An unpaired t that pooled every replication
-# would ignore the seed spread and be far narrower: the overconfidence that the hierarchical
-# model exists to avoid. The posterior densities of every difference (shaded: 95% credible interval; zero
-# marked):
+# With 3 replications (smoke mode) both intervals are rough, and either can be the wider: the
+# flat-prior t has 2 degrees of freedom (heavy tails), while emcee must also estimate the two
+# rows' noise and their correlation from three pairs, and its weakly informative priors can
+# leave that wide (in the smoke grid its FID intervals are several times the t ones). The
+# smoke chain (300 steps, 100 of them burn-in) is also far too short: "TOO SHORT" in the last
+# column, dashed curves and "NOT CONVERGED" in the figure below, and "⚠" in the paper
+# comparison of section 5 all mean the same thing: after burn-in the chain is shorter than 50
+# autocorrelation times (emcee's rule of thumb), so its interval and P(worse) are unreliable
+# (`ablations/table4.toml` runs 12000 steps). A pair whose values are identical in every
+# replication cannot be fitted and is listed above with the reason: a variant that changes
+# nothing the metric sees, or, in the smoke grid, two near-chance models whose top-1 can only
+# take a few values (multiples of 1/16) and happen to take the same ones. With six training
+# seeds (the reference run) the t cross-check works on the six per-seed differences; it is a
+# little narrower than the emcee interval, which must also estimate the two rows' seed spreads
+# and their correlation from six pairs (w/o PoS, top-1: t [−0.072, −0.001], emcee [−0.076,
+# +0.003]). An unpaired t that pooled every replication would ignore the seed spread and be
+# far narrower: the overconfidence that the hierarchical model exists to avoid.
+#
+# The figure shows the posterior density of every top-1 difference: a kernel density estimate
+# of the draws the report keeps (`posterior-samples.npz`, 1000 per difference), shaded over the
+# 95% credible interval printed above; zero is marked.
 
 # %%
 with_samples = [dict(c, variant=labels.get(c["variant"], c["variant"]), reference="Ours")
@@ -252,16 +270,17 @@ assert all(r["paper_delta"] is None or r["paper_delta"] < 0 for r in paper_rows 
 # %% [markdown]
 # In the paper every ablation lowers top-1 (w/o SnC the most, −8.5 points; w/o Att −5.9; PoS
 # and PoE about −1); a smoke grid cannot show that, and its credible intervals say so. The
-# reference run (this notebook without `T2MLAB_SMOKE`; the README discusses it) does show
-# the two tiers on average over its six seeds: about −10 and −12 points without snippet codes
-# or attention, −3.6 and −2.8 without POS tags or the positional encoding (the POS drop is not
-# credible: two seeds show none), with w/o Att the worst row in four of the six seeds where
-# the paper has w/o SnC. How long the real thing takes on the project's 2-core Intel Xeon
-# (ablations/README.md): `ablations/quick.toml` (six rows at demo size, 5 replications) about
-# 4-5 minutes (9-10 on the 2-core AMD EPYC); `ablations/table4.toml` (`lab` size, default
-# corpus, 20 replications, official protocol sizes) about an hour per training seed (six:
-# 5 h 32 min), with `python -m t2mlab ablate ablations/table4.toml --workers 2`; a GPU or a
-# Slurm cluster (`--executor slurm`) shortens it.
+# reference run (this notebook without `T2MLAB_SMOKE`; the README discusses it) does show the
+# two tiers on average over its six seeds: about −10 and −12 points without snippet codes or
+# attention, −3.6 and −2.8 without POS tags or the positional encoding (the POS drop is not
+# credible: two seeds show almost none, −0.6 and −0.1 points), with w/o Att the worst row in
+# four of the six seeds where the paper has w/o SnC. How long the real thing takes on the
+# project's 2-core Intel Xeon (ablations/README.md): `ablations/quick.toml` (six rows at demo
+# size, 5 replications) about 4-5 minutes (9-10 on the 2-core AMD EPYC);
+# `ablations/table4.toml` (`lab` size, default corpus, 20 replications, official protocol
+# sizes) about an hour per training seed (six: 5 h 32 min), with `python -m t2mlab ablate
+# ablations/table4.toml --workers 2`; a GPU or a Slurm cluster (`--executor slurm`) shortens
+# it.
 #
 # ## Summary
 #
@@ -270,8 +289,9 @@ assert all(r["paper_delta"] is None or r["paper_delta"] < 0 for r in paper_rows 
 #   and writes `table.md`, `summary.json`, `bayes.json`, `report.md` and figures.
 # * The "±" of Table 4 is 1.96 · population std / sqrt(R) over one model's replications (the
 #   paper's) and a Student-t interval over training seeds, both rebuilt here from `records.jsonl`.
-# * The Bayesian comparison gives a credible interval and P(worse) for each difference; a
-#   closed-form t posterior overlaps it.
+# * The Bayesian comparison gives a credible interval and P(worse) for each difference (to be
+#   trusted only when its chain is long enough: not in smoke mode); a closed-form t posterior
+#   overlaps it.
 # * The paper comparison sets our drops in top-1 beside the paper's.
 #
 # ## Exercises
