@@ -38,8 +38,9 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from t2mlab import quaternion as Q
-from t2mlab.errors import T2MLabError
-from t2mlab.skeleton import KIT_TGT_SKEL_ID, T2M_TGT_SKEL_ID, Skeleton, forward_kinematics_matrices, get_skeleton
+from t2mlab.errors import T2MLabError, warn
+from t2mlab.skeleton import (KIT_TGT_SKEL_ID, MM_THRESHOLD, T2M_TGT_SKEL_ID, Skeleton, forward_kinematics_matrices,
+                             get_skeleton)
 
 Array = Any  # numpy.ndarray or torch.Tensor
 
@@ -343,6 +344,21 @@ def _local_rotations(g: np.ndarray, root_quat: np.ndarray, skel: Skeleton, dt: n
     return quat
 
 
+def _check_units(g: np.ndarray, skel: Skeleton) -> None:
+    """Warn when the retargeted body's size says another unit than the one ``skel.feet_thre``
+    is in (KIT-ML: mm²; HumanML3D: m²): every frame would then count as a foot contact, or none.
+
+    Shapes: g (T, J, 3)
+    """
+    extent = float(np.ptp(g[..., 1]))
+    seen = "mm" if extent > MM_THRESHOLD else "m"
+    if seen != skel.units:
+        warn(f"the {skel.name} feature extraction's foot-contact threshold feet_thre={skel.feet_thre} is in "
+             f"{skel.units}², but the target skeleton makes the body {extent:.3g} units tall, so it is in {seen}; "
+             f"pass tgt_offsets (and joints) in {skel.units}, or feet_thre={skel.feet_thre * (1e6 if seen == 'mm' else 1e-6):g} "
+             f"for {seen}")
+
+
 def joints_to_features(
     joints: Array,
     skeleton: "str | Skeleton" = "t2m",
@@ -369,6 +385,8 @@ def joints_to_features(
     T, J = a.shape[:2]
 
     g = _face_z(_retarget(a.astype(np.float64), skel, tgt, dt), skel, dt)  # (T, J, 3) global_positions
+    if feet_thre is None:
+        _check_units(g, skel)
 
     # 5. Foot contacts: squared displacement (x^2 + y^2 + z^2) < thre, compared in float64.
     fid = list(skel.fid_l) + list(skel.fid_r)

@@ -125,6 +125,11 @@ def _parents_from_chains(n: int, chains: tuple[tuple[int, ...], ...]) -> tuple[i
     return tuple(parents)
 
 
+#: a vertical extent above this many units means joints are in millimetres (no body is 20 m tall,
+#: none is 20 mm): the renderers' and the BVH writer's rule, and the feature extraction's check
+MM_THRESHOLD = 20.0
+
+
 def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.array(a)
     a.setflags(write=False)
@@ -150,6 +155,7 @@ class Skeleton:
     face_joint_indx: tuple[int, int, int, int]
     feature_dim: int
     body_parts: tuple[str, ...] = field(default=())  # one of BODY_PARTS per joint
+    units: str = "m"  # the dataset's length unit: "m" (HumanML3D) or "mm" (KIT-ML); feet_thre is in units²
 
     @property
     def num_joints(self) -> int:
@@ -262,6 +268,7 @@ KIT = Skeleton(
     face_joint_indx=(11, 16, 5, 8),
     feature_dim=_feature_dim(21),
     body_parts=_kit_body_parts(),
+    units="mm",
 )
 
 SKELETONS = {"t2m": T2M, "kit": KIT}

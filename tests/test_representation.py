@@ -255,7 +255,9 @@ def test_kit_skeleton_gives_251_features_with_user_target_offsets(rng):
     target = synthetic_clip(rng, 2, "kit", offsets=kit.raw_offsets * rng.uniform(0.1, 0.4, (21, 1)))
     tgt = offsets_from_joints(target[0], "kit")
     joints = synthetic_clip(rng, 60, "kit", offsets=kit.raw_offsets * rng.uniform(0.1, 0.4, (21, 1)), root_height=1.0)
-    feats = joints_to_features(joints, "kit", tgt_offsets=tgt)
+    with pytest.warns(UserWarning, match=r"feet_thre=0.05 is in mm², but the target skeleton makes the body .* so it "
+                                         r"is in m; pass tgt_offsets \(and joints\) in mm, or feet_thre=5e-08 for m"):
+        feats = joints_to_features(joints, "kit", tgt_offsets=tgt)  # a metre-sized KIT body: said, then computed
     assert feats.shape == (59, 251) and np.isfinite(feats).all()
     assert KIT_LAYOUT.contacts == slice(247, 251) and feature_layout("kit").dim == 251
     g = canonical_joints(joints, "kit", tgt_offsets=tgt)
@@ -265,6 +267,24 @@ def test_kit_skeleton_gives_251_features_with_user_target_offsets(rng):
     # KIT contacts use feet_thre 0.05 on the squared displacement of (fid_l, fid_r)
     d2 = ((g[1:, [19, 20, 14, 15]] - g[:-1, [19, 20, 14, 15]]) ** 2).sum(-1)
     np.testing.assert_array_equal(feats[:, KIT_LAYOUT.contacts], (d2 < 0.05).astype(float))
+
+
+def test_kit_features_in_millimetres_as_shipped_raise_no_unit_warning(rng):
+    """KIT-ML ships millimetres; its feet_thre (0.05) is in mm², HumanML3D's (0.002) in m²."""
+    import warnings
+
+    kit = get_skeleton("kit")
+    assert (kit.units, get_skeleton("t2m").units) == ("mm", "m")
+    target = synthetic_clip(rng, 2, "kit", offsets=kit.raw_offsets * rng.uniform(100, 400, (21, 1)))
+    joints = synthetic_clip(rng, 30, "kit", offsets=kit.raw_offsets * rng.uniform(100, 400, (21, 1)), root_height=1000.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        joints_to_features(joints, "kit", tgt_offsets=offsets_from_joints(target[0], "kit"))
+        joints_to_features(joints / 1000, "kit", tgt_offsets=offsets_from_joints(target[0] / 1000, "kit"),
+                           feet_thre=5e-8)  # metres with a threshold in m²: the user chose
+        joints_to_features(synthetic_clip(rng, 30))  # HumanML3D in metres
+    with pytest.warns(UserWarning, match=r"feet_thre=0.002 is in m², .* so it is in mm; .* or feet_thre=2000 for mm"):
+        joints_to_features(synthetic_clip(rng, 30), tgt_offsets=get_skeleton("t2m").tgt_offsets * 1000)
 
 
 def test_dtype_follows_the_input_unless_forced(clip):

@@ -22,6 +22,7 @@ import numpy as np
 
 from t2mlab.errors import T2MLabError
 from t2mlab.io import atomic_path
+from t2mlab.skeleton import MM_THRESHOLD
 
 # RGB, 0..255. Left = blues, right = reds/oranges, spine = dark grey.
 PART_COLOURS: dict[str, tuple[int, int, int]] = {
@@ -32,7 +33,6 @@ PART_COLOURS: dict[str, tuple[int, int, int]] = {
     "right_arm": (240, 130, 30),
 }
 GROUND_COLOUR = (200, 200, 200)
-MM_THRESHOLD = 20.0  # a vertical extent above this many units means the joints are in millimetres
 MAX_REACH_M = 1e4  # metres from the origin no joint of a real motion comes near (they stay within ~100 m)
 MAX_GRID_LINES = 100  # ground-grid lines per axis at most: a wider floor gets a coarser step
 TRAJECTORY_COLOUR = (120, 120, 120)
