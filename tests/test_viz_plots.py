@@ -386,3 +386,22 @@ def test_every_figure_saves_as_png_pdf_and_svg_without_pyplot(tmp_path, rng):
             fig.savefig(tmp_path / f"{i}.{ext}")
             assert (tmp_path / f"{i}.{ext}").stat().st_size > 0
     assert plt.get_fignums() == []
+
+
+def test_a_variant_has_one_colour_in_the_bars_and_the_posteriors(rng):
+    """A report's metrics.png and posteriors.png: w/o SnC is the same colour in both, whatever
+    other rows each figure has (the posteriors have neither the real motions nor the reference)."""
+    from matplotlib.colors import to_rgba
+
+    from t2mlab.viz.plots import variant_colours
+
+    rows = [{"variant": v, "metric": "top1", "mean": m, "ci95": 0.01}
+            for v, m in (("Real motions", 0.5), ("Ours", 0.3), ("w/o SnC", 0.2), ("z = 64", 0.25))]
+    bars = plot_metric_bars(rows, reference="Ours").axes[0].patches
+    post = plot_posterior_differences({"w/o SnC": rng.normal(-0.1, 0.02, 500), "z = 64": rng.normal(0, 0.02, 500)},
+                                      metric="top1").axes[0]
+    drawn = {line.get_label().split(":")[0]: to_rgba(line.get_color()) for line in post.lines if line.get_label()[0] != "_"}
+    assert to_rgba(bars[2].get_facecolor()) == drawn["w/o SnC"] and to_rgba(bars[3].get_facecolor()) == drawn["z = 64"]
+    # registered rows by name or label share a colour; others take the next free ones in order
+    assert variant_colours(["wo_snc"]) == {"wo_snc": variant_colours(["w/o SnC"])["w/o SnC"]}
+    assert variant_colours(["a", "b"]) == {"a": "C7", "b": "C8"}

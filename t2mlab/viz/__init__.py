@@ -43,6 +43,7 @@ _EXPORTS = {
     "plot_loss_curves": "plots",
     "plot_metric_bars": "plots",
     "plot_posterior_differences": "plots",
+    "variant_colours": "plots",
 }
 
 __all__ = sorted(_EXPORTS)

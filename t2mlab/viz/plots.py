@@ -130,6 +130,24 @@ def _metric_key(name: Any) -> str | None:
 ARROWS = {1: "\u2191", -1: "\u2193", 0: "\u2192"}  # higher / lower / closer to the real motions is better
 
 
+def variant_colours(names: Iterable[str]) -> dict[str, str]:
+    """One matplotlib colour per variant, the same in every figure: the real motions and the
+    registered Table 4 rows (by name or label: "full" / "Ours", "wo_snc" / "w/o SnC", ...) have
+    fixed colours in the registry's order; any other variant takes the next free one."""
+    from t2mlab.ablation.registry import VARIANTS
+    from t2mlab.eval.metrics import GT_NAME
+
+    fixed: dict[str, int] = {GT_NAME: 0, "Real motions": 0}
+    for i, (key, v) in enumerate(VARIANTS.items(), start=1):
+        fixed[key] = fixed[v.label] = i
+    out, free = {}, len(VARIANTS) + 1
+    for name in dict.fromkeys(names):
+        if name not in fixed:
+            fixed[name], free = free, free + 1
+        out[name] = f"C{fixed[name] % 10}"
+    return out
+
+
 def _panels(n: int, max_cols: int = 3, size: tuple[float, float] = (4.2, 3.2)) -> tuple[Figure, list]:
     cols = min(n, max_cols)
     rows = math.ceil(n / cols)
@@ -454,7 +472,7 @@ def plot_metric_bars(table: Any, *, metrics: Sequence[str] | None = None, varian
         raise T2MLabError(f"unknown reference {reference!r}; the table has {', '.join(map(repr, all_variants))} "
                           "(or pass reference=None for no reference line).")
     fig, axes = _panels(len(metrics), max_cols=3, size=(max(3.2, 0.55 * len(variants) + 1.6), 3.2))
-    colours = [f"C{i % 10}" for i in range(len(variants))]
+    colours = list(variant_colours(variants).values())  # a variant keeps its colour in the posterior figure
     for ax, metric in zip(axes, metrics):
         cells = {r["variant"]: r for r in rows if r["metric"] == metric}
         means = np.array([_cell_number(cells[v]["mean"], f"the mean of {v!r} on {metric!r}") if v in cells else math.nan
@@ -585,9 +603,9 @@ def plot_posterior_differences(posteriors: Any, *, metric: str | None = None, re
     if not panels or not any(panels.values()):
         raise T2MLabError("no posterior samples given; pass {variant: samples} or a list of comparisons.")
     fig, axes = _panels(len(panels), max_cols=2, size=(5.2, 3.4))
-    # one colour per variant across all panels (first appearance order), even where a panel lacks some
-    order = list(dict.fromkeys(v for by_variant in panels.values() for v in by_variant))
-    colours = {v: f"C{i % 10}" for i, v in enumerate(order)}
+    # one colour per variant across all panels, even where a panel lacks some, and the same as in
+    # plot_metric_bars (variant_colours)
+    colours = variant_colours(v for by_variant in panels.values() for v in by_variant)
     for ax, (name, by_variant) in zip(axes, panels.items()):
         curves = {}
         for variant, s in by_variant.items():
