@@ -9,11 +9,12 @@ script), not the library line that noticed the problem.
 """
 
 
+import os
 import sys
 import warnings
 from pathlib import Path
 
-_PACKAGE = str(Path(__file__).resolve().parent)
+_PACKAGE = str(Path(__file__).resolve().parent) + os.sep
 
 
 class T2MLabError(ValueError):
@@ -27,12 +28,15 @@ def one_line_warning(message, category, filename, lineno, file=None, line=None) 
 
 
 def _outside_package_level() -> int:
-    """The ``stacklevel`` (for a ``warnings.warn`` called in ``warn``) of the first frame outside
-    the t2mlab package: the user's call, whatever chain of library calls led to the warning."""
-    level, frame = 2, sys._getframe(2)  # 2: warn's caller, a library line
-    while frame is not None and str(Path(frame.f_code.co_filename).resolve()).startswith(_PACKAGE):
+    """The ``stacklevel`` (for a ``warnings.warn`` called in ``warn``) of the frame that called the
+    outermost t2mlab frame: the user's call, whatever chain of library calls led to the warning,
+    including frames of other packages between them (``torch.no_grad``'s wrapper, contextlib)."""
+    level, frame, best = 2, sys._getframe(2), 2  # 2: warn's caller, a library line
+    while frame is not None:
+        if str(Path(frame.f_code.co_filename).resolve()).startswith(_PACKAGE):
+            best = level + 1
         frame, level = frame.f_back, level + 1
-    return level
+    return best
 
 
 def warn(message: str, category: type[Warning] = UserWarning) -> None:

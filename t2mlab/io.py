@@ -323,6 +323,6 @@ def pick_motions(array: np.ndarray, path: str | os.PathLike, single_ndim: int, i
     lengths = generation_lengths(path, n, T)
     if lengths is None:  # a batch padded to its longest motion: the padding would be drawn as motion
         warn(f"{path} is a batch of {n} motions but has no lengths file beside it (generate writes "
-                      f"<name>_lengths.npy), so every motion is used with all {T} frames, padding included")
+             f"<name>_lengths.npy), so every motion is used with all {T} frames, padding included")
     motions = [array[k, : lengths[k]] if lengths is not None else array[k] for k in range(n)]
     return motions if index is None else [motions[int(index)]]

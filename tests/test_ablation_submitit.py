@@ -47,9 +47,9 @@ def test_submitit_jobs_give_the_same_cells_as_the_local_runner(tmp_path, monkeyp
     assert _values(make_plan(spec, out=tmp_path / "sub", work=tmp_path / "ws")) == \
         _values(make_plan(spec, out=tmp_path / "local", work=tmp_path / "wl"))
     # a finished grid submits nothing: --executor slurm rewrites the report even where there is no sbatch
-    again = run_ablation(spec, out=tmp_path / "local", work=tmp_path / "wl", executor="slurm", progress=False,
-                         report=False)
+    again = run_ablation(spec, out=tmp_path / "local", work=tmp_path / "wl", executor="slurm", progress=False)
     assert again.ran == [] and not again.failed and not (tmp_path / "local" / "submitit").exists()
+    assert again.report and (tmp_path / "local" / "report.md").is_file()
     assert "nothing to submit to slurm" in (tmp_path / "local" / "runner.log").read_text()
 
 

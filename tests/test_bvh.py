@@ -220,6 +220,20 @@ def test_kit_joints_in_millimetres_are_written_in_metres_with_a_residual_in_metr
     np.testing.assert_allclose(bvh_to_joints(tmp_path / "r.bvh", skeleton="kit", scale=1000.0), rigid / 1000.0, atol=5e-6)
 
 
+def test_joints_and_offsets_are_each_read_in_their_own_units_and_centimetres_are_said(rng, tmp_path):
+    """Review: millimetre joints with metre offsets had their offsets divided by 1000 too (a 4 cm
+    body, without a word), and centimetres were silently read as millimetres."""
+    from t2mlab.skeleton import offsets_from_joints
+
+    rigid = _kit_motion(rng, rigid=True)  # metres
+    off_m = offsets_from_joints(rigid[0], "kit")
+    for joints, offsets in ((rigid * 1000.0, off_m), (rigid, off_m * 1000.0), (rigid * 1000.0, off_m * 1000.0)):
+        write_bvh(joints, tmp_path / "u.bvh", skeleton="kit", offsets=offsets)
+        np.testing.assert_allclose(bvh_to_joints(tmp_path / "u.bvh", skeleton="kit"), rigid, atol=5e-6)
+    with pytest.warns(UserWarning, match=r"body is 0.1\d* m tall \(read as millimetres\).* centimetres divided by 100"):
+        write_bvh(rigid * 100.0, tmp_path / "cm.bvh", skeleton="kit", offsets="mean")
+
+
 def test_kit_rotation_features_round_trip_through_their_target_offsets(rng, tmp_path):
     from t2mlab.representation import joints_to_features
     from t2mlab.skeleton import offsets_from_joints

@@ -339,6 +339,8 @@ def test_a_kit_folder_checked_as_t2m_says_to_check_it_as_kit_not_to_recompute_ev
     assert len(shape_problems) == 3 + 3 + 2  # features, joints, Mean and Std
     for p in shape_problems:
         assert "--dataset kit" in p.message and "recompute" not in p.message and "restore" not in p.message, p
+    # the whole sentence once, a short pointer to it after that (82 files of a real folder repeated it 82 times)
+    assert sum("which this folder's motions have" in p.message for p in shape_problems) == 1
     assert check_dataset(tmp_path / "KIT-ML", dataset="kit").ok
     # one stray 251-d file in a HumanML3D folder is that file's problem: it keeps the recompute fix
     clean = write_clean(tmp_path / "ds")

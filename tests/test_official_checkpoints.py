@@ -122,6 +122,8 @@ def test_load_official_models_reads_the_whole_folder_and_meta(official_root):
     (kit / "Comp_v6_KLD005").mkdir(parents=True)
     with pytest.raises(T2MLabError, match=r"no Comp_v6_KLD01/ but Comp_v6_KLD005/, the kit generator; pass dataset='kit'"):
         load_official_models(kit)
+    with pytest.raises(T2MLabError, match="must be 't2m' or 'kit'"):
+        load_official_models(kit, dataset="humanml3d")
 
 
 def test_renamed_or_reshaped_key_is_a_clear_error(official_root, tmp_path):

@@ -166,6 +166,8 @@ def test_a_val_split_smaller_than_a_batch_stops_each_length_as_the_official_zero
                                          r"then counts as 0") as seen:
         s = train_run(cfg, data_dir, tmp_path / "noval", stages=("autoencoder", "vae"), progress=False)["vae"]
     assert sum("the vae stage cannot validate" in str(w.message) for w in seen) == 1  # once, not per length
+    # shown against this line, not torch.no_grad's wrapper around the stage's validate (t2mlab.errors.warn)
+    assert all(w.filename == __file__ for w in seen if "cannot validate" in str(w.message))
     assert [(x["epochs"], x["end"], x["min_val"]) for x in s["lengths"]] == [(3, "early stop", 0.0)] * 2
     assert [x["steps"] for x in s["lengths"]] == [3 * (n_train // 32)] * 2
     assert not [r for r in read_losses(tmp_path / "noval" / "vae" / "losses.csv") if r["split"] == "val"]

@@ -206,8 +206,9 @@ def test_metric_panels_say_which_way_is_better():
 
 def test_metric_bars_refuse_unknown_names_and_bad_numbers_in_one_sentence():
     rows = _summary({"full": 1.0, "wo_att": 2.0}, metric="fid") + _summary({"full": 3.0, "wo_att": 4.0}, metric="top1")
-    with pytest.raises(T2MLabError, match=r"unknown metric 'FID'; the table has 'fid', 'top1'"):
-        plot_metric_bars(rows, metrics=["FID"])
+    with pytest.raises(T2MLabError, match=r"unknown metric 'Fid score'; the table has 'fid', 'top1'"):
+        plot_metric_bars(rows, metrics=["Fid score"])
+    assert [ax.get_title() for ax in plot_metric_bars(rows, metrics=["FID"]).axes] == ["fid"]  # a label picks its key
     with pytest.raises(T2MLabError, match=r"unknown variant 'ful'"):
         plot_metric_bars(rows, variants=["ful"])
     with pytest.raises(T2MLabError, match=r"unknown reference 'Ours'"):
@@ -405,3 +406,17 @@ def test_a_variant_has_one_colour_in_the_bars_and_the_posteriors(rng):
     # registered rows by name or label share a colour; others take the next free ones in order
     assert variant_colours(["wo_snc"]) == {"wo_snc": variant_colours(["w/o SnC"])["w/o SnC"]}
     assert variant_colours(["a", "b"]) == {"a": "C7", "b": "C8"}
+
+
+def test_a_wide_table_csv_takes_variant_names_and_metric_labels(tmp_path):
+    """The committed table.csv names rows by label; names ("full") and labels ("FID") both pick."""
+    from pathlib import Path
+
+    table = Path(__file__).resolve().parents[1] / "ablations" / "results" / "table4" / "table.csv"
+    if not table.is_file():
+        pytest.skip(f"{table} is absent")
+    by_name = plot_metric_bars(table, variants=["full", "wo_snc"], metrics=["FID", "top1"], reference="full")
+    by_label = plot_metric_bars(table, variants=["Ours", "w/o SnC"], metrics=["fid", "top1"], reference="Ours")
+    for a, b in zip(by_name.axes, by_label.axes):
+        assert a.get_title() == b.get_title() and [p.get_height() for p in _bars(a)] == [p.get_height() for p in _bars(b)]
+    assert [ax.get_title() for ax in by_name.axes] == ["fid", "top1"] and len(_bars(by_name.axes[0])) == 2

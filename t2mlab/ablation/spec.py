@@ -395,7 +395,7 @@ def _check_data(where: str, spec: AblationSpec) -> None:
     preset's kind, and the test split must be large enough for every [protocol] size."""
     from t2mlab.data.humanml3d import HumanML3DFolder
     from t2mlab.data.items import items_for
-    from t2mlab.data.synthetic.corpus import DEFAULT_MOTIONS
+    from t2mlab.data.synthetic.corpus import DEFAULT_MOTIONS, SYNTH_RECORD
     from t2mlab.eval.protocol import check_protocol_sizes, synth_test_items
 
     p = spec.protocol
@@ -417,7 +417,9 @@ def _check_data(where: str, spec: AblationSpec) -> None:
             raise _fail(where, f"[data] path: {err}") from None
         what = spec.data_path
     try:
-        check_protocol_sizes(n, what, **sizes, synthetic=spec.data_path is None)
+        # a data synth folder (its synth.json) can grow by synthesising more motions, as evaluate says
+        synthetic = spec.data_path is None or (Path(spec.data_path) / SYNTH_RECORD).is_file()
+        check_protocol_sizes(n, what, **sizes, synthetic=synthetic)
     except T2MLabError as err:
         raise _fail(where, f"[protocol]: {err}") from None
 

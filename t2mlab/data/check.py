@@ -107,6 +107,7 @@ class _Checker:
         self.short_subclips: list[tuple[str, int]] = []
         self.detected: str | None = None  # the dataset the motions' sizes say (what --dataset auto picks)
         self.first_subclip: str | None = None  # file:line of the first sub-clip caption (KIT-ML's 20 fps note)
+        self.said_other = False  # the --dataset hint was given in full once (_other_dataset)
 
     def problem(self, path: Path | str, message: str) -> None:
         self.report.problems.append(Problem(self._rel(path), message))
@@ -170,13 +171,17 @@ class _Checker:
         return self.detected if self.dataset == "auto" else self.dataset
 
     def _other_dataset(self, size: int, attr: str) -> str:
-        """`` ...: check it with --dataset X`` when a file of ``size`` (``attr``: dim or joints_num) fits the
-        dataset the folder's motions are, but --dataset named another one; else ""."""
+        """``"; that is the kit (KIT-ML) size ...: check it with --dataset kit ..."`` when a file of
+        ``size`` (``attr``: dim or joints_num) fits the dataset the folder's motions are, but
+        --dataset named another one (the whole sentence once, then a short pointer to it); else ""."""
         if self.dataset == "auto" or self.detected in (None, self.spec.name):
             return ""
         other = DATASETS[self.detected]
         if getattr(other, attr) != size:
             return ""
+        if self.said_other:
+            return f"; the {other.name} size: check the folder with --dataset {other.name} (first such problem)"
+        self.said_other = True
         label = "KIT-ML" if other.name == "kit" else "HumanML3D"
         return (f"; that is the {other.name} ({label}) size, which this folder's motions have, but the folder was "
                 f"checked as {self.spec.name} (--dataset {self.spec.name}): check it with --dataset {other.name} or auto "
@@ -306,8 +311,8 @@ class _Checker:
             r = 20 / self.spec.fps
             self.warn(self.first_subclip, f"{n_sub} sub-clip caption(s) in this {self.spec.name} folder (this is the first): "
                       f"the loaders cut start#end seconds at 20 fps, as the official loader does also for "
-                      f"{self.spec.fps:g} fps motions, so seconds s to e become frames 20 s to 20 e, i.e. seconds {r:g} s "
-                      f"to {r:g} e of the motion; write the times as frame / 20, or 0.0#0.0 for the whole motion")
+                      f"{self.spec.fps:g} fps motions, so seconds s to e become frames 20·s to 20·e, i.e. seconds {r:g}·s "
+                      f"to {r:g}·e of the motion; write the times as frame / 20, or 0.0#0.0 for the whole motion")
         return captions
 
     def check_caption(self, where: str, line: str, caption, n_frames: int | None) -> None:

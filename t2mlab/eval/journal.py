@@ -77,7 +77,7 @@ def read_journal(path: str | os.PathLike | None, key: dict, *, quiet: bool = Fal
         if quiet:
             return {}
         warn(f"the evaluation journal {path} is unreadable ({err}); it is deleted and its replications "
-                      "are run again")
+             "are run again")
         path.unlink(missing_ok=True)
         return {}
     if data.get("key") != key:
@@ -86,7 +86,7 @@ def read_journal(path: str | os.PathLike | None, key: dict, *, quiet: bool = Fal
         changed = sorted(k for k in set(key) | set(data.get("key") or {})
                          if (data.get("key") or {}).get(k) != key.get(k))
         warn(f"the evaluation journal {path} belongs to another evaluation (it differs in "
-                      f"{', '.join(changed)}); its {len(done)} replication(s) are not reused and it is deleted")
+             f"{', '.join(changed)}); its {len(done)} replication(s) are not reused and it is deleted")
         path.unlink(missing_ok=True)
         return {}
     return done

@@ -337,7 +337,7 @@ def check_protocol_sizes(n_items: int, where, *, pool: int, mm_n: int, mm_k: int
     if not unmet:
         return
     need = min_test_items(pool, mm_n, diversity_times)
-    motions = synth_motions_for(need) if synthetic else None
+    motions = synth_motions_for(need) if synthetic else None  # a real dataset cannot be synthesised bigger
     if not synthetic:
         bigger = f"a test split of at least {need} items"
     elif motions is None:
@@ -701,7 +701,7 @@ def _warn_other_data(what: str, data, fingerprint, folder: HumanML3DFolder, here
     recorded (an official checkpoint)."""
     if fingerprint and fingerprint != here:
         warn(f"{what} was trained on other data ({data or 'a folder'}, fingerprint {str(fingerprint)[:12]}) "
-                      f"than the test data {folder.root} (fingerprint {here[:12]}); {advice}")
+             f"than the test data {folder.root} (fingerprint {here[:12]}); {advice}")
 
 
 def _journal_key(setup: _Setup, folder: HumanML3DFolder, fingerprint: str, weights: dict, ev_vectors, ev_mean, ev_std,

@@ -143,11 +143,13 @@ def load_official_models(root: str | os.PathLike, dataset: str = "t2m",
     root = Path(root)
     if not root.is_dir():
         raise T2MLabError(f"{root} is not a folder; point at the official checkpoints/{dataset} folder.")
+    if dataset not in GENERATOR_NAME:
+        official_config(dataset)  # raises its one-sentence error for an unknown dataset name
+    cfg = cfg or official_config(dataset)
     others = [d for d, name in GENERATOR_NAME.items() if d != dataset and (root / name).is_dir()]
     if not (root / GENERATOR_NAME[dataset]).is_dir() and others:
         raise T2MLabError(f"{root} has no {GENERATOR_NAME[dataset]}/ but {GENERATOR_NAME[others[0]]}/, the "
                           f"{others[0]} generator; pass dataset={others[0]!r} (the folder is checkpoints/{others[0]})")
-    cfg = cfg or official_config(dataset)
     vae, enc, dec = load_official_generator(root / generator_file(dataset), cfg)
     est = load_official_length_estimator(root / FILES["length_estimator"], cfg)
     text, motion, ev_enc = load_official_evaluator(root / FILES["evaluator"], cfg)

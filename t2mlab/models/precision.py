@@ -53,9 +53,9 @@ def precision_context(precision: str = "float32", device="cpu"):
     if device_type == "cpu" and not _warned["emulated_bf16"] and not bf16_units():
         _warned["emulated_bf16"] = True
         warn("train.precision=bf16 on a CPU without bf16 matrix units (AVX512-BF16 or AMX) "
-                      "runs emulated bf16 products, far slower than float32 (an 18x slower "
-                      "paper-size training step measured on an AMD EPYC); use --set "
-                      "train.precision=float32 (the default) here.")
+             "runs emulated bf16 products, far slower than float32 (an 18x slower "
+             "paper-size training step measured on an AMD EPYC); use --set "
+             "train.precision=float32 (the default) here.")
     return torch.autocast(device_type, dtype=torch.bfloat16)
 
 

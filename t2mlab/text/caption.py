@@ -176,7 +176,7 @@ def encode_text(
         warn(f"words not in the vocabulary, encoded as 'unk': {describe_unknown(unknown, written)}")
     if dropped and warn_unknown:
         warn(f"words dropped because they are not purely alphabetic (as in HumanML3D): {', '.join(dropped)}; "
-                      f"{DROPPED_FIX}")
+             f"{DROPPED_FIX}")
     word_emb, pos_onehot, cap_len = encode_caption(tokens, vectors, max_text_len=max_text_len, pos_tags=pos_tags)
     return EncodedText(word_emb, pos_onehot, cap_len, tokens, unknown, cropped=len(tokens) > max_text_len,
                        dropped_words=dropped, unknown_as_written=written)

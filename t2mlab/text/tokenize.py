@@ -109,8 +109,9 @@ def format_token(word: str, lemma: str, upos: str) -> str:
 class CaptionTagger(Protocol):
     """What every tagger offers: ``tokenize(caption) -> ["word/UPOS", ...]``.
 
-    The library's taggers also offer ``tagged(caption) -> [(word as written, "word/UPOS"), ...]``,
-    so that messages can name a word as the user wrote it ("waves", not its lemma "wave").
+    The library's taggers also offer ``tagged(caption) -> [(word as written, "word/UPOS"), ...]``
+    (the word lowercased, hyphens removed, as the tagger saw it), so that messages can name a word
+    as the user wrote it ("waves", not its lemma "wave").
     """
 
     name: str
@@ -139,7 +140,7 @@ class SpacyTagger:
         self.nlp = nlp
 
     def tagged(self, caption: str) -> list[tuple[str, str]]:
-        """``[(word as written, "word/UPOS"), ...]`` for every alphabetic token."""
+        """``[(word as written, "word/UPOS"), ...]`` for every alphabetic token (the word lowercased)."""
         text = check_caption(caption).replace("-", "")
         out = []
         for token in self.nlp(text):

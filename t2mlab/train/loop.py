@@ -362,7 +362,7 @@ def done_hash(run_dir: Path, stage: str, *, remove_stale: bool = True) -> str | 
             return None
         path.unlink()
         warn(f"{path} was there but {ckpt} is missing, so the stale marker was "
-                      f"removed and the {stage} stage counts as not trained (it trains again)")
+             f"removed and the {stage} stage counts as not trained (it trains again)")
         return None
     return info.get("hash")
 
@@ -633,9 +633,9 @@ def threads_so_far(history, what: str, step: int) -> list[int]:
     if history and now not in history:
         first = history[0]
         warn(f"{what} resumes at step {step} with {now} torch threads, but it ran with "
-                      f"{', '.join(map(str, history))} so far, so its numbers will differ in rounding from an "
-                      f"uninterrupted run; for those, resume with {first} thread{'s' if first > 1 else ''} "
-                      f"(--threads {first} where the command has it, else OMP_NUM_THREADS={first})")
+             f"{', '.join(map(str, history))} so far, so its numbers will differ in rounding from an "
+             f"uninterrupted run; for those, resume with {first} thread{'s' if first > 1 else ''} "
+             f"(--threads {first} where the command has it, else OMP_NUM_THREADS={first})")
     return history + ([now] if now not in history else [])
 
 

@@ -45,9 +45,11 @@ but need not lower the mean over all joints; re-exporting the joints read back f
 
 Units are metres times ``scale`` (``scale=100`` gives the centimetres some tools expect).
 A motion in millimetres (KIT-ML ships its joints, and so its features, in millimetres: a body
-more than ``style.MM_THRESHOLD`` units tall, the renderers' rule) is converted to metres first,
+more than ``MM_THRESHOLD`` units tall, ``style.in_millimetres``, the renderers' rule) is converted to metres first,
 so a KIT-ML file is in metres like a HumanML3D one and ``residual_m`` is in metres; pass
-``scale=1000`` for a file in millimetres.
+``scale=1000`` for a file in millimetres. An ``offsets`` array is judged by its own size (the
+skeleton it builds), so millimetre joints may come with metre offsets and the other way round.
+A body that is then not 0.25-3 m tall (centimetres read as millimetres) is warned about.
 """
 
 from __future__ import annotations
@@ -60,8 +62,8 @@ from typing import Any
 
 import numpy as np
 
-from t2mlab.errors import T2MLabError
-from t2mlab.viz.style import MM_THRESHOLD, atomic_output, check_fps
+from t2mlab.errors import T2MLabError, warn
+from t2mlab.viz.style import atomic_output, check_fps, in_millimetres
 
 EULER_ORDER = "ZXY"  # channel order Zrotation Xrotation Yrotation (the common CMU layout)
 
@@ -155,6 +157,18 @@ def _global_rotations_from_joints(joints: np.ndarray, skel) -> np.ndarray:
         if p >= 0:
             G[:, j] = _shortest_arc(np.asarray(skel.raw_offsets[j], float), joints[:, j] - joints[:, p])
     return G
+
+
+def _rest_pose(offsets: np.ndarray, parents) -> np.ndarray:
+    """Joint positions of the skeleton that ``offsets`` describe (each joint its parent plus its
+    offset), to judge their units by the body's size. Shapes: offsets (J, 3) -> (J, 3)"""
+    pos = np.zeros_like(offsets, dtype=np.float64)
+    placed = [p < 0 for p in parents]
+    while not all(placed):
+        for j, p in enumerate(parents):
+            if not placed[j] and placed[p]:
+                pos[j], placed[j] = pos[p] + offsets[j], True
+    return pos
 
 
 def _other_skeleton_hint(skel, shape) -> str:
@@ -303,7 +317,7 @@ def write_bvh(
         if off.shape != (skel.num_joints, 3):
             raise T2MLabError(f"offsets must have shape ({skel.num_joints}, 3); got {off.shape}.")
         if not np.isfinite(off).all():
-            raise T2MLabError("offsets contain NaN or inf; pass finite bone offsets in metres.")
+            raise T2MLabError("offsets contain NaN or inf; pass finite bone offsets (metres, or millimetres).")
     zero = [j for j in range(1, skel.num_joints) if not np.abs(off[j]).max() > 0]
     if zero:
         raise T2MLabError(f"offsets give bone {zero[0]} ({skel.joint_names[zero[0]]}) zero length; pass offsets with "
@@ -315,10 +329,18 @@ def write_bvh(
         pos = arr
         G = _global_rotations_from_joints(pos, skel)
     # Millimetres (KIT-ML): the file is in metres times scale as documented, and so is residual_m
-    # (the renderers' rule, style.as_joints: a body more than MM_THRESHOLD units tall).
-    millimetres = bool(np.ptp(pos[..., 1]) > MM_THRESHOLD)
+    # (the renderers' rule, style.in_millimetres). The motion and the offsets are judged each by
+    # their own size: features decode in the offsets' units, joints come with theirs.
+    millimetres = in_millimetres(pos)
     if millimetres:
-        pos, off = pos / 1000.0, off / 1000.0
+        pos = pos / 1000.0
+    if in_millimetres(_rest_pose(off, skel.parents)):
+        off = off / 1000.0
+    height = float(np.median(np.ptp(pos[..., 1], axis=-1)))  # the body's height, frame by frame
+    if not 0.25 <= height <= 3.0:
+        warn(f"the motion's body is {height:.3g} m tall (read as {'millimetres' if millimetres else 'metres'}); BVH "
+             "lengths are metres times scale, so pass joints (and offsets) in metres or millimetres: centimetres "
+             "divided by 100")
     T, J = pos.shape[:2]
     parents = list(skel.parents)
     kids = _children(parents)

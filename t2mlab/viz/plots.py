@@ -464,9 +464,16 @@ def plot_metric_bars(table: Any, *, metrics: Sequence[str] | None = None, varian
         if key not in rows[0]:
             raise T2MLabError(f"metric rows need the key {key!r} (variant, metric, mean, ci95); got {', '.join(rows[0])}.")
     all_variants = list(dict.fromkeys(r["variant"] for r in rows))
-    # a wide table.csv names its rows by label ("Ours"): the reference may be given by variant name ("full")
-    reference = next((r.get("method") for r in wide if r.get("variant") == reference and r.get("method")), reference)
-    metrics = _names(metrics, list(dict.fromkeys(r["metric"] for r in rows)), "metric")
+    # a wide table.csv names its rows by label ("Ours"): variants may be given by name ("full") too
+    label_of = {r["variant"]: r["method"] for r in wide if r.get("variant") and r.get("method")}
+    reference = label_of.get(reference, reference)
+    present = list(dict.fromkeys(r["metric"] for r in rows))
+    if metrics is not None:  # a metric by key ("fid") or by display label ("FID"), as in the posteriors
+        metrics = [m if m in present or _metric_key(m) not in present else _metric_key(m)
+                   for m in ([metrics] if isinstance(metrics, str) else metrics)]
+    metrics = _names(metrics, present, "metric")
+    if variants is not None:
+        variants = [label_of.get(v, v) for v in ([variants] if isinstance(variants, str) else variants)]
     variants = _names(variants, all_variants, "variant")
     if reference is not None and reference not in all_variants and reference != "full":
         raise T2MLabError(f"unknown reference {reference!r}; the table has {', '.join(map(repr, all_variants))} "

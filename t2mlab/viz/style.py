@@ -99,6 +99,15 @@ def bone_colours(skel) -> np.ndarray:
     return np.array([jc[c] for _, c in skeleton_bones(skel)], dtype=np.uint8)
 
 
+def in_millimetres(positions: np.ndarray) -> bool:
+    """Whether joint positions are in millimetres: a body more than ``MM_THRESHOLD`` units tall
+    (no body is 20 m tall, none is 20 mm). The renderers' and the BVH writer's one rule.
+
+    Shapes: positions (..., J, 3)
+    """
+    return bool(np.ptp(np.asarray(positions)[..., 1]) > MM_THRESHOLD)
+
+
 def as_joints(motion: Any, skeleton: Any = None, *, what: str = "motion", allow_frame: bool = False) -> np.ndarray:
     """Joint positions (T, J, 3) float64 from joints or HumanML3D features, checked.
 
@@ -138,7 +147,7 @@ def as_joints(motion: Any, skeleton: Any = None, *, what: str = "motion", allow_
         raise T2MLabError(f"{what} has no frames; pass at least one frame.")
     if not np.isfinite(arr).all():
         raise T2MLabError(f"{what} contains NaN or inf; pass finite joint positions.")
-    millimetres = bool(np.ptp(arr[..., 1]) > MM_THRESHOLD)
+    millimetres = in_millimetres(arr)
     if millimetres:
         # A body more than 20 units tall is not in metres: take millimetres (as MMM / KIT-ML
         # exports commonly are) so cameras, grids and radii made for metres still fit.
