@@ -420,3 +420,18 @@ def test_a_wide_table_csv_takes_variant_names_and_metric_labels(tmp_path):
     for a, b in zip(by_name.axes, by_label.axes):
         assert a.get_title() == b.get_title() and [p.get_height() for p in _bars(a)] == [p.get_height() for p in _bars(b)]
     assert [ax.get_title() for ax in by_name.axes] == ["fid", "top1"] and len(_bars(by_name.axes[0])) == 2
+
+
+def test_single_panel_plots_draw_into_a_users_axes_for_one_paper_figure(rng):
+    fig = Figure(figsize=(12, 3.5), layout="constrained")
+    left, middle, right = (fig.add_subplot(1, 3, k) for k in (1, 2, 3))
+    probs = np.full(50, 1 / 50)
+    assert plot_length_distribution(probs, rng.integers(40, 196, 100), ax=left) is fig
+    assert plot_length_histogram(rng.integers(40, 196, 100), ax=middle) is fig
+    assert plot_word_attention(rng.dirichlet(np.ones(4), 10).T, ["sos", "a", "man", "eos"], ax=right,
+                               caption="a man") is fig
+    assert len(_bars(left)) == 50 and middle.patches and any(isinstance(im, AxesImage) for im in right.images)
+    assert len(fig.axes) > 3  # the three panels, the histogram's seconds axis and the colour bar
+    _renders(fig)
+    with pytest.raises(T2MLabError, match="ax must be a matplotlib Axes"):
+        plot_length_histogram([50, 60], ax=fig)

@@ -148,6 +148,20 @@ def variant_colours(names: Iterable[str]) -> dict[str, str]:
     return out
 
 
+def _figure_and_axes(ax: Any, figsize: tuple[float, float]) -> tuple[Figure, Any, float]:
+    """A new one-panel figure of ``figsize``, or the user's own ``ax`` (a panel of their figure,
+    to combine plots into one paper figure) with its figure; and the panel's width in inches."""
+    if ax is None:
+        fig = _new_figure(figsize=figsize, layout="constrained")
+        return fig, fig.add_subplot(1, 1, 1), figsize[0]
+    from matplotlib.axes import Axes
+
+    if not isinstance(ax, Axes):
+        raise T2MLabError(f"ax must be a matplotlib Axes (e.g. fig.add_subplot(1, 2, 1)), got {type(ax).__name__}; "
+                          "or leave it out for a new figure.")
+    return ax.figure, ax, ax.figure.get_figwidth() * ax.get_position().width
+
+
 def _panels(n: int, max_cols: int = 3, size: tuple[float, float] = (4.2, 3.2)) -> tuple[Figure, list]:
     cols = min(n, max_cols)
     rows = math.ceil(n / cols)
@@ -163,8 +177,12 @@ def plot_length_distribution(
     caption: str | None = None,
     unit_length: int = UNIT_LENGTH,
     fps: float = 20.0,
+    ax: Any = None,
 ) -> Figure:
     """text2length's p(length | caption) as bars, the empirical lengths as a step histogram.
+
+    ``ax``: draw into this matplotlib Axes (a panel of your own figure) instead of a new figure;
+    the Figure returned is then ``ax.figure``.
 
     ``probs`` is the softmax over the classes (class k = k * unit_length frames; logits, which
     have negative values, are softmaxed here; non-negative values that do not sum to 1, such
@@ -189,8 +207,7 @@ def plot_length_distribution(
         p /= p.sum()  # logits -> probabilities
     K = len(p)
     frames = np.arange(K) * unit_length  # (K,) class k = k snippets
-    fig = _new_figure(figsize=(7.0, 3.4), layout="constrained")
-    ax = fig.add_subplot(1, 1, 1)
+    fig, ax, panel_width = _figure_and_axes(ax, (7.0, 3.4))
     ax.bar(frames, p, width=unit_length * 0.9, align="edge", color="#4c72b0", alpha=0.8, label="text2length p(length | text)")
     if empirical_lengths is not None:
         lengths = _check_lengths(_array(empirical_lengths, "empirical_lengths", ndim=1), "empirical_lengths")
@@ -205,13 +222,16 @@ def plot_length_distribution(
     ax.set_xlabel(f"motion length (frames; class = {unit_length} frames)")
     ax.set_ylabel("probability")
     ax.set_xlim(0, K * unit_length)
-    ax.set_title(_wrapped(f"length distribution: {caption!r}" if caption else "length distribution", 7.0))
+    ax.set_title(_wrapped(f"length distribution: {caption!r}" if caption else "length distribution", panel_width))
     ax.legend(fontsize=8)
     return fig
 
 
-def plot_length_histogram(lengths: Any, *, unit_length: int = UNIT_LENGTH, max_length: int = 200, fps: float = 20.0, title: str | None = None) -> Figure:
+def plot_length_histogram(lengths: Any, *, unit_length: int = UNIT_LENGTH, max_length: int = 200, fps: float = 20.0, title: str | None = None,
+                          ax: Any = None) -> Figure:
     """Histogram of motion lengths (frames) in bins of ``unit_length``, with a seconds axis.
+
+    ``ax``: draw into this matplotlib Axes instead of a new figure (returned: ``ax.figure``).
 
     Lengths are frame counts (>= 0); where they reach so far that there would be more than
     ``MAX_BINS`` bins, the bins are a whole multiple of ``unit_length`` wide (the x label says so).
@@ -225,19 +245,22 @@ def plot_length_histogram(lengths: Any, *, unit_length: int = UNIT_LENGTH, max_l
     width = unit_length * max(1, math.ceil((max(float(max_length), float(lengths.max())) + 1) / unit_length / MAX_BINS))
     top = max(max_length, int(math.ceil((lengths.max() + 1) / width)) * width)  # last bin holds the longest
     bins = np.arange(0, top + 1, width)  # edges 0, 4, ..., top
-    fig = _new_figure(figsize=(7.0, 3.2), layout="constrained")
-    ax = fig.add_subplot(1, 1, 1)
+    fig, ax, panel_width = _figure_and_axes(ax, (7.0, 3.2))
     ax.hist(lengths, bins=bins, color="#55a868", edgecolor="white", linewidth=0.3)
     ax.set_xlabel("motion length (frames)" + (f"; bins of {width} frames" if width != unit_length else ""))
     ax.set_ylabel("clips")
     sec = ax.secondary_xaxis("top", functions=(lambda f: f / fps, lambda s: s * fps))
     sec.set_xlabel("seconds")
-    ax.set_title(_wrapped(title or f"{len(lengths)} motions, median {np.median(lengths):.0f} frames", 7.0))
+    ax.set_title(_wrapped(title or f"{len(lengths)} motions, median {np.median(lengths):.0f} frames", panel_width))
     return fig
 
 
-def plot_word_attention(weights: Any, words: Sequence[str], *, caption: str | None = None, time_unit: str = "snippet", unit_length: int = UNIT_LENGTH) -> Figure:
+def plot_word_attention(weights: Any, words: Sequence[str], *, caption: str | None = None, time_unit: str = "snippet", unit_length: int = UNIT_LENGTH,
+                        ax: Any = None) -> Figure:
     """Words x time heatmap of the generator's attention weights (each column sums to ~1).
+
+    ``ax``: draw into this matplotlib Axes (its colour bar beside it) instead of a new figure
+    (returned: ``ax.figure``).
 
     ``weights`` is (L, T) (one caption of the official (B, L, T); >= 0, not logits); pass
     ``weights.T`` if you have (T, L). ``words`` is a list with one word per row (the
@@ -259,15 +282,14 @@ def plot_word_attention(weights: Any, words: Sequence[str], *, caption: str | No
         raise T2MLabError(f"weights has {w.shape[0]} rows but there are {len(words)} words{hint}; pass (L, T) weights for L words.")
     L, T = w.shape
     size = (max(5.0, min(14.0, 0.18 * T + 2.5)), max(2.5, 0.32 * L + 1.2))
-    fig = _new_figure(figsize=size, layout="constrained")
-    ax = fig.add_subplot(1, 1, 1)
+    fig, ax, panel_width = _figure_and_axes(ax, size)
     im = ax.imshow(w, aspect="auto", cmap="viridis", interpolation="nearest", vmin=0.0)
     ax.set_yticks(range(L), words)
     ax.set_xlabel(f"time ({time_unit}s" + (f", {unit_length} frames each)" if time_unit == "snippet" else ")"))
     ax.set_ylabel("word")
     fig.colorbar(im, ax=ax, label="attention weight")
     if caption:
-        ax.set_title(_wrapped(caption, size[0] - 1.2))  # the colour bar takes about an inch
+        ax.set_title(_wrapped(caption, panel_width - 1.2))  # the colour bar takes about an inch
     return fig
 
 
