@@ -39,15 +39,13 @@ from scipy.ndimage import gaussian_filter1d
 
 from t2mlab import quaternion as Q
 from t2mlab.errors import T2MLabError, warn
-from t2mlab.skeleton import (KIT_TGT_SKEL_ID, MM_THRESHOLD, T2M_TGT_SKEL_ID, Skeleton, forward_kinematics_matrices,
-                             get_skeleton)
+from t2mlab.skeleton import TGT_SKEL_IDS, Skeleton, forward_kinematics_matrices, get_skeleton, in_millimetres
 
 Array = Any  # numpy.ndarray or torch.Tensor
 
 # sigma of the official heading smoothing (frames); truncate 4 -> radius 80 frames
 HEADING_SMOOTH_SIGMA = 20
 
-_TGT_IDS = {"t2m": T2M_TGT_SKEL_ID, "kit": KIT_TGT_SKEL_ID}  # the clips the official offsets come from
 
 
 # --------------------------------------------------------------------------------------
@@ -174,7 +172,7 @@ def _check_offsets(tgt_offsets: Array | None, skel: Skeleton) -> np.ndarray:
             raise T2MLabError(
                 f"skeleton {skel.name!r} has no built-in target offsets; pass "
                 f"tgt_offsets=t2mlab.skeleton.offsets_from_joints(target_clip[0], {skel.name!r}) "
-                f"built from frame 0 of the dataset's target clip ({skel.name}: {_TGT_IDS.get(skel.name, '?')}); "
+                f"built from frame 0 of the dataset's target clip ({skel.name}: {TGT_SKEL_IDS.get(skel.name, '?')}); "
                 "on the command line, save those offsets with numpy.save and pass --tgt-offsets OFF.npy."
             )
         return skel.tgt_offsets
@@ -351,7 +349,7 @@ def _check_units(g: np.ndarray, skel: Skeleton) -> None:
     Shapes: g (T, J, 3)
     """
     extent = float(np.ptp(g[..., 1]))
-    seen = "mm" if extent > MM_THRESHOLD else "m"
+    seen = "mm" if in_millimetres(g) else "m"
     if seen != skel.units:
         warn(f"the {skel.name} feature extraction's foot-contact threshold feet_thre={skel.feet_thre} is in "
              f"{skel.units}², but the target skeleton makes the body {extent:.3g} units tall, so it is in {seen}; "

@@ -111,6 +111,7 @@ KIT_KINEMATIC_CHAIN = (
 KIT_LEFT_RIGHT = ((5, 8), (6, 9), (7, 10), (11, 16), (12, 17), (13, 18), (14, 19), (15, 20))
 
 KIT_TGT_SKEL_ID = "03950"
+TGT_SKEL_IDS = {"t2m": T2M_TGT_SKEL_ID, "kit": KIT_TGT_SKEL_ID}  # the clips the target offsets come from
 
 BODY_PARTS = ("spine", "left_leg", "right_leg", "left_arm", "right_arm")
 
@@ -128,6 +129,14 @@ def _parents_from_chains(n: int, chains: tuple[tuple[int, ...], ...]) -> tuple[i
 #: a vertical extent above this many units means joints are in millimetres (no body is 20 m tall,
 #: none is 20 mm): the renderers' and the BVH writer's rule, and the feature extraction's check
 MM_THRESHOLD = 20.0
+
+
+def in_millimetres(positions) -> bool:
+    """Whether joint positions are in millimetres: a body more than ``MM_THRESHOLD`` units tall.
+
+    Shapes: positions (..., J, 3)
+    """
+    return bool(np.ptp(np.asarray(positions)[..., 1]) > MM_THRESHOLD)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

@@ -24,8 +24,8 @@ from typing import NamedTuple, TextIO
 import numpy as np
 
 from t2mlab.data.captions import UPOS_TAGS, parse_caption_line
-from t2mlab.data.humanml3d import DATASETS, INCOMPLETE_MARKER, NPY_MAGIC, SPLITS, incomplete_fix, is_hidden, \
-    is_incomplete
+from t2mlab.data.humanml3d import DATASETS, INCOMPLETE_MARKER, NPY_MAGIC, SPLITS, dataset_from_sizes, incomplete_fix, \
+    is_hidden, is_incomplete
 from t2mlab.data.items import subclip_frames
 from t2mlab.data.normalize import feature_groups
 from t2mlab.errors import T2MLabError
@@ -188,18 +188,13 @@ class _Checker:
                 f"(in Python dataset={other.name!r})")
 
     def _detect(self, infos: dict) -> str:
-        # the motions decide (their most common size), then Mean.npy: one damaged statistics file
-        # is then one problem on that file, not a folder of "wrong" motions (as HumanML3DFolder)
-        by_dim = {spec.dim: name for name, spec in DATASETS.items()}
-        widths = Counter(shape[-1] for shape, _, _ in infos.values() if len(shape) == 2 and shape[-1] in by_dim)
-        if widths:
-            return by_dim[max(sorted(widths), key=lambda w: widths[w])]
-        mean_path = self.root / "Mean.npy"
-        if mean_path.is_file():
-            mean, _ = _load(mean_path)
-            if mean is not None and mean.ndim == 1 and mean.shape[0] in by_dim:
-                return by_dim[mean.shape[0]]
-        return "kit" if "kit" in self.root.resolve().name.lower() else "t2m"
+        # every readable motion's size (HumanML3DFolder's rule, dataset_from_sizes), then Mean.npy
+        def mean_dim() -> int | None:
+            mean_path = self.root / "Mean.npy"
+            mean = _load(mean_path)[0] if mean_path.is_file() else None
+            return mean.shape[0] if mean is not None and mean.ndim == 1 else None
+
+        return dataset_from_sizes([shape[-1] for shape, _, _ in infos.values() if len(shape) == 2], mean_dim, self.root)
 
     def check_features(self, infos: dict) -> None:
         dim = self.spec.dim

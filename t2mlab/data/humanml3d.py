@@ -74,6 +74,20 @@ def _dim_from_file(path: Path) -> int | None:
 DETECT_FILES = 5  # feature files whose size decides the dataset (a header read each)
 
 
+def dataset_from_sizes(feature_dims, mean_dim, root: Path) -> str:
+    """The dataset a folder holds: the most common size among ``feature_dims`` (the motions
+    decide, so one damaged Mean.npy is that file's problem, not a folder of "wrong" motions),
+    then ``mean_dim()`` (called only when no motion has a known size), then the folder's name.
+    The one rule of ``HumanML3DFolder`` and ``data check``."""
+    by_dim = {spec.dim: name for name, spec in DATASETS.items()}
+    dims = [d for d in feature_dims if d in by_dim]
+    if dims:
+        return by_dim[max(sorted(set(dims)), key=dims.count)]
+    if (dim := mean_dim()) in by_dim:
+        return by_dim[dim]
+    return "kit" if "kit" in Path(root).resolve().name.lower() else "t2m"
+
+
 def is_hidden(path: Path) -> bool:
     """A file no loader reads: its name starts with "." (macOS's .DS_Store and '._<name>' metadata)."""
     return Path(path).name.startswith(".")
@@ -107,16 +121,10 @@ class HumanML3DFolder:
         self.spec = DATASETS[dataset]
 
     def _detect(self) -> str:
-        # the motions themselves decide (the most common size of the first few feature files), so
-        # one damaged Mean.npy is reported as that, not as a whole folder of "wrong" motions
-        by_dim = {spec.dim: name for name, spec in DATASETS.items()}
+        # the most common size of the first few feature files (a header read each)
         files = [self.root / "new_joint_vecs" / f"{i}.npy" for i in self.ids()[:DETECT_FILES]]
-        dims = [d for p in files if (d := _dim_from_file(p)) in by_dim]
-        if dims:
-            return by_dim[max(sorted(set(dims)), key=dims.count)]
-        if (dim := _dim_from_file(self.root / "Mean.npy")) in by_dim:
-            return by_dim[dim]
-        return "kit" if "kit" in self.root.resolve().name.lower() else "t2m"
+        return dataset_from_sizes([_dim_from_file(p) for p in files], lambda: _dim_from_file(self.root / "Mean.npy"),
+                                  self.root)
 
     def __repr__(self) -> str:
         return f"HumanML3DFolder({str(self.root)!r}, dataset={self.dataset!r})"

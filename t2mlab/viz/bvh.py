@@ -45,7 +45,7 @@ but need not lower the mean over all joints; re-exporting the joints read back f
 
 Units are metres times ``scale`` (``scale=100`` gives the centimetres some tools expect).
 A motion in millimetres (KIT-ML ships its joints, and so its features, in millimetres: a body
-more than ``MM_THRESHOLD`` units tall, ``style.in_millimetres``, the renderers' rule) is converted to metres first,
+more than ``MM_THRESHOLD`` units tall, ``skeleton.in_millimetres``, the renderers' rule) is converted to metres first,
 so a KIT-ML file is in metres like a HumanML3D one and ``residual_m`` is in metres; pass
 ``scale=1000`` for a file in millimetres. An ``offsets`` array is judged by its own size (the
 skeleton it builds), so millimetre joints may come with metre offsets and the other way round.
@@ -63,7 +63,8 @@ from typing import Any
 import numpy as np
 
 from t2mlab.errors import T2MLabError, warn
-from t2mlab.viz.style import atomic_output, check_fps, in_millimetres
+from t2mlab.skeleton import TGT_SKEL_IDS, in_millimetres
+from t2mlab.viz.style import atomic_output, check_fps
 
 EULER_ORDER = "ZXY"  # channel order Zrotation Xrotation Yrotation (the common CMU layout)
 
@@ -159,15 +160,12 @@ def _global_rotations_from_joints(joints: np.ndarray, skel) -> np.ndarray:
     return G
 
 
-def _rest_pose(offsets: np.ndarray, parents) -> np.ndarray:
+def _rest_pose(offsets: np.ndarray, skel) -> np.ndarray:
     """Joint positions of the skeleton that ``offsets`` describe (each joint its parent plus its
     offset), to judge their units by the body's size. Shapes: offsets (J, 3) -> (J, 3)"""
     pos = np.zeros_like(offsets, dtype=np.float64)
-    placed = [p < 0 for p in parents]
-    while not all(placed):
-        for j, p in enumerate(parents):
-            if not placed[j] and placed[p]:
-                pos[j], placed[j] = pos[p] + offsets[j], True
+    for a, b in skel.bones:  # parents come first
+        pos[b] = pos[a] + offsets[b]
     return pos
 
 
@@ -181,12 +179,6 @@ def _other_skeleton_hint(skel, shape) -> str:
         if (len(shape) == 2 and shape[1] == other.feature_dim) or (len(shape) == 3 and tuple(shape[1:]) == (other.num_joints, 3)):
             return f"; that is the {name} skeleton's size: pass skeleton={name!r}"
     return ""
-
-
-def _target_clip(skel) -> str:
-    from t2mlab.skeleton import KIT_TGT_SKEL_ID, T2M_TGT_SKEL_ID
-
-    return {"t2m": T2M_TGT_SKEL_ID, "kit": KIT_TGT_SKEL_ID}.get(skel.name, "?")
 
 
 def _check_scale(scale: Any) -> float:
@@ -298,7 +290,7 @@ def write_bvh(
             if skel.tgt_offsets is None:
                 fix = (f"pass offsets='mean' (the clip's mean bone lengths) or a ({skel.num_joints}, 3) array" if is_joints
                        else f"pass its target skeleton as offsets=t2mlab.skeleton.offsets_from_joints(target_clip[0], "
-                            f"{skel.name!r}) (its target clip: {_target_clip(skel)}), or source='ik' with offsets='mean' (the "
+                            f"{skel.name!r}) (its target clip: {TGT_SKEL_IDS.get(skel.name, '?')}), or source='ik' with offsets='mean' (the "
                             "clip's mean bone lengths, what `python -m t2mlab render` uses)")
                 raise T2MLabError(f"skeleton {skel.name!r} has no built-in target offsets; {fix}.")
             off = np.asarray(skel.tgt_offsets, dtype=np.float64)
@@ -329,12 +321,12 @@ def write_bvh(
         pos = arr
         G = _global_rotations_from_joints(pos, skel)
     # Millimetres (KIT-ML): the file is in metres times scale as documented, and so is residual_m
-    # (the renderers' rule, style.in_millimetres). The motion and the offsets are judged each by
+    # (the renderers' rule, skeleton.in_millimetres). The motion and the offsets are judged each by
     # their own size: features decode in the offsets' units, joints come with theirs.
     millimetres = in_millimetres(pos)
     if millimetres:
         pos = pos / 1000.0
-    if in_millimetres(_rest_pose(off, skel.parents)):
+    if in_millimetres(_rest_pose(off, skel)):
         off = off / 1000.0
     height = float(np.median(np.ptp(pos[..., 1], axis=-1)))  # the body's height, frame by frame
     if not 0.25 <= height <= 3.0:

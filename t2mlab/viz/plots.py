@@ -102,11 +102,14 @@ def _wrapped(text: str, fig_width: float, fontsize: float = 12.0) -> str:
     return "\n".join(textwrap.wrap(str(text), chars, break_long_words=True, break_on_hyphens=False)) or str(text)
 
 
-def _names(given: Any, present: Sequence[str], what: str) -> list[str]:
-    """``given`` (one name or several) checked against the ``present`` ones; ``None``: all of them."""
+def _names(given: Any, present: Sequence[str], what: str, alias: Mapping[str, str] | None = None) -> list[str]:
+    """``given`` (one name or several) checked against the ``present`` ones; ``None``: all of them.
+    ``alias`` maps another name of a present one to it (a variant's name to its label, a metric's
+    label to its key)."""
     if given is None:
         return list(present)
     names = [given] if isinstance(given, str) else list(given)
+    names = [(alias or {}).get(n, n) if n not in present else n for n in names]
     unknown = [str(n) for n in names if n not in present]
     if unknown:
         raise T2MLabError(f"unknown {what} {', '.join(map(repr, unknown))}; the table has "
@@ -490,13 +493,9 @@ def plot_metric_bars(table: Any, *, metrics: Sequence[str] | None = None, varian
     label_of = {r["variant"]: r["method"] for r in wide if r.get("variant") and r.get("method")}
     reference = label_of.get(reference, reference)
     present = list(dict.fromkeys(r["metric"] for r in rows))
-    if metrics is not None:  # a metric by key ("fid") or by display label ("FID"), as in the posteriors
-        metrics = [m if m in present or _metric_key(m) not in present else _metric_key(m)
-                   for m in ([metrics] if isinstance(metrics, str) else metrics)]
-    metrics = _names(metrics, present, "metric")
-    if variants is not None:
-        variants = [label_of.get(v, v) for v in ([variants] if isinstance(variants, str) else variants)]
-    variants = _names(variants, all_variants, "variant")
+    # a metric by key ("fid") or by display label ("FID"), as in the posteriors
+    metrics = _names(metrics, present, "metric", {label: key for key, label in LABELS.items() if key in present})
+    variants = _names(variants, all_variants, "variant", label_of)
     if reference is not None and reference not in all_variants and reference != "full":
         raise T2MLabError(f"unknown reference {reference!r}; the table has {', '.join(map(repr, all_variants))} "
                           "(or pass reference=None for no reference line).")

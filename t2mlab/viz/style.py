@@ -22,7 +22,7 @@ import numpy as np
 
 from t2mlab.errors import T2MLabError
 from t2mlab.io import atomic_path
-from t2mlab.skeleton import MM_THRESHOLD
+from t2mlab.skeleton import in_millimetres
 
 # RGB, 0..255. Left = blues, right = reds/oranges, spine = dark grey.
 PART_COLOURS: dict[str, tuple[int, int, int]] = {
@@ -99,22 +99,13 @@ def bone_colours(skel) -> np.ndarray:
     return np.array([jc[c] for _, c in skeleton_bones(skel)], dtype=np.uint8)
 
 
-def in_millimetres(positions: np.ndarray) -> bool:
-    """Whether joint positions are in millimetres: a body more than ``MM_THRESHOLD`` units tall
-    (no body is 20 m tall, none is 20 mm). The renderers' and the BVH writer's one rule.
-
-    Shapes: positions (..., J, 3)
-    """
-    return bool(np.ptp(np.asarray(positions)[..., 1]) > MM_THRESHOLD)
-
-
 def as_joints(motion: Any, skeleton: Any = None, *, what: str = "motion", allow_frame: bool = False) -> np.ndarray:
     """Joint positions (T, J, 3) float64 from joints or HumanML3D features, checked.
 
     Accepts (T, J, 3) joints, (J, 3) one frame when ``allow_frame`` (returned as (1, J, 3)),
     or (T, D) features with D = 263 (t2m) or 251 (kit), decoded by
     ``t2mlab.representation.features_to_joints`` (pass DE-normalised features: multiply a
-    model's output by Std and add Mean first). Joints more than ``MM_THRESHOLD`` units tall
+    model's output by Std and add Mean first). Joints more than ``skeleton.MM_THRESHOLD`` units tall
     are taken to be millimetres and returned in metres; a joint more than ``MAX_REACH_M``
     (10 km) from the origin is an error (wrong units).
 
